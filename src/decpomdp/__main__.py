@@ -1,0 +1,5 @@
+import sys
+
+from decpomdp.cli import main
+
+sys.exit(main())

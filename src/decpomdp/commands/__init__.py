@@ -1,0 +1,1 @@
+"""Subcommands of the ``decpomdp`` CLI, one module each (found automatically)."""

@@ -1,0 +1,144 @@
+"""Shared pieces of the subcommands: problem arguments, JSON output, config options.
+
+``add_config_options`` builds argparse options from a config dataclass (one
+``--field-name`` per field, its help from the field's ``doc`` metadata), and
+``config_from_args`` builds the dataclass back, so the CLI and the Python API
+never drift.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import typing
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "add_problem_argument",
+    "add_config_options",
+    "config_from_args",
+    "print_json",
+    "to_jsonable",
+    "positive_int",
+    "non_negative_int",
+    "probability",
+    "use_progress",
+]
+
+
+def add_problem_argument(parser: argparse.ArgumentParser) -> None:
+    """The positional PROBLEM: a bundled name or a path to a model file."""
+    parser.add_argument(
+        "problem",
+        metavar="PROBLEM",
+        help="bundled problem name (see `decpomdp info --list`) or path to a "
+        ".dpomdp, .dpomdp.gz or .toi-dpomdp file",
+    )
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text}")
+    return value
+
+
+def probability(text: str) -> float:
+    """argparse type: a number in [0, 1]."""
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text}")
+    return value
+
+
+def use_progress(quiet: bool) -> bool:
+    """Show progress bars unless ``--quiet`` or stderr is not a terminal."""
+    return not quiet and sys.stderr.isatty()
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert NumPy scalars/arrays, dataclasses, tuples and non-finite floats for JSON."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return to_jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def print_json(obj: Any) -> None:
+    """Print one JSON object on stdout."""
+    print(json.dumps(to_jsonable(obj), indent=2, sort_keys=False))
+
+
+def _option(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def add_config_options(parser: argparse.ArgumentParser, cls: type, exclude: tuple[str, ...] = ()) -> None:
+    """Add one option per field of dataclass ``cls`` (default ``None`` = the dataclass default).
+
+    A field's help comes from ``field(metadata={"doc": ...})``; ``Literal`` fields
+    get ``choices``, ``bool`` fields a ``--name/--no-name`` pair.
+    """
+    hints = typing.get_type_hints(cls)
+    group = parser.add_argument_group(f"{cls.__name__} options")
+    for f in dataclasses.fields(cls):
+        if f.name in exclude or not f.init:
+            continue
+        hint = hints[f.name]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        doc = f.metadata.get("doc", "")
+        help_text = f"{doc} (default: {default})"
+        origin = typing.get_origin(hint)
+        if hint is bool:
+            group.add_argument(
+                _option(f.name), dest=f.name, action=argparse.BooleanOptionalAction,
+                default=None, help=help_text,
+            )
+        elif origin is typing.Literal:
+            group.add_argument(
+                _option(f.name), dest=f.name, choices=typing.get_args(hint), default=None,
+                help=help_text,
+            )
+        else:
+            base = hint
+            if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+                args = [a for a in typing.get_args(hint) if a is not type(None)]
+                base = args[0]
+            group.add_argument(
+                _option(f.name), dest=f.name, type=base, default=None, metavar=base.__name__.upper(),
+                help=help_text,
+            )
+
+
+def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> Any:
+    """Instantiate ``cls`` from parsed options: ``None`` keeps the dataclass default."""
+    values = {
+        f.name: getattr(args, f.name)
+        for f in dataclasses.fields(cls)
+        if f.init and getattr(args, f.name, None) is not None
+    }
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    return cls(**values)

@@ -1,0 +1,58 @@
+"""``decpomdp info PROBLEM``: the sizes of a model."""
+
+from __future__ import annotations
+
+import argparse
+
+from decpomdp.commands._common import print_json
+from decpomdp.problems import available, load
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "info",
+        help="print a model's agents, states, actions, observations and discount",
+        description="Print the sizes of a model. PROBLEM is a bundled name or a path; "
+        "with --list (or no PROBLEM) list the bundled problems.",
+    )
+    p.add_argument("problem", metavar="PROBLEM", nargs="?", help="bundled name or path to a model file")
+    p.add_argument("--list", action="store_true", help="list the bundled problem names")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def describe(model) -> dict:
+    """The ``info`` record of a model (the keys of ``decpomdp info --json``)."""
+    return {
+        "name": model.name,
+        "agents": model.n_agents,
+        "states": model.n_states,
+        "actions": list(model.n_actions),
+        "observations": list(model.n_observations),
+        "joint_actions": model.n_joint_actions,
+        "joint_observations": model.n_joint_observations,
+        "discount": model.discount,
+        "transition_independent": model.is_transition_independent,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.list or args.problem is None:
+        names = available()
+        if args.json:
+            print_json({"problems": names})
+        else:
+            print("\n".join(names))
+        return 0
+    record = describe(load(args.problem))
+    if args.json:
+        print_json(record)
+        return 0
+    print(f"problem              {record['name']}")
+    print(f"agents               {record['agents']}")
+    print(f"states (joint)       {record['states']}")
+    print(f"actions per agent    {record['actions']}  (joint: {record['joint_actions']})")
+    print(f"observations         {record['observations']}  (joint: {record['joint_observations']})")
+    print(f"discount             {record['discount']:g}")
+    print(f"transition-independent  {'yes' if record['transition_independent'] else 'no'}")
+    return 0
