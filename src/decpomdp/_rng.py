@@ -22,7 +22,9 @@ def resolve_rng(rng: RngLike) -> np.random.Generator:
     raise TypeError(f"rng must be a numpy Generator, SeedSequence, int or None, got {type(rng)}")
 
 
-def spawn_seeds(seed: int | np.random.SeedSequence, n: int, start: int = 0) -> list[np.random.SeedSequence]:
+def spawn_seeds(
+    seed: int | np.random.SeedSequence, n: int, start: int = 0
+) -> list[np.random.SeedSequence]:
     """Independent child seeds ``start .. start + n - 1`` of ``seed`` (SPEC 6).
 
     Child ``i`` is ``SeedSequence(seed, spawn_key=(i,))`` whatever ``n`` and

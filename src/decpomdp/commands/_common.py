@@ -96,7 +96,9 @@ def _option(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def add_config_options(parser: argparse.ArgumentParser, cls: type, exclude: tuple[str, ...] = ()) -> None:
+def add_config_options(
+    parser: argparse.ArgumentParser, cls: type, exclude: tuple[str, ...] = ()
+) -> None:
     """Add one option per field of dataclass ``cls`` (default ``None`` = the dataclass default).
 
     A field's help comes from ``field(metadata={"doc": ...})``; ``Literal`` fields
@@ -114,12 +116,18 @@ def add_config_options(parser: argparse.ArgumentParser, cls: type, exclude: tupl
         origin = typing.get_origin(hint)
         if hint is bool:
             group.add_argument(
-                _option(f.name), dest=f.name, action=argparse.BooleanOptionalAction,
-                default=None, help=help_text,
+                _option(f.name),
+                dest=f.name,
+                action=argparse.BooleanOptionalAction,
+                default=None,
+                help=help_text,
             )
         elif origin is typing.Literal:
             group.add_argument(
-                _option(f.name), dest=f.name, choices=typing.get_args(hint), default=None,
+                _option(f.name),
+                dest=f.name,
+                choices=typing.get_args(hint),
+                default=None,
                 help=help_text,
             )
         else:
@@ -128,7 +136,11 @@ def add_config_options(parser: argparse.ArgumentParser, cls: type, exclude: tupl
                 args = [a for a in typing.get_args(hint) if a is not type(None)]
                 base = args[0]
             group.add_argument(
-                _option(f.name), dest=f.name, type=base, default=None, metavar=base.__name__.upper(),
+                _option(f.name),
+                dest=f.name,
+                type=base,
+                default=None,
+                metavar=base.__name__.upper(),
                 help=help_text,
             )
 

@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Print the sizes of a model. PROBLEM is a bundled name or a path; "
         "with --list (or no PROBLEM) list the bundled problems.",
     )
-    p.add_argument("problem", metavar="PROBLEM", nargs="?", help="bundled name or path to a model file")
+    p.add_argument(
+        "problem", metavar="PROBLEM", nargs="?", help="bundled name or path to a model file"
+    )
     p.add_argument("--list", action="store_true", help="list the bundled problem names")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)

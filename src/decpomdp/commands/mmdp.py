@@ -18,7 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "iteration to a sup-norm error below 1e-10 and print b0 @ V*.",
     )
     add_problem_argument(p)
-    p.add_argument("--discount", type=float, default=None, help="discount in [0, 1) (default: the file's)")
+    p.add_argument(
+        "--discount", type=float, default=None, help="discount in [0, 1) (default: the file's)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 

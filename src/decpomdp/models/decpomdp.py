@@ -155,7 +155,7 @@ class DecPOMDP:
         return self
 
     def expected_next(self, values: np.ndarray) -> np.ndarray:
-        """``E[values(s') | s, a]`` for every ``(a, s)``: ``T @ values``, shape ``(n_joint_actions, n_states)``."""
+        """``E[values(s') | s, a]`` for every ``(a, s)``: ``T @ values``, shape ``(A, S)``."""
         return self.T @ values
 
     def realized_reward(self) -> np.ndarray:
@@ -183,7 +183,7 @@ class DecPOMDP:
         return joint_names(self.observation_names, z)
 
     def content_hash(self) -> str:
-        """SHA-256 of the model's sizes, arrays and discount (identifies a model for saved policies)."""
+        """SHA-256 of the model's sizes, arrays and discount (identifies saved policies' model)."""
         h = hashlib.sha256()
         h.update(repr((self.n_actions, self.n_observations, self.discount)).encode())
         for array in (self.T, self.O, self.R, self.b0, self.R_next, self.R_obs):

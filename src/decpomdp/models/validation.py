@@ -26,7 +26,9 @@ def check_finite(name: str, array: np.ndarray, axes: Sequence[str]) -> None:
     bad = np.argwhere(~np.isfinite(array))
     if len(bad):
         where = ", ".join(f"{ax}={int(i)}" for ax, i in zip(axes, bad[0]))
-        raise ModelError(f"{name}[{where}] is {array[tuple(bad[0])]!r}, expected a finite number")
+        raise ModelError(
+            f"{name}[{where}] is {float(array[tuple(bad[0])])}, expected a finite number"
+        )
 
 
 def check_distributions(
@@ -55,7 +57,8 @@ def check_distributions(
     if len(negative):
         idx = tuple(int(i) for i in negative[0])
         raise ModelError(
-            f"{name}[{where(idx[:-1])}] has a negative probability {array[idx]!r} at index {idx[-1]}"
+            f"{name}[{where(idx[:-1])}] has a negative probability "
+            f"{float(array[idx]):.10g} at index {idx[-1]}"
         )
     sums = array.sum(axis=-1)
     off = np.argwhere(np.abs(sums - 1.0) > atol)

@@ -66,7 +66,7 @@ def solve_mmdp(
     R = model.R
     V = np.zeros(model.n_states)
     residual = np.inf
-    for iteration in range(1, max_iterations + 1):
+    for iteration in range(1, max_iterations + 1):  # noqa: B007 (used after the loop)
         Q = R + gamma * model.expected_next(V)  # (A, S)
         V_new = Q.max(axis=0)
         residual = float(np.max(np.abs(V_new - V)))

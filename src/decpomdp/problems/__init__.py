@@ -76,14 +76,13 @@ def load(
     text = os.fspath(name_or_path)
     if text in _BUILT_IN:
         return _BUILT_IN[text]().with_discount(discount)
-    from decpomdp.io import read_model
-
     if os.path.exists(text) or (text.endswith(".toi-dpomdp") and os.path.exists(text + ".base")):
-        model = read_model(text, validate=True if validate is None else validate)
+        path, check = Path(text), True if validate is None else validate
     elif text.endswith(_SUFFIXES) or os.sep in text:
         raise ProblemNotFound(f"{text}: no such file")
     else:
         path = bundled_path(text)
         check = (text not in SYNTAX_ONLY) if validate is None else validate
-        model = read_model(path, validate=check)
-    return model.with_discount(discount)
+    from decpomdp.io import read_model  # the readers are only needed for files
+
+    return read_model(path, validate=check).with_discount(discount)

@@ -54,9 +54,7 @@ class GridMap:
         walls, starts, goals = set(), {}, {}
         for r, row in enumerate(rows):
             if len(row) != width:
-                raise ModelError(
-                    f"grid map: row {r} has {len(row)} cells, row 0 has {width}"
-                )
+                raise ModelError(f"grid map: row {r} has {len(row)} cells, row 0 has {width}")
             for c, token in enumerate(row):
                 if token == "#":
                     walls.add((r, c))

@@ -1,0 +1,56 @@
+"""The foundation's CLI: info, mmdp, and clean errors with exit code 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from decpomdp.cli import main
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info_json_keys(capsys):
+    code, out, _ = run_cli(capsys, "info", "paper-grid", "--json")
+    record = json.loads(out)
+    assert code == 0
+    assert record["agents"] == 2 and record["states"] == 81
+    assert record["actions"] == [4, 4] and record["observations"] == [3, 3]
+    assert record["discount"] == 0.95 and record["transition_independent"] is True
+
+
+def test_mmdp_dectiger(capsys):
+    code, out, _ = run_cli(capsys, "mmdp", "dectiger", "--discount", "0.95", "--json")
+    record = json.loads(out)
+    assert code == 0 and record["discount"] == 0.95
+    assert record["value"] == pytest.approx(20 / (1 - 0.95), abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["info", "nope"], "unknown problem 'nope'"),
+        (["mmdp", "dectiger"], "discount in [0, 1)"),
+        (["info", "/no/such/file.dpomdp"], "no such file"),
+    ],
+)
+def test_errors_are_one_line_exit_2(capsys, argv, message):
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err and err.count("\n") == 1
+
+
+def test_console_script_exit_code_on_bad_option():
+    proc = subprocess.run(
+        [sys.executable, "-m", "decpomdp", "mmdp", "dectiger", "--discount", "x"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert "invalid float value" in proc.stderr and "Traceback" not in proc.stderr
