@@ -57,3 +57,32 @@ def test_dectiger_mmdp_value_is_400():
 def test_discount_one_is_refused():
     with pytest.raises(ValueError, match=r"discount in \[0, 1\)"):
         solve_mmdp(dec_tiger())
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 3))
+def test_finite_horizon_equals_brute_force(seed, horizon):
+    from decpomdp.planning import solve_mmdp_finite
+
+    rng = np.random.default_rng(seed)
+    S, A, gamma = 2, 2, 0.9
+    T = rng.random((A, S, S)) + 0.01
+    T /= T.sum(axis=2, keepdims=True)
+    model = DecPOMDP(
+        n_actions=(2, 1),
+        n_observations=(1, 1),
+        T=T,
+        O=np.ones((A, S, 1)),
+        R=rng.normal(size=(A, S)),
+        b0=np.array([0.3, 0.7]),
+        discount=gamma,
+    )
+    best = -np.inf
+    rules = list(itertools.product(range(A), repeat=S))  # a decision rule per step
+    for plan in itertools.product(rules, repeat=horizon):
+        b, total = model.b0.copy(), 0.0
+        for t, rule in enumerate(plan):  # propagate the state distribution exactly
+            total += gamma**t * sum(b[s] * model.R[rule[s], s] for s in range(S))
+            b = sum(b[s] * model.T[rule[s], s] for s in range(S))
+        best = max(best, total)
+    assert solve_mmdp_finite(model, horizon).value == pytest.approx(best, abs=1e-12)

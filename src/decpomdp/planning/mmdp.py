@@ -85,3 +85,45 @@ def solve_mmdp(
         residual=residual,
         value=float(model.b0 @ V),
     )
+
+
+@dataclass(frozen=True)
+class FiniteHorizonMMDP:
+    """Optimal finite-horizon values of the underlying MMDP.
+
+    Attributes
+    ----------
+    Q : (horizon, n_states, n_joint_actions) float64
+        ``Q[t, s, a]``: the optimal value of taking ``a`` in ``s`` with
+        ``horizon - t`` steps to go (step ``t``'s reward undiscounted).
+    policy : (horizon, n_states) int64
+        ``argmax_a Q[t, s, a]``.
+    value : float
+        ``b0 @ max_a Q[0, :, a]``: the optimal ``sum_{t<horizon} gamma^t r_t`` from ``b0``.
+    """
+
+    Q: np.ndarray
+    policy: np.ndarray
+    discount: float
+    value: float
+
+
+def solve_mmdp_finite(
+    model: DecPOMDP | TIDecPOMDP, horizon: int, discount: float | None = None
+) -> FiniteHorizonMMDP:
+    """Backward induction on the MMDP for ``horizon`` steps (the 50-step bound of SPEC 3/6).
+
+    ``V_H = 0``; ``Q_t[s, a] = R[a, s] + gamma * sum_s' T[a, s, s'] V_{t+1}[s']``.
+    Any decentralized policy scores at most ``value`` on the same measure.
+    """
+    gamma = model.discount if discount is None else float(discount)
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    V = np.zeros(model.n_states)
+    Q = np.empty((horizon, model.n_states, model.n_joint_actions))
+    for t in range(horizon - 1, -1, -1):
+        Q[t] = (model.R + gamma * model.expected_next(V)).T
+        V = Q[t].max(axis=1)
+    return FiniteHorizonMMDP(
+        Q=Q, policy=Q.argmax(axis=2), discount=gamma, value=float(model.b0 @ V)
+    )
