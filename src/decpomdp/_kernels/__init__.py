@@ -1,0 +1,1 @@
+"""Numba kernels; each has a plain NumPy reference twin elsewhere in the package, tested equal."""

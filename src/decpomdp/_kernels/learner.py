@@ -1,0 +1,599 @@
+"""Numba kernels of the learner and of policy evaluation (compiled twins).
+
+Twins, tested equal: :mod:`decpomdp.learning.reference` (learning step),
+:mod:`decpomdp.beliefs` (belief tracking), :mod:`decpomdp.evaluation.policies`
+(``evaluate_reference``). The kernels are pure functions of arrays and
+scalars: no objects, no Generators. Randomness comes in as pre-drawn uniforms
+``U[trial, step, :] = (u_1 .. u_n, u_y, u_z)``.
+
+Work is skipped where the belief is zero: every ``b @ M`` runs over the
+support of ``b`` (``supp[:m]``), in state order, exactly as the reference
+engine's :func:`~decpomdp.beliefs.belief_combination` does.
+
+Status array ``status[trial] = (step, agent, code)``; ``step = -1`` while
+healthy; code 1 ``theta`` (scores), 2 ``v`` (TD error), 3 ``w`` (phi . w).
+A trial that fails stops; the caller raises.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["learn_block", "evaluate_block", "CODES"]
+
+#: Status codes of non-finite quantities.
+CODES = {1: "theta", 2: "v", 3: "w"}
+
+_TOL = 1e-9  # == decpomdp.beliefs.REWARD_TOL
+
+
+@njit(cache=True)
+def _sample(p, n, u):
+    """Inverse CDF: first ``i`` with ``u < p[0] + .. + p[i]``, else the last positive entry."""
+    c = 0.0
+    for i in range(n):
+        c += p[i]
+        if u < c:
+            return i
+    for i in range(n - 1, -1, -1):
+        if p[i] > 0.0:
+            return i
+    return n - 1
+
+
+@njit(cache=True)
+def _support(b, supp):
+    m = 0
+    for s in range(b.shape[0]):
+        if b[s] != 0.0:
+            supp[m] = s
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def _combine(b, supp, m, M, out):
+    """``out = b @ M`` over ``b``'s support, in state order."""
+    A = M.shape[1]
+    for a in range(A):
+        out[a] = 0.0
+    for j in range(m):
+        s = supp[j]
+        bs = b[s]
+        for a in range(A):
+            out[a] += bs * M[s, a]
+
+
+@njit(cache=True)
+def _policy(b, supp, m, theta, act_table, agent, n_own, u, p, pi, q, with_q):
+    """Scores ``u``, ``p = softmax(u)``, ``pi_k`` and (``with_q``) subset softmaxes ``q``.
+
+    Returns False if the scores are not finite.
+    """
+    A = theta.shape[1]
+    _combine(b, supp, m, theta, u)
+    top = u[0]
+    for a in range(1, A):
+        if u[a] > top:
+            top = u[a]
+    if not math.isfinite(top):
+        return False
+    Z = 0.0
+    for a in range(A):
+        p[a] = math.exp(u[a] - top)
+        Z += p[a]
+    for c in range(n_own):
+        pi[c] = 0.0
+    for a in range(A):
+        p[a] /= Z
+        pi[act_table[a, agent]] += p[a]
+    if with_q:
+        for c in range(n_own):
+            mc = -np.inf
+            for a in range(A):
+                if act_table[a, agent] == c and u[a] > mc:
+                    mc = u[a]
+            sc = 0.0
+            for a in range(A):
+                if act_table[a, agent] == c:
+                    q[c, a] = math.exp(u[a] - mc)
+                    sc += q[c, a]
+                else:
+                    q[c, a] = 0.0
+            for a in range(A):
+                q[c, a] /= sc
+    return True
+
+
+@njit(cache=True)
+def _estimate(b, supp, m, agent, own, Q, act_table, n_actions, strides, estimate,
+              bQ, sums, cands, cw):
+    """Candidate joint actions and weights of SPEC 5; returns how many."""
+    A = act_table.shape[0]
+    n = act_table.shape[1]
+    if estimate == 2:
+        count = 0
+        for a in range(A):
+            if act_table[a, agent] == own:
+                cands[count] = a
+                count += 1
+        for i in range(count):
+            cw[i] = 1.0 / count
+        return count
+    _combine(b, supp, m, Q, bQ)
+    if estimate == 0:
+        best = -1
+        for a in range(A):
+            if act_table[a, agent] == own and (best < 0 or bQ[a] > bQ[best]):
+                best = a
+        cands[0] = best
+    else:
+        joint = 0
+        for j in range(n):
+            if j == agent:
+                joint += own * strides[j]
+                continue
+            for c in range(n_actions[j]):
+                sums[c] = 0.0
+            for a in range(A):
+                sums[act_table[a, j]] += bQ[a]
+            bestc = 0
+            for c in range(1, n_actions[j]):
+                if sums[c] > sums[bestc]:
+                    bestc = c
+            joint += bestc * strides[j]
+        cands[0] = joint
+    cw[0] = 1.0
+    return 1
+
+
+@njit(cache=True)
+def _likelihood_reward(a, s, y, zk, r, agent, O_k, env_O, reward, obs_table):
+    """``L_a(s, y)`` with reward conditioning (see :mod:`decpomdp.beliefs`)."""
+    if reward.shape[3] == 1:
+        if abs(reward[a, s, y, 0] - r) <= _TOL:
+            return O_k[agent, a, y, zk]
+        return 0.0
+    total = 0.0
+    for z in range(env_O.shape[2]):
+        if obs_table[z, agent] == zk and abs(reward[a, s, y, z] - r) <= _TOL:
+            total += env_O[a, y, z]
+    return total
+
+
+@njit(cache=True)
+def _finish(f, pred, out):
+    """``out = f / Σf``; if ``Σf = 0`` the normalised prediction. Returns True if impossible."""
+    S = f.shape[0]
+    total = 0.0
+    for y in range(S):
+        total += f[y]
+    if total > 0.0:
+        for y in range(S):
+            out[y] = f[y] / total
+        return False
+    total = 0.0
+    for y in range(S):
+        total += pred[y]
+    for y in range(S):
+        out[y] = pred[y] / total
+    return True
+
+
+@njit(cache=True)
+def _update_joint(b, supp, m, cands, cw, nc, agent, zk, r, reward_beliefs,
+                  env_T, env_O, O_k, reward, obs_table, f, pred, acc, out):
+    """Joint tracking (twin of :func:`decpomdp.beliefs.update_joint`). Returns impossible."""
+    S = b.shape[0]
+    for y in range(S):
+        f[y] = 0.0
+        pred[y] = 0.0
+    for i in range(nc):
+        a = cands[i]
+        wa = cw[i]
+        if reward_beliefs:
+            for j in range(m):
+                s = supp[j]
+                for y in range(S):
+                    t = env_T[a, s, y]
+                    if t != 0.0:
+                        pj = b[s] * t
+                        pred[y] += wa * pj
+                        f[y] += wa * pj * _likelihood_reward(
+                            a, s, y, zk, r, agent, O_k, env_O, reward, obs_table)
+        else:
+            for y in range(S):
+                acc[y] = 0.0
+            for j in range(m):  # predict: Σ_s b[s] T[a, s, y]
+                s = supp[j]
+                bs = b[s]
+                for y in range(S):
+                    acc[y] += bs * env_T[a, s, y]
+            for y in range(S):  # correct with O_k[a, y, z^k]
+                pred[y] += wa * acc[y]
+                f[y] += wa * acc[y] * O_k[agent, a, y, zk]
+    return _finish(f, pred, out)
+
+
+@njit(cache=True)
+def _product(marg, state_table, n, out):
+    S = state_table.shape[0]
+    for y in range(S):
+        v = 1.0
+        for j in range(n):
+            v *= marg[j, state_table[y, j]]
+        out[y] = v
+
+
+@njit(cache=True)
+def _update_independent(marg, cands, cw, nc, agent, zk, n_local, local_T, state_table,
+                        act_table, exc_states, exc_T, O_k, local, f, pred, p1, out_marg, out_b):
+    """Independent tracking without reward conditioning (twin of ``update_independent``)."""
+    S = state_table.shape[0]
+    n = state_table.shape[1]
+    for y in range(S):
+        f[y] = 0.0
+        pred[y] = 0.0
+    for i in range(nc):
+        a = cands[i]
+        wa = cw[i]
+        # local predicts b^j @ P^j[a^j]
+        for j in range(n):
+            c = act_table[a, j]
+            X = n_local[j]
+            for y in range(X):
+                acc = 0.0
+                for x in range(X):
+                    acc += marg[j, x] * local_T[j, c, x, y]
+                local[j, y] = acc
+        _product(local, state_table, n, p1)
+        for e in range(exc_states.shape[0]):
+            xe = exc_states[e]
+            mass = 1.0
+            for j in range(n):
+                mass *= marg[j, state_table[xe, j]]
+            if mass > 0.0:
+                for y in range(S):
+                    row = 1.0
+                    for j in range(n):
+                        row *= local_T[j, act_table[a, j], state_table[xe, j], state_table[y, j]]
+                    p1[y] -= mass * row
+                for y in range(S):
+                    p1[y] += mass * exc_T[e, a, y]
+        for y in range(S):
+            if p1[y] < 0.0:
+                p1[y] = 0.0
+            pred[y] += wa * p1[y]
+            f[y] += wa * p1[y] * O_k[agent, a, y, zk]
+    impossible = _finish(f, pred, p1)
+    for j in range(n):
+        for x in range(out_marg.shape[1]):
+            out_marg[j, x] = 0.0
+    for y in range(S):
+        for j in range(n):
+            out_marg[j, state_table[y, j]] += p1[y]
+    _product(out_marg, state_table, n, out_b)
+    return impossible
+
+
+@njit(cache=True)
+def _track(k, bk, margk, supp_k, m_k, own, zk, r, independent, reward_beliefs, estimate,
+           act_table, n_actions, strides, Q, env_T, env_O, O_k, reward, obs_table,
+           n_local, local_T, state_table, exc_states, exc_T,
+           bQ, sums, cands, cw, local, f, pred, acc, bj, out_marg, out_b):
+    """Estimate the others' actions, then update (SPEC 5). Returns True if impossible."""
+    nc = _estimate(bk, supp_k, m_k, k, own, Q, act_table, n_actions, strides, estimate,
+                   bQ, sums, cands, cw)
+    if not independent:
+        return _update_joint(bk, supp_k, m_k, cands, cw, nc, k, zk, r, reward_beliefs,
+                             env_T, env_O, O_k, reward, obs_table, f, pred, acc, out_b)
+    if not reward_beliefs:
+        return _update_independent(margk, cands, cw, nc, k, zk, n_local, local_T, state_table,
+                                   act_table, exc_states, exc_T, O_k, local, f, pred, acc,
+                                   out_marg, out_b)
+    imp = _update_joint(bk, supp_k, m_k, cands, cw, nc, k, zk, r, True,
+                        env_T, env_O, O_k, reward, obs_table, f, pred, acc, bj)
+    n = state_table.shape[1]
+    for j in range(n):
+        for x in range(out_marg.shape[1]):
+            out_marg[j, x] = 0.0
+    for y in range(bj.shape[0]):
+        for j in range(n):
+            out_marg[j, state_table[y, j]] += bj[y]
+    _product(out_marg, state_table, n, out_b)
+    return imp
+
+
+@njit(cache=True)
+def _environment(a, s, u_y, u_z, env_T, env_O, reward):
+    S = env_T.shape[2]
+    y = _sample(env_T[a, s], S, u_y)
+    z = _sample(env_O[a, y], env_O.shape[2], u_z)
+    r = reward[a, s, y, z if reward.shape[3] > 1 else 0]
+    return y, z, r
+
+
+@njit(parallel=True, cache=True)
+def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, impossible,
+                rewards, status,
+                act_table, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
+                n_local, local_T, state_table, exc_states, exc_T,
+                gamma, independent, estimate, reward_beliefs, actor, step_rule, decaying,
+                const_feature, beta0, alpha_win, alpha_lose, schedule_scale, schedule_power):
+    """Run steps ``t0 .. t0 + B - 1`` of every trial (twin of ``reference.learning_step``).
+
+    Parameters
+    ----------
+    U : (K, B, n + 2) uniforms. state : (K,) int64 environment states.
+    theta, theta_bar, w : (K, n, S, A); v : (K, n, F); b : (K, n, S);
+    marg : (K, n, n, Xmax); wins, losses, impossible : (K, n) int64;
+    rewards : (K, B) float64 out; status : (K, 3) int64 in/out.
+    The rest: :class:`~decpomdp.learning.arrays.LearnerArrays` fields and config scalars.
+    """
+    K, B = U.shape[0], U.shape[1]
+    n = act_table.shape[1]
+    A = act_table.shape[0]
+    S = Q.shape[0]
+    nmax = 0
+    for k in range(n):
+        nmax = max(nmax, n_actions[k])
+    X = marg.shape[3]
+    for i in prange(K):
+        if status[i, 0] >= 0:
+            continue
+        supp = np.empty((n, S), dtype=np.int64)
+        msupp = np.empty(n, dtype=np.int64)
+        supp2 = np.empty(S, dtype=np.int64)
+        u = np.empty(A)
+        p = np.empty((n, A))
+        pi = np.empty((n, nmax))
+        q = np.empty((n, nmax, A))
+        pbar = np.empty(A)
+        pibar = np.empty(nmax)
+        qdummy = np.empty((1, 1))
+        bQ = np.empty(A)
+        sums = np.empty(nmax)
+        cands = np.empty(A, dtype=np.int64)
+        cw = np.empty(A)
+        f = np.empty(S)
+        pred = np.empty(S)
+        acc = np.empty(S)
+        bj = np.empty(S)
+        bnew = np.empty(S)
+        local = np.empty((n, X))
+        margnew = np.empty((n, X))
+        d = np.empty(A)
+        bw = np.empty(A)
+        A_hat = np.empty(nmax)
+        acts = np.empty(n, dtype=np.int64)
+        for k in range(n):
+            msupp[k] = _support(b[i, k], supp[k])
+        failed = False
+        for t in range(B):
+            tg = t0 + t
+            g = 1.0
+            if decaying:
+                g = (1.0 + tg / schedule_scale) ** (-schedule_power)
+            beta = beta0 * g
+            # 1. policy (eq. 6) and each agent's action
+            for k in range(n):
+                if not _policy(b[i, k], supp[k], msupp[k], theta[i, k], act_table, k,
+                               n_actions[k], u, p[k], pi[k], q[k], True):
+                    status[i, 0], status[i, 1], status[i, 2] = tg, k, 1
+                    failed = True
+                    break
+                acts[k] = _sample(pi[k], n_actions[k], U[i, t, k])
+            if failed:
+                break
+            a = 0
+            for k in range(n):
+                a += acts[k] * strides[k]
+            # 2. environment
+            s = state[i]
+            y, z, r = _environment(a, s, U[i, t, n], U[i, t, n + 1], env_T, env_O, reward)
+            rewards[i, t] = r
+            for k in range(n):
+                bk = b[i, k]
+                vk = v[i, k]
+                wk = w[i, k]
+                thk = theta[i, k]
+                tbk = theta_bar[i, k]
+                c = acts[k]
+                # 3. belief update (SPEC 5)
+                imp = _track(k, bk, marg[i, k], supp[k], msupp[k], c, obs_table[z, k], r,
+                             independent, reward_beliefs, estimate, act_table, n_actions,
+                             strides, Q, env_T, env_O, O_k, reward, obs_table, n_local,
+                             local_T, state_table, exc_states, exc_T, bQ, sums, cands, cw,
+                             local, f, pred, acc, bj, margnew, bnew)
+                if imp:
+                    impossible[i, k] += 1
+                m2 = _support(bnew, supp2)
+                # 5. critic: delta = r + gamma xi(b').v - xi(b).v
+                xv = 0.0
+                for j in range(msupp[k]):
+                    xv += bk[supp[k, j]] * vk[supp[k, j]]
+                xv2 = 0.0
+                for j in range(m2):
+                    xv2 += bnew[supp2[j]] * vk[supp2[j]]
+                if const_feature:
+                    xv += vk[S]
+                    xv2 += vk[S]
+                delta = r + gamma * xv2 - xv
+                if not math.isfinite(delta):
+                    status[i, 0], status[i, 1], status[i, 2] = tg, k, 2
+                    failed = True
+                    break
+                # 4. compatible features phi = outer(b, q - p): only d = q - p is stored
+                for aa in range(A):
+                    d[aa] = q[k, c, aa] - p[k, aa]
+                phiw = 0.0
+                for j in range(msupp[k]):
+                    sj = supp[k, j]
+                    row = 0.0
+                    for aa in range(A):
+                        row += d[aa] * wk[sj, aa]
+                    phiw += bk[sj] * row
+                if not math.isfinite(phiw):
+                    status[i, 0], status[i, 1], status[i, 2] = tg, k, 3
+                    failed = True
+                    break
+                bd = beta * delta
+                for j in range(msupp[k]):
+                    vk[supp[k, j]] += bd * bk[supp[k, j]]
+                if const_feature:
+                    vk[S] += bd
+                coef = beta * (delta - phiw)
+                for j in range(msupp[k]):
+                    sj = supp[k, j]
+                    bs = bk[sj]
+                    for aa in range(A):
+                        wk[sj, aa] += coef * (bs * d[aa])
+                # 6. WoLF: A_hat(b, c) = phi_c . w, compare pi and pi_bar
+                _combine(bk, supp[k], msupp[k], wk, bw)
+                for cc in range(n_actions[k]):
+                    tot = 0.0
+                    for aa in range(A):
+                        tot += (q[k, cc, aa] - p[k, aa]) * bw[aa]
+                    A_hat[cc] = tot
+                _policy(bk, supp[k], msupp[k], tbk, act_table, k, n_actions[k], u, pbar,
+                        pibar, qdummy, False)
+                D = 0.0
+                for cc in range(n_actions[k]):
+                    D += (pi[k, cc] - pibar[cc]) * A_hat[cc]
+                win = D > 0.0
+                if win:
+                    wins[i, k] += 1
+                else:
+                    losses[i, k] += 1
+                if step_rule == 0:
+                    alpha = alpha_win if win else alpha_lose
+                elif step_rule == 1:
+                    alpha = alpha_win
+                else:
+                    alpha = alpha_lose
+                alpha *= g
+                # 7. actor
+                if actor == 0:
+                    for ss in range(S):
+                        for aa in range(A):
+                            thk[ss, aa] += alpha * wk[ss, aa]
+                else:
+                    ad = alpha * delta
+                    for j in range(msupp[k]):
+                        sj = supp[k, j]
+                        bs = bk[sj]
+                        for aa in range(A):
+                            thk[sj, aa] += ad * (bs * d[aa])
+                den = tg + 1.0
+                for ss in range(S):
+                    for aa in range(A):
+                        tbk[ss, aa] += (thk[ss, aa] - tbk[ss, aa]) / den
+                # b_{t+1} becomes the agent's belief
+                for ss in range(S):
+                    bk[ss] = bnew[ss]
+                if independent:
+                    for j in range(n):
+                        for x in range(X):
+                            marg[i, k, j, x] = margnew[j, x]
+                msupp[k] = m2
+                for j in range(m2):
+                    supp[k, j] = supp2[j]
+            if failed:
+                break
+            state[i] = y
+
+
+@njit(parallel=True, cache=True)
+def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
+                   act_table, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
+                   n_local, local_T, state_table, exc_states, exc_T,
+                   independent, estimate, reward_beliefs):
+    """Test runs of frozen policies (SPEC 6); twin of ``evaluation.policies.evaluate_reference``.
+
+    Parameters
+    ----------
+    U : (K, E, 1 + steps * (n + 2)) uniforms: the start state, then one row per step.
+    theta : (K, n, S, A). b_start : (S,), marg_start : (n, Xmax): the restarted beliefs.
+    scores : (K, E) out: ``Σ_t gamma^t r_t``.
+    """
+    K, E = U.shape[0], U.shape[1]
+    n = act_table.shape[1]
+    A = act_table.shape[0]
+    S = Q.shape[0]
+    m_draw = n + 2
+    steps = (U.shape[2] - 1) // m_draw
+    nmax = 0
+    for k in range(n):
+        nmax = max(nmax, n_actions[k])
+    X = marg_start.shape[1]
+    for job in prange(K * E):
+        i = job // E
+        e = job - i * E
+        b = np.empty((n, S))
+        marg = np.empty((n, n, X))
+        supp = np.empty((n, S), dtype=np.int64)
+        msupp = np.empty(n, dtype=np.int64)
+        u = np.empty(A)
+        p = np.empty(A)
+        pi = np.empty(nmax)
+        qdummy = np.empty((1, 1))
+        bQ = np.empty(A)
+        sums = np.empty(nmax)
+        cands = np.empty(A, dtype=np.int64)
+        cw = np.empty(A)
+        f = np.empty(S)
+        pred = np.empty(S)
+        acc = np.empty(S)
+        bj = np.empty(S)
+        bnew = np.empty(S)
+        local = np.empty((n, X))
+        margnew = np.empty((n, X))
+        acts = np.empty(n, dtype=np.int64)
+        for k in range(n):
+            for ss in range(S):
+                b[k, ss] = b_start[ss]
+            for j in range(n):
+                for x in range(X):
+                    marg[k, j, x] = marg_start[j, x]
+            msupp[k] = _support(b[k], supp[k])
+        s = _sample(b0, S, U[i, e, 0])
+        score = 0.0
+        disc = 1.0
+        for t in range(steps):
+            base = 1 + t * m_draw
+            for k in range(n):
+                _policy(b[k], supp[k], msupp[k], theta[i, k], act_table, k, n_actions[k],
+                        u, p, pi, qdummy, False)
+                if greedy:
+                    best = 0
+                    for c in range(1, n_actions[k]):
+                        if pi[c] > pi[best]:
+                            best = c
+                    acts[k] = best
+                else:
+                    acts[k] = _sample(pi, n_actions[k], U[i, e, base + k])
+            a = 0
+            for k in range(n):
+                a += acts[k] * strides[k]
+            y, z, r = _environment(a, s, U[i, e, base + n], U[i, e, base + n + 1],
+                                   env_T, env_O, reward)
+            score += disc * r
+            disc *= gamma
+            for k in range(n):
+                _track(k, b[k], marg[k], supp[k], msupp[k], acts[k], obs_table[z, k], r,
+                       independent, reward_beliefs, estimate, act_table, n_actions, strides, Q,
+                       env_T, env_O, O_k, reward, obs_table, n_local, local_T, state_table,
+                       exc_states, exc_T, bQ, sums, cands, cw, local, f, pred, acc, bj,
+                       margnew, bnew)
+                for ss in range(S):
+                    b[k, ss] = bnew[ss]
+                if independent:
+                    for j in range(n):
+                        for x in range(X):
+                            marg[k, j, x] = margnew[j, x]
+                msupp[k] = _support(b[k], supp[k])
+            s = y
+        scores[i, e] = score

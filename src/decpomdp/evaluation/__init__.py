@@ -1,0 +1,5 @@
+"""Evaluation of learned policies (SPEC 6); the paper's Table 1 protocol lives in ``protocol``."""
+
+from decpomdp.evaluation.policies import evaluate, evaluate_reference
+
+__all__ = ["evaluate", "evaluate_reference"]

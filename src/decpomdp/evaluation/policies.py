@@ -1,0 +1,136 @@
+"""Evaluation of learned policies (SPEC 6): test runs from ``b0`` with frozen parameters.
+
+A test run restarts every agent's belief at ``b0`` (still updated, with the
+learner's tracker settings), draws the start state from ``b0``, and lets each
+agent act from its frozen ``theta`` (not ``theta_bar``): sampled from
+``pi_k(b, .)``, or its ``argmax`` with ``greedy``. The score is the discounted
+sum ``Σ_{t < test_steps} gamma^t r_t`` with the config's ``gamma``.
+
+Randomness: the testing stream of trial ``i`` (child 1 of its seed, see
+:mod:`decpomdp.learning.learner`) gives, per episode in order, one uniform for
+the start state and then ``n + 2`` per step (the agents' actions, the next
+state, the joint observation), as in learning. Greedy runs draw the same
+uniforms and ignore the action ones.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from decpomdp.errors import ConfigError
+from decpomdp.learning import reference
+from decpomdp.learning.arrays import LearnerArrays, prepare
+from decpomdp.learning.learner import ENGINES, model_args, trial_streams
+from decpomdp.learning.result import LearnResult
+from decpomdp.models import DecPOMDP, TIDecPOMDP
+
+__all__ = ["evaluate", "evaluate_reference", "test_draws"]
+
+_CHUNK_DRAWS = 2**22
+
+
+def test_draws(test_steps: int, n_agents: int) -> int:
+    """Uniforms per test run: the start state, then ``n + 2`` per step."""
+    return 1 + test_steps * (n_agents + 2)
+
+
+def evaluate_reference(
+    arr: LearnerArrays, theta: np.ndarray, U: np.ndarray, greedy: bool
+) -> np.ndarray:
+    """Scores of test runs in plain NumPy (twin of ``_kernels.learner.evaluate_block``).
+
+    Parameters
+    ----------
+    theta : (K, n, S, A) frozen parameters. U : (K, E, test_draws) uniforms.
+
+    Returns
+    -------
+    scores : (K, E) ``Σ_t gamma^t r_t``.
+    """
+    K, E = U.shape[0], U.shape[1]
+    n, m = arr.n_agents, arr.draws_per_step
+    steps = (U.shape[2] - 1) // m
+    scores = np.zeros((K, E))
+    for i in range(K):
+        for e in range(E):
+            agents = []
+            for k in range(n):
+                b, marg = reference.start_belief(arr)
+                agents.append(reference.AgentState(theta[i, k], theta[i, k], None, None, b, marg))
+            s = reference.sample_index(arr.b0, U[i, e, 0])
+            score, disc = 0.0, 1.0
+            for t in range(steps):
+                row = U[i, e, 1 + t * m : 1 + (t + 1) * m]
+                acts = np.empty(n, dtype=np.int64)
+                for k, st in enumerate(agents):
+                    pi = reference.policy(arr, k, st.b, st.theta).pi
+                    acts[k] = int(np.argmax(pi)) if greedy else reference.sample_index(pi, row[k])
+                y, z, r = reference.environment_step(arr, s, int(acts @ arr.strides),
+                                                     row[n], row[n + 1])
+                score += disc * r
+                disc *= arr.gamma
+                for k, st in enumerate(agents):
+                    st.b, st.marginals, _ = reference.track(
+                        arr, k, st, int(acts[k]), int(arr.obs_table[z, k]), r
+                    )
+                s = y
+            scores[i, e] = score
+    return scores
+
+
+def evaluate(
+    model: DecPOMDP | TIDecPOMDP,
+    result: LearnResult,
+    *,
+    test_steps: int = 50,
+    episodes: int = 1,
+    greedy: bool = False,
+    seed: int | None = None,
+    engine: Literal["compiled", "reference"] = "compiled",
+) -> np.ndarray:
+    """Discounted score of test runs of every trial's learned policies (SPEC 6).
+
+    Parameters
+    ----------
+    model : the model the policies were learned on (checked by content hash).
+    result : from :func:`~decpomdp.learning.learn` or :meth:`LearnResult.load`.
+    test_steps : steps per test run; episodes : test runs per trial.
+    greedy : act by ``argmax_c pi_k(b, c)`` instead of sampling.
+    seed : ``None`` uses each trial's own testing stream; an integer ``s`` uses the
+        testing streams that ``learn(..., seed=s)`` would give the same trials.
+    engine : ``"compiled"`` or ``"reference"`` (equal to 1e-9).
+
+    Returns
+    -------
+    scores : (trials, episodes) float64, ``Σ_{t < test_steps} gamma^t r_t``.
+    """
+    result.check_model(model)
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    for name, value, low in (("test_steps", test_steps, 0), ("episodes", episodes, 1)):
+        if not isinstance(value, (int, np.integer)) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    arr = prepare(model, result.config)
+    K = result.trials
+    gens = trial_streams(result.seed if seed is None else int(seed), K, result.first_trial, 1)
+    draws = test_draws(test_steps, arr.n_agents)
+    scores = np.empty((K, episodes))
+    chunk = max(1, _CHUNK_DRAWS // (episodes * draws))
+    b_start, marg_start = reference.start_belief(arr)
+    if marg_start is None:
+        marg_start = np.zeros((arr.n_agents, 1))
+    for lo in range(0, K, chunk):
+        hi = min(K, lo + chunk)
+        U = np.stack([g.random((episodes, draws)) for g in gens[lo:hi]])
+        theta = np.ascontiguousarray(result.theta[lo:hi])
+        if engine == "reference":
+            scores[lo:hi] = evaluate_reference(arr, theta, U, greedy)
+        else:
+            from decpomdp._kernels.learner import evaluate_block
+
+            evaluate_block(U, theta, b_start, marg_start, arr.b0, bool(greedy), arr.gamma,
+                           scores[lo:hi], *model_args(arr), arr.independent, arr.estimate,
+                           arr.reward_beliefs)
+    return scores

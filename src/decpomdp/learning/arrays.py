@@ -1,0 +1,225 @@
+"""The arrays both engines read: a model and a config turned into plain NumPy (SPEC 4-5).
+
+Everything here is computed once per :func:`~decpomdp.learning.learn` call
+(``Q*`` included) and handed unchanged to the reference engine and the Numba
+kernels, so the two engines cannot disagree about the model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from decpomdp.errors import ConfigError
+from decpomdp.learning.config import LearnerConfig
+from decpomdp.models import DecPOMDP, TIDecPOMDP
+from decpomdp.models.joint import component_table, joint_index
+from decpomdp.planning.mmdp import solve_mmdp
+
+__all__ = ["LearnerArrays", "prepare", "resolve_discount"]
+
+_ESTIMATES = {"optimistic": 0, "paper-literal": 1, "uniform": 2}
+_ACTORS = {"natural": 0, "vanilla": 1}
+_RULES = {"wolf": 0, "win": 1, "lose": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class LearnerArrays:
+    """A model and a config as arrays (``n`` agents, ``S`` joint states, ``A`` joint actions).
+
+    Attributes
+    ----------
+    n_actions, n_observations : (n,) int64
+    strides : (n,) int64
+        ``joint_index(a^1..a^n) = strides @ (a^1..a^n)`` (from :mod:`decpomdp.models.joint`).
+    act_table : (A, n) int64
+        Components of every joint action.
+    obs_table : (Z, n) int64
+        Components of every joint observation.
+    gamma : float
+        The discount the learner uses.
+    Q : (S, A) float64
+        ``Q*`` of the underlying MMDP at ``gamma``.
+    theta0 : (S, A) float64
+        Initial ``theta``: ``Q*/tau`` (optimistic) or zeros.
+    b0 : (S,) float64
+    env_T : (A, S, S) float64
+        Flat transition model (the environment and joint tracking).
+    env_O : (A, S, Z) float64
+        Flat joint observation model.
+    reward : (A, S, S, Zr) float64
+        Realized reward of ``(a, s, y, z)``; ``Zr = 1`` (index 0) when it does not
+        depend on the observation.
+    O_k : (n, A, S, Zmax) float64
+        Agent ``k``'s marginal of the joint observation model, zero padded.
+    independent : bool
+        Independent ("vector of beliefs") tracking, else joint tracking.
+    n_local : (n,) int64, local_T : (n, Amax, Xmax, Xmax) float64
+        Local models (independent tracking; zero padded).
+    state_table : (S, n) int64
+        Components of every joint state (independent tracking).
+    b0_marginals : (n, Xmax) float64
+    exc_states : (E,) int64, exc_T : (E, A, S) float64
+        Transition rows that replace the product (the grid's reset).
+    estimate, actor, step_rule : int
+        Codes of ``action_estimate`` (optimistic 0, paper-literal 1, uniform 2),
+        ``actor`` (natural 0, vanilla 1), ``step_rule`` (wolf 0, win 1, lose 2).
+    reward_beliefs, decaying, const_feature : bool
+    beta, alpha_win, alpha_lose, schedule_scale, schedule_power : float
+    n_features : int
+        ``F = S`` or ``S + 1`` (value features).
+    """
+
+    n_actions: np.ndarray
+    n_observations: np.ndarray
+    strides: np.ndarray
+    act_table: np.ndarray
+    obs_table: np.ndarray
+    gamma: float
+    Q: np.ndarray
+    theta0: np.ndarray
+    b0: np.ndarray
+    env_T: np.ndarray
+    env_O: np.ndarray
+    reward: np.ndarray
+    O_k: np.ndarray
+    independent: bool
+    n_local: np.ndarray
+    local_T: np.ndarray
+    state_table: np.ndarray
+    b0_marginals: np.ndarray
+    exc_states: np.ndarray
+    exc_T: np.ndarray
+    estimate: int
+    actor: int
+    step_rule: int
+    reward_beliefs: bool
+    decaying: bool
+    const_feature: bool
+    beta: float
+    alpha_win: float
+    alpha_lose: float
+    schedule_scale: float
+    schedule_power: float
+    n_features: int
+
+    @property
+    def n_agents(self) -> int:
+        return int(len(self.n_actions))
+
+    @property
+    def n_states(self) -> int:
+        return int(self.Q.shape[0])
+
+    @property
+    def n_joint_actions(self) -> int:
+        return int(self.Q.shape[1])
+
+    @property
+    def draws_per_step(self) -> int:
+        """Uniforms per step: one per agent (its action), one for ``s'``, one for ``z``."""
+        return self.n_agents + 2
+
+
+def resolve_discount(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> float:
+    """``config.discount``, else the model's; must be below 1 (``Q*`` needs it)."""
+    gamma = model.discount if config.discount is None else float(config.discount)
+    if not 0.0 <= gamma < 1.0:
+        raise ConfigError(
+            f"discount: the learner needs a discount in [0, 1) for Q*, the model {model.name!r} "
+            f"has {model.discount}; pass LearnerConfig(discount=0.95) or --discount 0.95"
+        )
+    return gamma
+
+
+def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArrays:
+    """Precompute everything the engines need from ``model`` and ``config``."""
+    gamma = resolve_discount(model, config)
+    ti = bool(model.is_transition_independent)
+    if config.tracking == "independent" and not ti:
+        raise ConfigError(
+            f"tracking: 'independent' needs a transition-independent model; {model.name!r} is flat"
+        )
+    independent = config.tracking == "independent" or (config.tracking == "auto" and ti)
+    flat = model.flatten()
+    n = model.n_agents
+    n_actions = np.asarray(model.n_actions, dtype=np.int64)
+    n_obs = np.asarray(model.n_observations, dtype=np.int64)
+    A, S = flat.n_joint_actions, flat.n_states
+    strides = np.array(
+        [joint_index(np.eye(n, dtype=np.int64)[k], n_actions) for k in range(n)], dtype=np.int64
+    )
+    act_table = component_table(n_actions)
+    obs_table = component_table(n_obs)
+
+    Q = np.ascontiguousarray(solve_mmdp(model, discount=gamma).Q)
+    theta0 = Q / config.tau if config.init == "optimistic" else np.zeros_like(Q)
+
+    if flat.R_obs is not None:
+        reward = np.ascontiguousarray(flat.R_obs, dtype=np.float64)
+    else:
+        reward = np.ascontiguousarray(flat.realized_reward(), dtype=np.float64)[..., None]
+
+    zmax = int(n_obs.max())
+    O_k = np.zeros((n, A, S, zmax))
+    for k in range(n):
+        for z in range(flat.n_joint_observations):
+            O_k[k, :, :, obs_table[z, k]] += flat.O[:, :, z]
+
+    if ti:
+        n_local = np.asarray(model.n_local_states, dtype=np.int64)
+        xmax, amax = int(n_local.max()), int(n_actions.max())
+        local_T = np.zeros((n, amax, xmax, xmax))
+        for k, P in enumerate(model.local_T):
+            local_T[k, : P.shape[0], : P.shape[1], : P.shape[2]] = P
+        state_table = component_table(n_local)
+        marg = np.zeros((n, xmax))
+        b0_joint = model.b0.reshape(tuple(n_local))
+        for k in range(n):
+            axes = tuple(j for j in range(n) if j != k)
+            marg[k, : n_local[k]] = b0_joint.sum(axis=axes)
+        exc_states = np.asarray(model.exception_states, dtype=np.int64)
+        exc_T = np.ascontiguousarray(model.exception_T, dtype=np.float64)
+    else:
+        n_local = np.array([S], dtype=np.int64)
+        local_T = np.zeros((1, 1, 1, 1))
+        state_table = np.zeros((S, 1), dtype=np.int64)
+        marg = np.zeros((1, 1))
+        exc_states = np.zeros(0, dtype=np.int64)
+        exc_T = np.zeros((0, A, S))
+
+    return LearnerArrays(
+        n_actions=n_actions,
+        n_observations=n_obs,
+        strides=strides,
+        act_table=act_table,
+        obs_table=obs_table,
+        gamma=gamma,
+        Q=Q,
+        theta0=np.ascontiguousarray(theta0),
+        b0=np.ascontiguousarray(flat.b0, dtype=np.float64),
+        env_T=np.ascontiguousarray(flat.T, dtype=np.float64),
+        env_O=np.ascontiguousarray(flat.O, dtype=np.float64),
+        reward=reward,
+        O_k=O_k,
+        independent=independent,
+        n_local=n_local,
+        local_T=local_T,
+        state_table=state_table,
+        b0_marginals=marg,
+        exc_states=exc_states,
+        exc_T=exc_T,
+        estimate=_ESTIMATES[config.action_estimate],
+        actor=_ACTORS[config.actor],
+        step_rule=_RULES[config.step_rule],
+        reward_beliefs=bool(config.reward_beliefs),
+        decaying=config.schedule == "decaying",
+        const_feature=config.value_features == "belief+const",
+        beta=float(config.beta),
+        alpha_win=float(config.alpha_win),
+        alpha_lose=float(config.alpha_lose),
+        schedule_scale=float(config.schedule_scale),
+        schedule_power=float(config.schedule_power),
+        n_features=S + (1 if config.value_features == "belief+const" else 0),
+    )

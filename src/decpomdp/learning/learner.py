@@ -1,0 +1,233 @@
+"""The natural actor-critic of Melo (ECAI 2008) for Dec-POMDPs: :func:`learn`.
+
+F. S. Melo, "Exploiting locality of interactions using a policy-gradient
+approach in multiagent learning", ECAI 2008, section 3; made precise by SPEC
+4-5. Each agent ``k`` keeps a belief ``b`` over the joint state, policy
+parameters ``theta`` (``|S| x |A|``, joint actions), their average ``theta_bar``
+and critic weights ``v``, ``w``. At every step ``t``:
+
+1. ``u = b @ theta``, ``p = softmax(u)``, ``pi_k(b, c) = Σ_{a : a_k = c} p[a]``; sample ``a^k_t``
+                                                                              (eq. 6)
+2. the environment returns the shared realized reward ``r_t`` and ``z^k_{t+1}``
+3. ``b' ∝ O_k[a_hat, y, z^k] Σ_s b[s] T[a_hat, s, y]``                         (3.2, SPEC 5)
+4. ``phi = outer(b, q - p)``, ``q`` = softmax of ``u`` over ``{a : a_k = a^k_t}``  (eq. 7)
+5. ``delta = r_t + gamma xi(b').v - xi(b).v``; ``v += beta delta xi(b)``;
+   ``w += beta (delta - phi.w) phi``                                         (3.4)
+6. ``A_hat(b, c) = phi_c . w``; winning iff ``Σ_c pi(b,c) A_hat > Σ_c pi_bar(b,c) A_hat``;
+   ``alpha = alpha_win`` if winning else ``alpha_lose``                        (3.3)
+7. ``theta += alpha w`` (natural gradient); ``theta_bar += (theta - theta_bar)/(t + 1)``
+
+with ``theta = theta_bar = Q*/tau``, ``v = w = 0``, ``b = b0`` at the start (3.2).
+
+Randomness: trial ``i`` has ``SeedSequence(seed, spawn_key=(i,))``
+(:func:`~decpomdp._rng.spawn_seeds`); its child 0 is the learning stream and
+child 1 the testing stream (:mod:`decpomdp.evaluation`). The learning stream
+gives first one uniform (the start state, drawn from ``b0``), then ``n + 2``
+uniforms per step: one per agent (its action, in agent order), one for the
+next state and one for the joint observation. Both engines read the same
+uniforms, drawn in blocks of steps so memory stays small; block boundaries do
+not change the stream.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+import numpy as np
+
+from decpomdp import __version__
+from decpomdp._rng import resolve_rng, spawn_seeds
+from decpomdp.errors import ConfigError
+from decpomdp.learning import reference
+from decpomdp.learning.arrays import LearnerArrays, prepare
+from decpomdp.learning.config import LearnerConfig
+from decpomdp.learning.result import LearnResult, NonFiniteError
+from decpomdp.models import DecPOMDP, TIDecPOMDP
+
+__all__ = ["learn", "trial_streams", "block_steps", "model_args", "ENGINES"]
+
+ENGINES = ("compiled", "reference")
+#: Uniforms drawn per block (all trials together), about 16 MB.
+_BLOCK_DRAWS = 2**21
+
+
+def trial_streams(
+    seed: int, trials: int, first_trial: int = 0, child: int = 0
+) -> list[np.random.Generator]:
+    """Generators of trials ``first_trial ..``: ``child`` 0 learns, ``child`` 1 tests."""
+    out = []
+    for ss in spawn_seeds(seed, trials, start=first_trial):
+        sub = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, child))
+        out.append(resolve_rng(sub))
+    return out
+
+
+def block_steps(trials: int, draws_per_step: int, cap: int = 1000) -> int:
+    """Steps per block so that one block of uniforms for all trials stays near 16 MB."""
+    return int(max(1, min(cap, _BLOCK_DRAWS // max(1, trials * draws_per_step))))
+
+
+def model_args(arr: LearnerArrays) -> tuple:
+    """The model arrays in the order the kernels take them."""
+    return (
+        arr.act_table, arr.obs_table, arr.n_actions, arr.strides, arr.Q, arr.env_T,
+        arr.env_O, arr.reward, arr.O_k, arr.n_local, arr.local_T, arr.state_table,
+        arr.exc_states, arr.exc_T,
+    )
+
+
+def _check_arguments(steps: int, trials: int, seed: int, first_trial: int, engine: str) -> None:
+    for name, value, low in (("steps", steps, 0), ("trials", trials, 1), ("seed", seed, 0),
+                             ("first_trial", first_trial, 0)):
+        if not isinstance(value, (int, np.integer)) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+
+
+def _check_finite(first_trial: int, step: int, **arrays: np.ndarray) -> None:
+    """Raise :class:`NonFiniteError` for the first trial with a non-finite entry (end of block)."""
+    for name, array in arrays.items():
+        bad = ~np.isfinite(array.reshape(array.shape[0], array.shape[1], -1)).all(axis=2)
+        if bad.any():
+            i, k = np.argwhere(bad)[0]
+            raise NonFiniteError(name, step, int(k), first_trial + int(i), end_of_block=True)
+
+
+def learn(
+    model: DecPOMDP | TIDecPOMDP,
+    config: LearnerConfig | None = None,
+    *,
+    steps: int = 10_000,
+    trials: int = 1,
+    seed: int = 0,
+    first_trial: int = 0,
+    engine: Literal["compiled", "reference"] = "compiled",
+    record_rewards: bool = False,
+    progress: bool = False,
+) -> LearnResult:
+    """Learn ``trials`` independent trials of ``steps`` steps each (SPEC 4-5).
+
+    Parameters
+    ----------
+    model : a flat or transition-independent Dec-POMDP.
+    config : the options (default ``LearnerConfig()``).
+    steps : learning steps per trial (0 gives the initial parameters).
+    trials, seed, first_trial : trials ``first_trial .. first_trial + trials - 1`` of ``seed``;
+        trial ``i`` gives the same result alone, in a batch or on any number of threads.
+    engine : ``"compiled"`` (Numba, parallel over trials) or ``"reference"`` (NumPy).
+    record_rewards : keep the shared reward of every step, ``rewards (trials, steps)`` float32.
+    progress : show a progress bar over blocks of steps.
+
+    Returns
+    -------
+    LearnResult with ``theta (K, n, S, A)`` etc.; see :class:`LearnResult`.
+
+    Raises
+    ------
+    ConfigError on bad arguments; NonFiniteError if a parameter becomes NaN or infinite.
+    """
+    config = LearnerConfig() if config is None else config
+    if not isinstance(config, LearnerConfig):
+        raise ConfigError(f"config must be a LearnerConfig, got {type(config).__name__}")
+    _check_arguments(steps, trials, seed, first_trial, engine)
+    arr = prepare(model, config)
+    n, S, A, F = arr.n_agents, arr.n_states, arr.n_joint_actions, arr.n_features
+    m = arr.draws_per_step
+    gens = trial_streams(seed, trials, first_trial, child=0)
+    u_start = np.array([g.random() for g in gens])
+    B = block_steps(1 if engine == "reference" else trials, m)
+    rewards = np.zeros((trials, steps), dtype=np.float32) if record_rewards else None
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=steps * trials, unit="step", unit_scale=True, disable=not progress,
+               desc=f"learn {model.name}", leave=False)
+    start = time.perf_counter()
+    if engine == "reference":
+        states = []
+        for i, g in enumerate(gens):
+            trial = reference.new_trial(arr, u_start[i])
+            for t0 in range(0, steps, B):
+                U = g.random((min(B, steps - t0), m))
+                for row in U:
+                    try:
+                        reference.learning_step(arr, trial, row)
+                    except NonFiniteError as error:
+                        raise NonFiniteError(error.quantity, error.step, error.agent,
+                                             first_trial + i) from None
+                bar.update(len(U))
+            states.append(trial)
+            if rewards is not None:
+                rewards[i] = trial.rewards
+        get = lambda name: np.array([[getattr(ag, name) for ag in st.agents] for st in states])
+        theta, theta_bar, v, w = get("theta"), get("theta_bar"), get("v"), get("w")
+        wins, losses, impossible = get("wins"), get("losses"), get("impossible")
+    else:
+        from decpomdp._kernels.learner import CODES, learn_block
+
+        theta = np.broadcast_to(arr.theta0, (trials, n, S, A)).copy()
+        theta_bar = theta.copy()
+        w = np.zeros((trials, n, S, A))
+        v = np.zeros((trials, n, F))
+        b_start, marg_start = reference.start_belief(arr)
+        b = np.broadcast_to(b_start, (trials, n, S)).copy()
+        if marg_start is None:
+            marg_start = np.zeros((n, 1))
+        marg = np.broadcast_to(marg_start, (trials, n, *marg_start.shape)).copy()
+        state = np.array([reference.sample_index(arr.b0, u) for u in u_start], dtype=np.int64)
+        wins = np.zeros((trials, n), dtype=np.int64)
+        losses = np.zeros_like(wins)
+        impossible = np.zeros_like(wins)
+        status = np.full((trials, 3), -1, dtype=np.int64)
+        U = np.empty((trials, B, m))
+        buf = np.empty((trials, B))
+        scalars = (
+            arr.gamma, arr.independent, arr.estimate, arr.reward_beliefs, arr.actor,
+            arr.step_rule, arr.decaying, arr.const_feature, arr.beta, arr.alpha_win,
+            arr.alpha_lose, arr.schedule_scale, arr.schedule_power,
+        )
+        margs = model_args(arr)
+        for t0 in range(0, steps, B):
+            Bc = min(B, steps - t0)
+            if Bc != U.shape[1]:
+                U = np.empty((trials, Bc, m))
+            for i, g in enumerate(gens):
+                g.random(out=U[i])
+            learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses,
+                        impossible, buf, status, *margs, *scalars)
+            failed = np.flatnonzero(status[:, 0] >= 0)
+            if len(failed):
+                i = int(failed[0])
+                step, agent, code = (int(x) for x in status[i])
+                raise NonFiniteError(CODES[code], step, agent, first_trial + i)
+            _check_finite(first_trial, t0 + Bc - 1, theta=theta)
+            if rewards is not None:
+                rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
+            bar.update(Bc * trials)
+    seconds = time.perf_counter() - start
+    bar.close()
+    _check_finite(first_trial, max(steps - 1, 0), theta=theta, theta_bar=theta_bar, v=v, w=w)
+    return LearnResult(
+        config=config,
+        steps=int(steps),
+        seed=int(seed),
+        first_trial=int(first_trial),
+        trials=int(trials),
+        engine=engine,
+        model_name=model.name,
+        model_hash=model.content_hash(),
+        model_discount=float(model.discount),
+        discount=arr.gamma,
+        theta=theta,
+        theta_bar=theta_bar,
+        v=v,
+        w=w,
+        rewards=rewards,
+        wins=np.asarray(wins, dtype=np.int64),
+        losses=np.asarray(losses, dtype=np.int64),
+        impossible=np.asarray(impossible, dtype=np.int64),
+        seconds=seconds,
+        version=__version__,
+    )

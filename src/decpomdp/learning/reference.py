@@ -1,0 +1,277 @@
+"""Reference engine: the learner of SPEC 4-5 in plain NumPy, one trial, one step at a time.
+
+It reads like the paper: every line of :func:`learning_step` carries the
+equation (paper) or item (SPEC) it implements. The compiled engine
+(:mod:`decpomdp._kernels.learner`) is its twin and is tested equal to it.
+
+Randomness (shared with the compiled engine, see :mod:`decpomdp.learning.learner`):
+each step consumes one row ``U[t] = (u_1, ..., u_n, u_y, u_z)`` of uniforms:
+``u_k`` samples agent ``k``'s action, ``u_y`` the next state, ``u_z`` the joint
+observation. Every draw is an inverse-CDF lookup (:func:`sample_index`).
+
+Sums whose exact rounding decides a discrete choice (the scores ``u = b @ theta``
+behind sampling and the ``argmax`` of the optimistic estimate) are accumulated
+over the belief's support in state order, as the compiled twin does, so both
+engines break ties the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from decpomdp.beliefs import (
+    belief_combination,
+    estimate_actions,
+    product_belief,
+    update_independent,
+    update_joint,
+)
+from decpomdp.learning.arrays import LearnerArrays
+from decpomdp.learning.result import NonFiniteError
+
+__all__ = [
+    "Policy",
+    "AgentState",
+    "TrialState",
+    "StepInfo",
+    "sample_index",
+    "policy",
+    "features",
+    "value_features",
+    "step_size_factor",
+    "new_trial",
+    "environment_step",
+    "learning_step",
+    "run_trial",
+]
+
+
+def sample_index(p: np.ndarray, u: float) -> int:
+    """Inverse CDF: the first ``i`` with ``u < p[0] + ... + p[i]`` (else the last positive one)."""
+    i = int(np.searchsorted(np.cumsum(p), u, side="right"))
+    if i >= len(p):
+        i = int(np.flatnonzero(p > 0.0)[-1])
+    return i
+
+
+@dataclass
+class Policy:
+    """Agent ``k``'s policy at a belief (paper eq. 6, SPEC 4.1 and 4.4).
+
+    Attributes
+    ----------
+    u : (A,) scores ``b @ theta``.
+    p : (A,) ``softmax(u)`` over joint actions.
+    pi : (A^k,) ``pi_k(b, c) = Σ_{a : a_k = c} p[a]``.
+    q : (A^k, A) row ``c``: the softmax of ``u`` over the joint actions with
+        ``a_k = c`` (zero elsewhere), computed on the subset, never as ``p / pi``.
+    """
+
+    u: np.ndarray
+    p: np.ndarray
+    pi: np.ndarray
+    q: np.ndarray
+
+
+def policy(arr: LearnerArrays, agent: int, b: np.ndarray, theta: np.ndarray) -> Policy:
+    """Evaluate agent ``agent``'s policy ``pi_theta(b, .)`` (paper eq. 6)."""
+    u = belief_combination(b, theta)  # u = b @ theta, one score per joint action
+    ex = np.exp(u - u.max())  # stable softmax: subtract the max
+    p = ex / ex.sum()
+    own = arr.act_table[:, agent]
+    n_own = int(arr.n_actions[agent])
+    pi = np.bincount(own, weights=p, minlength=n_own)  # marginal of own component
+    q = np.zeros((n_own, len(u)))
+    for c in range(n_own):
+        sub = own == c
+        e = np.exp(u[sub] - u[sub].max())  # softmax over the subset (SPEC 4.4)
+        q[c, sub] = e / e.sum()
+    return Policy(u=u, p=p, pi=pi, q=q)
+
+
+def features(b: np.ndarray, pol: Policy, c: int) -> np.ndarray:
+    """Compatible features ``phi_c = ∂ log pi_k(b, c) / ∂ theta = outer(b, q_c - p)`` (eq. 7)."""
+    return np.outer(b, pol.q[c] - pol.p)
+
+
+def value_features(arr: LearnerArrays, b: np.ndarray) -> np.ndarray:
+    """Critic features ``xi(b)``: ``b`` itself, or ``(b, 1)`` (SPEC 4.5)."""
+    return np.append(b, 1.0) if arr.const_feature else b
+
+
+def step_size_factor(arr: LearnerArrays, t: int) -> float:
+    """``1`` (constant), or ``(1 + t / schedule_scale) ** -schedule_power`` (decaying)."""
+    if not arr.decaying:
+        return 1.0
+    return (1.0 + t / arr.schedule_scale) ** (-arr.schedule_power)
+
+
+@dataclass
+class AgentState:
+    """What agent ``k`` keeps (SPEC 4): parameters, critic, belief and counters."""
+
+    theta: np.ndarray  # (S, A)
+    theta_bar: np.ndarray  # (S, A)
+    v: np.ndarray  # (F,)
+    w: np.ndarray  # (S, A)
+    b: np.ndarray  # (S,) joint belief (independent tracking: the product of the marginals)
+    marginals: np.ndarray | None  # (n, Xmax) with independent tracking
+    wins: int = 0
+    losses: int = 0
+    impossible: int = 0
+
+
+@dataclass
+class TrialState:
+    """One trial: the environment's state and every agent's state."""
+
+    s: int
+    agents: list[AgentState]
+    t: int = 0
+    rewards: list[float] = field(default_factory=list)
+
+
+@dataclass
+class StepInfo:
+    """What one learning step did (for tests and diagnostics)."""
+
+    actions: np.ndarray  # (n,) individual actions
+    joint_action: int
+    next_state: int
+    observation: int
+    reward: float
+    alphas: np.ndarray  # (n,) actor step size used
+    winning: np.ndarray  # (n,) bool
+
+
+def start_belief(arr: LearnerArrays) -> tuple[np.ndarray, np.ndarray | None]:
+    """``b = b0`` (joint tracking) or the marginals of ``b0`` and their product (independent)."""
+    if arr.independent:
+        marg = arr.b0_marginals.copy()
+        return product_belief(arr, marg), marg
+    return arr.b0.copy(), None
+
+
+def new_trial(arr: LearnerArrays, u_start: float) -> TrialState:
+    """Initialise a trial (SPEC 4, optimistic initialisation): ``theta = theta_bar = Q*/tau``."""
+    agents = []
+    for _ in range(arr.n_agents):
+        b, marg = start_belief(arr)
+        agents.append(
+            AgentState(
+                theta=arr.theta0.copy(),
+                theta_bar=arr.theta0.copy(),
+                v=np.zeros(arr.n_features),
+                w=np.zeros_like(arr.theta0),
+                b=b,
+                marginals=marg,
+            )
+        )
+    return TrialState(s=sample_index(arr.b0, u_start), agents=agents)
+
+
+def environment_step(
+    arr: LearnerArrays, s: int, a: int, u_y: float, u_z: float
+) -> tuple[int, int, float]:
+    """Sample ``s' ~ T[a, s, .]``, ``z ~ O[a, s', .]``; the realized shared reward (SPEC 4.2)."""
+    y = sample_index(arr.env_T[a, s], u_y)
+    z = sample_index(arr.env_O[a, y], u_z)
+    r = float(arr.reward[a, s, y, z if arr.reward.shape[3] > 1 else 0])
+    return y, z, r
+
+
+def track(
+    arr: LearnerArrays, agent: int, st: AgentState, own_action: int, z_k: int, r: float
+) -> tuple[np.ndarray, np.ndarray | None, bool]:
+    """Belief update of SPEC 5 under the configured estimate of the others' actions."""
+    actions, weights = estimate_actions(arr, agent, own_action, st.b)
+    if arr.independent:
+        marg, b, impossible = update_independent(
+            arr, agent, st.marginals, actions, weights, z_k, r
+        )
+        return b, marg, impossible
+    b, impossible = update_joint(arr, agent, st.b, actions, weights, z_k, r)
+    return b, None, impossible
+
+
+def learning_step(arr: LearnerArrays, trial: TrialState, U: np.ndarray) -> StepInfo:
+    """One step ``t`` of every agent (SPEC 4 items 1-7), consuming ``U = (u_1..u_n, u_y, u_z)``."""
+    n, t = arr.n_agents, trial.t
+    g = step_size_factor(arr, t)
+    beta = arr.beta * g
+
+    # 1. policy (eq. 6): each agent samples a^k ~ pi_k(b_t, .) from its own belief
+    pols = [policy(arr, k, trial.agents[k].b, trial.agents[k].theta) for k in range(n)]
+    for k in range(n):
+        _check(pols[k].u.max(), t, k, "theta")
+    acts = np.array([sample_index(pols[k].pi, U[k]) for k in range(n)], dtype=np.int64)
+    a = int(acts @ arr.strides)
+
+    # 2. environment: joint action -> s', joint observation z, shared realized reward r_t
+    y, z, r = environment_step(arr, trial.s, a, U[n], U[n + 1])
+
+    alphas = np.zeros(n)
+    winning = np.zeros(n, dtype=bool)
+    for k in range(n):
+        st, pol = trial.agents[k], pols[k]
+        z_k = int(arr.obs_table[z, k])  # agent k sees only its own component
+
+        # 3. belief update b_t -> b_{t+1} (paper 3.2, SPEC 5)
+        b_next, marg_next, impossible = track(arr, k, st, int(acts[k]), z_k, r)
+        st.impossible += int(impossible)
+
+        # 4. compatible features (eq. 7): phi = outer(b_t, q - p)
+        phi = features(st.b, pol, int(acts[k]))
+
+        # 5. critic (paper 3.4): TD error and the v, w recursions
+        xi, xi_next = value_features(arr, st.b), value_features(arr, b_next)
+        delta = r + arr.gamma * (xi_next @ st.v) - xi @ st.v
+        phi_w = np.sum(phi * st.w)
+        _check(delta, t, k, "v")
+        _check(phi_w, t, k, "w")
+        st.v = st.v + beta * delta * xi
+        st.w = st.w + beta * (delta - phi_w) * phi  # (I - beta phi^T phi) w + beta phi delta
+
+        # 6. WoLF step size (paper 3.3): A_hat(b, c) = phi_c . w for every own action c
+        pol_bar = policy(arr, k, st.b, st.theta_bar)
+        A_hat = np.array([np.sum(features(st.b, pol, c) * st.w) for c in range(len(pol.pi))])
+        # sum_c pi A > sum_c pi_bar A, as one sum so that rounding cannot decide it
+        win = float(np.sum((pol.pi - pol_bar.pi) * A_hat)) > 0.0
+        st.wins += int(win)
+        st.losses += int(not win)
+        if arr.step_rule == 0:
+            alpha = arr.alpha_win if win else arr.alpha_lose
+        else:
+            alpha = arr.alpha_win if arr.step_rule == 1 else arr.alpha_lose
+        alpha *= g
+
+        # 7. actor: natural gradient theta += alpha w (Peters et al.), or vanilla alpha delta phi
+        if arr.actor == 0:
+            st.theta = st.theta + alpha * st.w
+        else:
+            st.theta = st.theta + alpha * delta * phi
+        st.theta_bar = st.theta_bar + (st.theta - st.theta_bar) / (t + 1)
+
+        st.b, st.marginals = b_next, marg_next
+        alphas[k], winning[k] = alpha, win
+
+    trial.s = y
+    trial.t += 1
+    trial.rewards.append(r)
+    return StepInfo(acts, a, y, z, r, alphas, winning)
+
+
+def _check(value: float, t: int, agent: int, quantity: str) -> None:
+    if not np.isfinite(value):
+        raise NonFiniteError(quantity=quantity, step=t, agent=agent)
+
+
+def run_trial(arr: LearnerArrays, u_start: float, blocks) -> TrialState:
+    """Learn one trial from ``u_start``: one :func:`learning_step` per row of each block."""
+    trial = new_trial(arr, u_start)
+    for U in blocks:
+        for row in U:
+            learning_step(arr, trial, row)
+    return trial
