@@ -1,0 +1,250 @@
+"""Run a sweep: every unfinished cell once, each result written atomically as it arrives.
+
+Layout of the results folder::
+
+    OUT/
+      cells/<problem>-<key>.json   one per finished cell (written by temp file + os.replace)
+      summary.csv, summary.md      the table, one row per cell, in file order
+      sensitivity.png              mean score over two axes, with 95% CIs
+      sweep.json                   the resolved sweep and the list of its cell files
+      .lock                        held while a run writes here
+
+Resuming: a cell whose file exists and whose ``key`` matches is finished and
+is skipped. A run killed at any moment (``kill -9`` included) leaves only
+complete cell files (and perhaps a stray temp file, removed on the next run),
+so rerunning finishes the rest: every cell is recorded exactly once, and the
+final table equals the one an uninterrupted run gives.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from decpomdp._atomic import atomic_write_text
+from decpomdp.errors import ConfigError, DecPOMDPError
+from decpomdp.sweeps.backends import Backend, make_backend, run_cell
+from decpomdp.sweeps.cells import Cell, cells_of
+from decpomdp.sweeps.spec import SweepSpec
+from decpomdp.sweeps.summary import cell_statistics, write_figure, write_tables
+from decpomdp.sweeps.tasks import Task
+
+__all__ = ["run_sweep", "SweepOutcome", "SweepCellError", "default_out", "read_finished"]
+
+#: Format version of the cell files.
+CELL_FORMAT = 1
+
+
+class SweepCellError(DecPOMDPError, RuntimeError):
+    """A cell's task failed; the message names the cell. Finished cells are kept."""
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    out : the results folder.
+    records : every cell's record (the content of its JSON file), in file order.
+    skipped : cells found finished and not run again.
+    ran : cells run now.
+    seconds : wall time of this run.
+    csv, markdown, figure : paths of the table and the figure (``figure`` is
+        ``None`` when no axis varies).
+    """
+
+    out: Path
+    records: list[dict[str, Any]]
+    skipped: int
+    ran: int
+    seconds: float
+    csv: Path
+    markdown: Path
+    figure: Path | None
+
+
+def default_out(spec: SweepSpec) -> Path:
+    """``results/sweeps/<name>`` in the current folder, unless the file sets ``[sweep] out``."""
+    return Path(spec.out) if spec.out else Path("results") / "sweeps" / spec.name
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold ``OUT/.lock`` so that two runs never write one folder (released even on kill -9)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: no advisory locks; run one sweep at a time
+        yield
+        return
+    with open(out / ".lock", "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError(f"{out}: another sweep is running in this folder") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def read_finished(cells_dir: Path, cells: list[Cell]) -> dict[int, dict[str, Any]]:
+    """The records of the cells already finished under ``cells_dir`` (index -> record)."""
+    out = {}
+    for cell in cells:
+        path = cells_dir / cell.filename
+        try:
+            record = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            continue
+        except (OSError, ValueError):
+            continue  # unreadable: run the cell again and replace the file
+        if isinstance(record, dict) and record.get("key") == cell.key:
+            out[cell.index] = record
+    return out
+
+
+def _record(spec: SweepSpec, cell: Cell, result: dict[str, Any]) -> dict[str, Any]:
+    """The cell's JSON: what it is, its seeds, its scores and their statistics."""
+    if "scores" not in result:
+        raise SweepCellError(f"cell {cell.index} ({cell.problem} {cell.point}): "
+                             "the task returned no 'scores'")
+    stats = cell_statistics(result["scores"])
+    if len(stats["trial_scores"]) != cell.task.trials:
+        raise SweepCellError(
+            f"cell {cell.index} ({cell.problem} {cell.point}): the task returned "
+            f"{len(stats['trial_scores'])} scores for {cell.task.trials} trials"
+        )
+    task = cell.task
+    extra = {k: v for k, v in result.items() if k not in ("scores", "seconds")}
+    return {
+        "format": CELL_FORMAT,
+        "sweep": spec.name,
+        "key": cell.key,
+        "index": cell.index,
+        "problem": cell.problem,
+        "discount": task.discount,
+        "point": cell.point,
+        "config": task.config,
+        "sweep_seed": spec.seed,
+        "seed": task.seed,
+        "trial_seeds": f"trial i: SeedSequence({task.seed}, spawn_key=(i,))",
+        "trials": task.trials,
+        "steps": task.steps,
+        "test_steps": task.test_steps,
+        "episodes": task.episodes,
+        "greedy": task.greedy,
+        "engine": task.engine,
+        "task": spec.task,
+        "scores": result["scores"],
+        **stats,
+        "seconds": result.get("seconds"),
+        **extra,
+    }
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON types; NaN and infinities become ``None`` (strict JSON has neither)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):  # NumPy arrays and scalars
+        return _jsonable(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def _dump(record: dict[str, Any]) -> str:
+    return json.dumps(_jsonable(record), indent=1, allow_nan=False) + "\n"
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike | None = None,
+    *,
+    backend: str | Backend = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = False,
+    task: Task | str | None = None,
+) -> SweepOutcome:
+    """Run the unfinished cells of ``spec`` and write their files, the table and the figure.
+
+    Parameters
+    ----------
+    spec : the sweep (:func:`~decpomdp.sweeps.load_sweep`).
+    out : results folder (default :func:`default_out`).
+    backend : ``"local"``, ``"ray"``, or a :class:`Backend` instance (left open).
+    workers, address : for a backend given by name.
+    progress : show a tqdm bar counting cells.
+    task : override the file's task (a picklable callable or ``"module:function"``).
+    """
+    start = time.perf_counter()
+    out = Path(out) if out is not None else default_out(spec)
+    cells_dir = out / "cells"
+    cells_dir.mkdir(parents=True, exist_ok=True)
+    task_ref: Task | str = spec.task if task is None else task
+    with _locked(out):
+        for stray in cells_dir.glob(".*.tmp"):  # left by a run killed mid-write
+            stray.unlink(missing_ok=True)
+        own = isinstance(backend, str)
+        runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
+        try:
+            cells = cells_of(spec, threads=runner.threads_per_task)
+            records = read_finished(cells_dir, cells)
+            todo = [c for c in cells if c.index not in records]
+            skipped = len(records)
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=len(cells), initial=skipped, unit="cell", desc=spec.name,
+                       disable=not progress, dynamic_ncols=True)
+            try:
+                calls = [(task_ref, c.task) for c in todo]
+                for i, result in runner.map_unordered(run_cell, calls):
+                    cell = todo[i]
+                    text = _dump(_record(spec, cell, result))
+                    atomic_write_text(cells_dir / cell.filename, text)
+                    # the record as a rerun will read it back, so both give the same table
+                    records[cell.index] = json.loads(text)
+                    bar.update(1)
+            except DecPOMDPError:
+                raise
+            except Exception as error:
+                raise SweepCellError(f"{spec.name}: a cell failed: {type(error).__name__}: "
+                                     f"{error}") from error
+            finally:
+                bar.close()
+        finally:
+            if own:
+                runner.close()
+        ordered = [records[c.index] for c in cells]
+        _write_summary(spec, out, ordered, cells)
+    csv_path, md_path = out / "summary.csv", out / "summary.md"
+    figure = out / "sensitivity.png" if spec.figure_x is not None else None
+    return SweepOutcome(out, ordered, skipped, len(todo), time.perf_counter() - start,
+                        csv_path, md_path, figure)
+
+
+def _write_summary(spec: SweepSpec, out: Path, records: list[dict], cells: list[Cell]) -> None:
+    write_tables(records, spec.axes, out / "summary.csv", out / "summary.md",
+                 title=f"Sweep {spec.name}")
+    if spec.figure_x is not None:
+        write_figure(records, spec.problems, spec.figure_x, spec.figure_lines,
+                     out / "sensitivity.png", title=f"Sweep {spec.name}")
+    resolved = {
+        k: v for k, v in dataclasses.asdict(spec).items() if k not in ("configs",)
+    }
+    resolved["cells"] = [f"cells/{c.filename}" for c in cells]
+    atomic_write_text(out / "sweep.json", _dump(resolved))

@@ -1,0 +1,199 @@
+"""A sweep's statistics, summary table (CSV and Markdown) and sensitivity figure.
+
+Each cell's score is the mean over its trials of each trial's test score
+(the mean over its test episodes); ``stderr = std(ddof=1) / sqrt(trials)``;
+the 95% confidence interval is ``mean ± t_{0.975, trials-1} * stderr``
+(Student's t, since sweeps use few trials per cell; with many trials it is
+the normal ``1.96`` of Table 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from decpomdp._atomic import atomic_open, atomic_write_text
+
+__all__ = ["cell_statistics", "t_quantile_975", "table_rows", "write_tables", "write_figure"]
+
+# t_{0.975} for 1..30 degrees of freedom.
+_T975 = (
+    12.706204736, 4.302652730, 3.182446305, 2.776445105, 2.570581836, 2.446911851,
+    2.364624252, 2.306004135, 2.262157163, 2.228138852, 2.200985160, 2.178812830,
+    2.160368656, 2.144786688, 2.131449546, 2.119905299, 2.109815578, 2.100922040,
+    2.093024054, 2.085963447, 2.079613845, 2.073873068, 2.068657610, 2.063898562,
+    2.059538553, 2.055529439, 2.051830516, 2.048407142, 2.045229642, 2.042272456,
+)
+_Z975 = 1.959963984540054
+
+
+def t_quantile_975(df: int) -> float:
+    """The 0.975 quantile of Student's t with ``df`` degrees of freedom.
+
+    A table up to 30, then the Cornish-Fisher expansion in ``1/df`` (error
+    below 1e-6 there).
+    """
+    if df < 1:
+        return math.nan
+    if df <= len(_T975):
+        return _T975[df - 1]
+    z = _Z975
+    g1 = (z**3 + z) / 4
+    g2 = (5 * z**5 + 16 * z**3 + 3 * z) / 96
+    g3 = (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / 384
+    g4 = (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / 92160
+    return z + g1 / df + g2 / df**2 + g3 / df**3 + g4 / df**4
+
+
+def cell_statistics(scores: Any) -> dict[str, Any]:
+    """Trial scores, mean, stderr and ci95 of ``(trials,)`` or ``(trials, episodes)`` scores."""
+    arr = np.asarray(scores, dtype=np.float64)
+    per_trial = arr.reshape(arr.shape[0], -1).mean(axis=1) if arr.ndim > 1 else arr.ravel()
+    n = per_trial.size
+    mean = float(per_trial.mean()) if n else math.nan
+    stderr = float(per_trial.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
+    half = t_quantile_975(n - 1) * stderr
+    return {
+        "trial_scores": per_trial.tolist(),
+        "mean": mean,
+        "stderr": stderr,
+        "ci95": [mean - half, mean + half],
+    }
+
+
+def _fmt(value: Any) -> str:
+    """CSV text: full precision for floats (repr round-trips), so tables compare exactly."""
+    if isinstance(value, float):
+        return repr(value)
+    if value is None:
+        return ""
+    return str(value)
+
+
+def table_rows(records: Sequence[dict], axes: Sequence[str]) -> tuple[list[str], list[list[Any]]]:
+    """Header and rows of the summary table, one row per cell in file order."""
+    header = ["problem", *axes, "trials", "mean", "stderr", "ci95_low", "ci95_high"]
+    rows = []
+    for r in records:
+        point = r["point"]
+        rows.append([
+            r["problem"], *(point.get(a, r["config"].get(a)) for a in axes), r["trials"],
+            r["mean"], r["stderr"], r["ci95"][0], r["ci95"][1],
+        ])
+    return header, rows
+
+
+def write_tables(records: Sequence[dict], axes: Sequence[str], csv_path: os.PathLike | str,
+                 md_path: os.PathLike | str, title: str = "") -> None:
+    """Write the summary as CSV (exact numbers) and Markdown (rounded), atomically."""
+    header, rows = table_rows(records, axes)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    for row in rows:
+        writer.writerow([_fmt(v) for v in row])
+    atomic_write_text(csv_path, buf.getvalue())
+
+    def md(value: Any) -> str:
+        if value is None:
+            return "n/a"
+        if isinstance(value, float):
+            return "nan" if math.isnan(value) else f"{value:.4g}" if abs(value) < 1e-3 else \
+                f"{value:.3f}"
+        return str(value)
+
+    lines = [f"# {title}", ""] if title else []
+    lines.append("| " + " | ".join(header) + " |")
+    align = ["---"] * (1 + len(axes)) + ["---:"] * (len(header) - 1 - len(axes))
+    lines.append("|" + "|".join(align) + "|")
+    for row in rows:
+        lines.append("| " + " | ".join(md(v) for v in row) + " |")
+    atomic_write_text(md_path, "\n".join(lines) + "\n")
+
+
+def _positions(values: list[Any]) -> tuple[list[float], bool, list[str] | None]:
+    """x positions, whether a log axis fits, and tick labels for non-numeric values."""
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        xs = [float(v) for v in values]
+        log = min(xs) > 0 and max(xs) / min(xs) >= 10
+        return xs, log, None
+    return list(range(len(values))), False, [str(v) for v in values]
+
+
+def write_figure(
+    records: Sequence[dict],
+    problems: Sequence[str],
+    x: str,
+    lines: str | None,
+    path: os.PathLike | str,
+    title: str = "",
+) -> None:
+    """The sensitivity figure: mean score against ``x``, one line per value of ``lines``, with CIs.
+
+    One panel per problem. Where other axes vary too, each plotted point is
+    the best mean over them (the profile: how well the sweep can do at that
+    ``x`` and line), and its CI is that cell's CI.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display: draw to a file
+    import matplotlib.pyplot as plt
+
+    def key(v: Any) -> str:
+        return repr(v)
+
+    fig, axs = plt.subplots(1, len(problems), figsize=(5.2 * len(problems), 4.0), squeeze=False)
+    for ax, problem in zip(axs[0], problems):
+        mine = [r for r in records if r["problem"] == problem]
+        x_values = list(dict.fromkeys(key(r["config"][x]) for r in mine))
+        x_raw = {key(r["config"][x]): r["config"][x] for r in mine}
+        xs, log, labels = _positions([x_raw[k] for k in x_values])
+        line_values = [None] if lines is None else list(
+            dict.fromkeys(key(r["config"][lines]) for r in mine)
+        )
+        others = sorted({a for r in mine for a in r["point"]} - {x, lines})
+        span = (max(xs) - min(xs)) or 1.0
+        for j, lv in enumerate(line_values):
+            # dodge the lines sideways a little so that their error bars do not hide each other
+            shift = (j - (len(line_values) - 1) / 2) * 0.015
+            means, lows, highs, pos = [], [], [], []
+            for xv, xp in zip(x_values, xs):
+                group = [r for r in mine if key(r["config"][x]) == xv
+                         and (lines is None or key(r["config"][lines]) == lv)]
+                group = [r for r in group if r["mean"] is not None]
+                if not group:
+                    continue
+                best = max(group, key=lambda r: r["mean"])
+                means.append(best["mean"])
+                lo, hi = best["ci95"]
+                # one trial has no CI: draw the point without a bar
+                lows.append(0.0 if lo is None else best["mean"] - lo)
+                highs.append(0.0 if hi is None else hi - best["mean"])
+                pos.append(xp * 10 ** (2 * shift) if log else xp + shift * span)
+            if not pos:
+                continue
+            label = None if lines is None else f"{lines} = {lv}"
+            ax.errorbar(pos, means, yerr=[lows, highs], marker="o", capsize=3, label=label)
+        if log:
+            ax.set_xscale("log")
+        if labels is not None:
+            ax.set_xticks(xs, labels)
+        ax.set_title(problem + (f" (best over {', '.join(others)})" if others else ""),
+                     fontsize="medium")
+        ax.set_xlabel(x)
+        ax.set_ylabel("mean test score (95% CI)")
+        ax.grid(True, alpha=0.3)
+        if lines is not None:
+            ax.legend(fontsize="small", title=lines if len(line_values) > 6 else None)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_open(path, "wb") as handle:
+        fig.savefig(handle, format=str(path).rsplit(".", 1)[-1], dpi=120)
+    plt.close(fig)

@@ -1,0 +1,106 @@
+"""What one cell runs: by default a batch of trials of the learner, then their evaluation.
+
+A task is any importable function ``task(cell: CellTask) -> dict`` whose dict
+holds ``"scores"``: one test score per trial, or a ``(trials, episodes)``
+nested list. Extra JSON-ready keys are kept in the cell's result file. A
+sweep file names its task as ``"module:function"``; it must be importable in
+every worker (on a Ray cluster: on every node).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from decpomdp.errors import ConfigError
+from decpomdp.sweeps.cells import CellTask
+
+__all__ = ["learn_and_evaluate", "resolve_task", "Task"]
+
+#: ``task(cell) -> {"scores": ..., ...}``
+Task = Callable[[CellTask], dict[str, Any]]
+
+
+def resolve_task(spec: str | Task) -> Task:
+    """The function named ``"module:function"`` (a callable is returned as it is)."""
+    if callable(spec):
+        return spec
+    module_name, _, name = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ConfigError(f"task {spec!r}: cannot import {module_name!r} ({error})") from None
+    task = getattr(module, name, None)
+    if not callable(task):
+        raise ConfigError(f"task {spec!r}: {module_name} has no function {name!r}")
+    return task
+
+
+@functools.lru_cache(maxsize=8)
+def _model(path: str, discount: float | None):
+    # One worker runs many cells of few problems: load each problem once per process.
+    from decpomdp.problems import load
+
+    return load(path, discount=discount)
+
+
+def _set_threads(threads: int) -> None:
+    """Give the compiled engine ``threads`` threads, so that workers do not oversubscribe CPUs."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+
+
+def learn_and_evaluate(cell: CellTask) -> dict[str, Any]:
+    """The default task: ``learn`` ``cell.trials`` trials from ``cell.seed``, then ``evaluate``.
+
+    Each trial is tested on its own testing stream (``evaluate(seed=None)``), so
+    the scores equal those of ``decpomdp learn PROBLEM --seed SEED --trials K``.
+
+    Returns ``{"scores": (trials, episodes) list, "learn_seconds", "evaluate_seconds"}``
+    plus the learner's diagnostics where its result has them.
+    """
+    from decpomdp.evaluation import evaluate
+    from decpomdp.learning import LearnerConfig, learn
+
+    _set_threads(cell.threads)
+    model = _model(cell.problem_path, cell.discount)
+    config = LearnerConfig(**cell.config)
+    start = time.perf_counter()
+    result = learn(
+        model, config=config, steps=cell.steps, trials=cell.trials, seed=cell.seed,
+        engine=cell.engine,
+    )
+    learned = time.perf_counter()
+    scores = evaluate(
+        model, result, test_steps=cell.test_steps, episodes=cell.episodes, greedy=cell.greedy,
+    )
+    out: dict[str, Any] = {
+        "scores": np.asarray(scores, dtype=np.float64).reshape(cell.trials, -1).tolist(),
+        "learn_seconds": learned - start,
+        "evaluate_seconds": time.perf_counter() - learned,
+    }
+    diagnostics = _diagnostics(result)
+    if diagnostics:
+        out["diagnostics"] = diagnostics
+    return out
+
+
+def _diagnostics(result: Any) -> dict[str, Any]:
+    """The result's win/lose and impossible-observation counts, summed over trials (if any)."""
+    out = {}
+    for name in ("wins", "losses", "impossible"):
+        value = getattr(result, name, None)
+        if value is not None:
+            try:
+                out[name] = int(np.sum(value))
+            except (TypeError, ValueError):
+                continue
+    return out
