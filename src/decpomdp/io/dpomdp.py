@@ -159,6 +159,7 @@ class _Parser:
         self.jo_cache: dict[str, Index] = {}
         self.state_cache: dict[str, Index] = {}
         self.tables: dict[tuple[int, ...], np.ndarray] = {}
+        self.pending_end_state: dict[int, float] = {}  # see set_reward
 
     # -- low level ---------------------------------------------------------
     def error(self, message: str, line: int, column: int = 0) -> ParseError:
@@ -694,10 +695,21 @@ class _Parser:
     def entry_T(self, line: int, text: str, start: int, fields: list[str]) -> None:
         n = len(fields)
         if n == 4:
-            a = self.ja(fields, 0, line, start)
-            s = self.state(fields, 1, line, start)
-            y = self.state(fields, 2, line, start)
-            p = self.value(fields, 3, line, start, "a probability")
+            # the bulk of big files: look the fields up in the caches directly (resolving
+            # only on a miss), as a method call per field costs as much as the rest
+            states = self.state_cache
+            a = self.ja_cache.get(fields[0])
+            if a is None:
+                a = self.ja(fields, 0, line, start)
+            s = states.get(fields[1])
+            if s is None:
+                s = self.state(fields, 1, line, start)
+            y = states.get(fields[2])
+            if y is None:
+                y = self.state(fields, 2, line, start)
+            p = self.numbers.get(fields[3].strip())
+            if p is None:
+                p = self.value(fields, 3, line, start, "a probability")
             if a is _SKIP or s is _SKIP or y is _SKIP:
                 return
             self.T[a, s, y] = p
@@ -790,6 +802,19 @@ class _Parser:
         ``value`` is a scalar, or for ``need == 1`` an array over ``s'``, for
         ``need == 2`` one over ``z`` or ``(s', z)``.
         """
+        if (
+            need == 1
+            and a is _FULL
+            and s is _FULL
+            and isinstance(y, int)
+            and not np.ndim(value)
+            and self.Rtab.ndim == 3
+        ):
+            # "R: * : * : s' : * : r" (fireFighting: one line per end state): one strided
+            # pass over (A, S, S) per line would dominate the read; collect them instead
+            self.pending_end_state[y] = value
+            return
+        self.flush_rewards()
         R = self.Rtab
         level = R.ndim - 2
         if need > level:
@@ -806,6 +831,9 @@ class _Parser:
                 finer[...] = R.reshape(R.shape + (1,) * (need - level))
             R = self.Rtab = finer
             level = need
+            if need == 1 and a is _FULL and s is _FULL and isinstance(y, int):
+                self.set_reward(a, s, y, z, value, need, line)
+                return
         if level == 0:
             R[a, s] = value
             return
@@ -821,8 +849,16 @@ class _Parser:
         else:
             R[index] = value
 
+    def flush_rewards(self) -> None:
+        """Apply the collected ``R: * : * : s' : * : r`` entries (one pass, row by row)."""
+        if self.pending_end_state:
+            ys = np.fromiter(self.pending_end_state, dtype=np.int64)
+            self.Rtab[:, :, ys] = np.fromiter(self.pending_end_state.values(), dtype=float)
+            self.pending_end_state.clear()
+
     # -- result ----------------------------------------------------------------
     def finish(self) -> _Parsed:
+        self.flush_rewards()
         Rtab = -self.Rtab if self.cost else self.Rtab
         R_next = R_obs = None
         if Rtab.ndim == 2:
