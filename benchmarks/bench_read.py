@@ -2,7 +2,9 @@
 
 Usage: ``python benchmarks/bench_read.py [--repeat N] [NAME ...]``. A read is
 :func:`decpomdp.io.read_model` with validation on (off for the syntax-only
-``example``), so the time includes building and validating the model.
+``example``), so the time includes building and validating the model (for
+fireFighting_2_4_3 that is most of it: copying and checking its 0.5 GB ``T``
+and ``R_next``). ``.toi-dpomdp`` sets are read factored, not flattened.
 """
 
 from __future__ import annotations
@@ -12,22 +14,34 @@ import os
 import statistics
 import time
 import warnings
+from pathlib import Path
 
 from decpomdp.io import ParseWarning, read_model
 from decpomdp.problems import SYNTAX_ONLY, _bundled
 
 
-def bench(path: os.PathLike, validate: bool, repeat: int) -> tuple[float, object]:
-    """Median wall time of ``repeat`` reads of ``path`` (seconds), and the model read."""
-    times, model = [], None
+def bench(path: os.PathLike, validate: bool, repeat: int) -> tuple[float, float, object]:
+    """Median wall and CPU time of ``repeat`` reads of ``path`` (seconds), and the model read.
+
+    CPU time is reported too: on a shared machine it is the steadier number.
+    """
+    wall, cpu, model = [], [], None
     for _ in range(repeat):
-        start = time.perf_counter()
+        model = None  # free the previous model first: big ones take gigabytes
+        start, start_cpu = time.perf_counter(), time.process_time()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ParseWarning)
             model = read_model(path, validate=validate)
-        times.append(time.perf_counter() - start)
-        del start
-    return statistics.median(times), model
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return statistics.median(wall), statistics.median(cpu), model
+
+
+def file_size(path: Path) -> int:
+    """Bytes on disk: the file, or every member of a ``.toi-dpomdp`` set."""
+    if path.exists():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.parent.glob(path.name + ".*"))
 
 
 def main() -> None:
@@ -37,21 +51,15 @@ def main() -> None:
     args = parser.parse_args()
     files = _bundled()
     names = args.names or sorted(files)
-    print(f"{'problem':34s} {'file MB':>8s} {'states':>7s} {'joint a':>7s} {'read s':>8s}")
+    heads = ("file MB", "states", "joint a", "wall s", "cpu s")
+    print(f"{'problem':34s} " + " ".join(f"{h:>8s}" for h in heads))
     for name in names:
         path = files[name]
-        member = path if path.exists() else path.with_name(path.name + ".agent0")
-        size = (
-            sum(p.stat().st_size for p in path.parent.iterdir() if p.name.startswith(path.name))
-            if not path.exists()
-            else member.stat().st_size
-        )
-        seconds, model = bench(path, name not in SYNTAX_ONLY, args.repeat)
+        wall, cpu, model = bench(path, name not in SYNTAX_ONLY, args.repeat)
         print(
-            f"{name:34s} {size / 1e6:8.2f} {model.n_states:7d} {model.n_joint_actions:7d} "
-            f"{seconds:8.3f}"
+            f"{name:34s} {file_size(path) / 1e6:8.2f} {model.n_states:8d} "
+            f"{model.n_joint_actions:8d} {wall:8.3f} {cpu:8.3f}"
         )
-        del model
 
 
 if __name__ == "__main__":

@@ -385,6 +385,17 @@ def test_write_a_ti_model_flattens_it(tmp_path):
     assert flat.state_names == ("x0_x0", "x0_x1", "x1_x0", "x1_x1")
 
 
+def test_round_trip_of_the_paper_grid(tmp_path):
+    import decpomdp
+
+    grid = decpomdp.load("paper-grid")  # TI, rewards by end state, names like "(0,0) (2,2)"
+    write_dpomdp(grid, tmp_path / "grid.dpomdp")
+    again = read_dpomdp(tmp_path / "grid.dpomdp")
+    assert_same(again, grid.flatten())
+    assert again.state_names[2] == "s0_0_0_2"
+    assert again.action_names == grid.action_names
+
+
 def _names(rng: np.random.Generator, prefix: str, count: int) -> tuple[str, ...]:
     return tuple(f"{prefix}{rng.integers(1000)}-{i}_x" for i in range(count))
 

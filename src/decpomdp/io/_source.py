@@ -147,4 +147,7 @@ def token_columns(text: str, start_column: int) -> list[tuple[str, int]]:
 
 def warn_at(message: str, path: str, line: int, column: int) -> None:
     """Emit a :class:`ParseWarning` located like a :class:`ParseError`."""
-    warnings.warn(str(ParseError(message, path, line, column)), ParseWarning, stacklevel=4)
+    # located at the model file's line, not at the reader's code
+    warnings.warn_explicit(
+        str(ParseError(message, path, line, column)), ParseWarning, filename=path, lineno=line
+    )

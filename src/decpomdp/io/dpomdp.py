@@ -33,6 +33,7 @@ import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,9 @@ class _Skip:
 
 
 _SKIP = _Skip()
-Index = int | slice | np.ndarray | _Skip
+#: A resolved field: an index, ``_FULL``, an array of joint indices, or ``_SKIP``. Typed
+#: ``Any`` because NumPy's stubs reject such unions as subscripts.
+Index = Any
 
 
 def expected_reward(
@@ -412,9 +415,9 @@ class _Parser:
             return self.skip_or_fail(
                 f"state index {s} is out of range (there are {self.S} states)", line, column
             )
-        s = self.state_index.get(token)
-        if s is not None:
-            return s
+        found = self.state_index.get(token)
+        if found is not None:
+            return found
         if not is_name(token):
             raise self.error(
                 f"expected a state (name, index or '*'), found '{token}'", line, column
@@ -509,12 +512,12 @@ class _Parser:
         if all(c is None for c in components):
             return _FULL
         if all(c is not None for c in components):
-            return joint_index(components, sizes)
+            return joint_index([c for c in components if c is not None], sizes)
         table = self.table(tuple(sizes))
         mask = np.ones(total, dtype=bool)
-        for k, c in enumerate(components):
-            if c is not None:
-                mask &= table[:, k] == c
+        for k, comp in enumerate(components):
+            if comp is not None:
+                mask &= table[:, k] == comp
         return np.flatnonzero(mask)
 
     # -- rows and matrices ---------------------------------------------------
@@ -609,7 +612,7 @@ class _Parser:
             else:
                 m = _ENTRY.match(text)
                 if m is None:
-                    self.not_an_entry(line, text)
+                    raise self.not_an_entry(line, text)
                 kind, start = m.group(1), m.end()
             fields = text[start:].split(":")
             if kind == "T":
@@ -619,17 +622,20 @@ class _Parser:
             else:
                 self.entry_R(line, text, start, fields)
 
-    def not_an_entry(self, line: int, text: str) -> None:
+    def not_an_entry(self, line: int, text: str) -> ParseError:
+        """The error for a line where an entry should start."""
         m = _KEY.match(text)
         column = self.first_column(text)
         if m is not None and m.group(1) in HEADER:
             key = m.group(1)
             if key in self.seen:
-                raise self.error(
+                return self.error(
                     f"duplicate '{key}:' (first given on line {self.seen[key]})", line, column
                 )
-            raise self.error(f"'{key}:' must come before the T/O/R entries; {_ORDER}", line, column)
-        raise self.error(
+            return self.error(
+                f"'{key}:' must come before the T/O/R entries; {_ORDER}", line, column
+            )
+        return self.error(
             f"expected an entry 'T:', 'O:' or 'R:', found '{text.split()[0]}'", line, column
         )
 
@@ -839,10 +845,7 @@ class _Parser:
             return
         if level == 2 and need == 1 and np.ndim(value):
             value = np.asarray(value)[:, None]  # a value per s', the same for every z
-        if level == 1:
-            index = (a, s, y)
-        else:
-            index = (a, s, y, z)
+        index: tuple[Index, ...] = (a, s, y) if level == 1 else (a, s, y, z)
         if level == 2 and isinstance(a, np.ndarray) and isinstance(z, np.ndarray):
             for ai in a:  # two index arrays would pair up, not cross
                 R[(ai, s, y, z)] = value
@@ -949,18 +952,24 @@ def read_dpomdp(path: str | os.PathLike, validate: bool = True) -> DecPOMDP:
 
 # -- writing -------------------------------------------------------------------
 
-_WRITE_NAME = re.compile(r"[^A-Za-z0-9_\-]")
+_NOT_IN_NAMES = re.compile(r"[^A-Za-z0-9_\-]+")
 
 
 def _writable_names(names: tuple[str, ...], prefix: str) -> tuple[str, ...] | None:
-    """Names to write, or ``None`` to write a count (unnamed, or not valid even sanitised)."""
+    """Names to write, or ``None`` to write a count (default names, or clashing once sanitised).
+
+    A name that is not an identifier is sanitised: each run of other characters
+    becomes ``_`` (``"(0,0) (2,2)"`` -> ``"s0_0_2_2"``, the prefix added where
+    the name would start with a digit or ``-``).
+    """
     if tuple(names) == default_names(prefix, len(names)):
         return None
     out = []
     for name in names:
-        name = _WRITE_NAME.sub("_", str(name))
-        if not name or not is_name(name):
-            name = "_" + name
+        if not is_name(name):
+            name = _NOT_IN_NAMES.sub("_", str(name)).strip("_")
+            if not is_name(name):
+                name = prefix + name
         out.append(name)
     return tuple(out) if len(set(out)) == len(out) else None
 
@@ -1029,6 +1038,9 @@ def format_dpomdp(model: DecPOMDP | TIDecPOMDP) -> str:
 
     Probabilities and rewards are written with ``repr`` (the shortest decimal
     that reads back to the same double), entries by index, zeros left out.
+    Rewards are written in the model's most detailed form (``R_obs``, else
+    ``R_next``, else ``R``); reading recomputes ``R`` from it, which gives the
+    model's ``R`` back when that was its expectation (:func:`expected_reward`).
     Names are kept where they are valid identifiers (others are sanitised:
     characters outside letters, digits, ``-`` and ``_`` become ``_``).
     """
