@@ -216,6 +216,23 @@ uniform
 """
 
 
+@pytest.mark.parametrize(
+    ("start", "b0"),
+    [
+        ("start include: 2 x", [0.5, 0, 0.5]),  # indices mixed with names
+        ("start exclude: 0", [0, 0.5, 0.5]),
+        ("start: y", [0, 1, 0]),
+        ("start: 2", [0, 0, 1]),
+        ("start: uniform", [1 / 3] * 3),
+        ("start:\n0.2 0.3 0.5", [0.2, 0.3, 0.5]),
+    ],
+)
+def test_start_distributions(start, b0):
+    text = HEADER.replace("states: s-a s-b", "states: x y z").replace("start:\nuniform", start)
+    model = parse_dpomdp(text + "T: * :\nidentity\nO: * :\nuniform\n")
+    assert np.array_equal(model.b0, b0)
+
+
 def test_cost_values_are_negated():
     text = HEADER.replace("reward", "cost") + BODY + "R: * : s-b : * : * : 3\n"
     model = parse_dpomdp(text)

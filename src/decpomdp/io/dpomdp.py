@@ -74,6 +74,12 @@ MAX_ENTRIES = 2**27
 _KEY = re.compile(r"\s*([A-Za-z]+)(?:\s+(include|exclude))?\s*:")
 _ENTRY = re.compile(r"\s*([TOR])\s*:")
 _FULL = slice(None)  # '*': every index of an axis
+_USAGE = {
+    "T": "'T: <a> : <s> : <s'> : <p>', or 'T: <a> : <s> :' and a row, or 'T: <a> :' and a matrix",
+    "O": "'O: <a> : <s'> : <z> : <p>', or 'O: <a> : <s'> :' and a row, or 'O: <a> :' and a matrix",
+    "R": "'R: <a> : <s> : <s'> : <z> : <r>', or 'R: <a> : <s> : <s'> :' and a row, or "
+    "'R: <a> : <s> :' and a matrix",
+}
 
 
 class _Skip:
@@ -104,7 +110,9 @@ def expected_reward(
     Returns:
         ``R`` (A, S) ``= sum_{s'} T[a,s,s'] R_next[a,s,s']`` and ``R_next``
         (for ``R_obs``: ``R_next[a,s,s'] = sum_z O[a,s',z] R_obs[a,s,s',z]``).
-        With neither given, ``(None, None)`` is not meaningful; pass one.
+
+    Raises:
+        ValueError: neither ``R_next`` nor ``R_obs`` is given.
     """
     if R_obs is not None:
         R_next = np.einsum("ayz,asyz->asy", O, R_obs)
@@ -686,9 +694,10 @@ class _Parser:
             )
         return self.number(tokens[0][0], line, tokens[0][1], what)
 
-    def form_error(self, line: int, text: str, start: int, fields: list[str], usage: str):
+    def form_error(self, line: int, text: str, start: int, fields: list[str], kind: str):
         """A T/O/R entry with the wrong number of ':' fields."""
-        n = len(usage.split(":")) - 1
+        usage = _USAGE[kind]
+        n = 5 if kind == "R" else 4
         if len(fields) > n:
             column = self.column_of(start, fields, n) - 1
             raise self.error(f"too many ':' in this entry; expected {usage}", line, column)
@@ -731,7 +740,7 @@ class _Parser:
             if a is not _SKIP:
                 self.T[a] = M
         else:
-            self.form_error(line, text, start, fields, "T: <a> : <s> : <s'> : <probability>")
+            self.form_error(line, text, start, fields, "T")
 
     def entry_O(self, line: int, text: str, start: int, fields: list[str]) -> None:
         n = len(fields)
@@ -759,7 +768,7 @@ class _Parser:
             if a is not _SKIP:
                 self.O[a] = M
         else:
-            self.form_error(line, text, start, fields, "O: <a> : <s'> : <z> : <probability>")
+            self.form_error(line, text, start, fields, "O")
 
     def entry_R(self, line: int, text: str, start: int, fields: list[str]) -> None:
         n = len(fields)
@@ -800,7 +809,7 @@ class _Parser:
             else:
                 self.set_reward(a, s, _FULL, _FULL, M, 2, line)
         else:
-            self.form_error(line, text, start, fields, "R: <a> : <s> : <s'> : <z> : <reward>")
+            self.form_error(line, text, start, fields, "R")
 
     def set_reward(self, a, s, y, z, value, need: int, line: int) -> None:
         """Set ``r(a, s, y, z) = value`` at detail ``need`` (0: (a,s), 1: +s', 2: +z).
