@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["learn_block", "evaluate_block", "CODES"]
+__all__ = ["learn_block", "finish_lazy", "evaluate_block", "CODES"]
 
 #: Status codes of non-finite quantities.
 CODES = {1: "theta", 2: "v", 3: "w"}
@@ -68,12 +68,18 @@ def _combine(b, supp, m, M, out):
 
 
 @njit(cache=True)
-def _policy(b, supp, m, theta, act_table, agent, n_own, u, p, pi, q, with_q):
-    """Scores ``u``, ``p = softmax(u)``, ``pi_k`` and (``with_q``) subset softmaxes ``q``.
+def _policy(b, supp, m, theta, members, n_own, u, p, pi, q):
+    """Scores ``u``, ``p = softmax(u)``, ``pi_k`` and the subset softmaxes ``q``.
 
+    ``members[c, :]`` lists the joint actions whose own component is ``c``;
+    ``q[c, j]`` is the softmax of ``u`` over them, taken with the subset's own
+    max (SPEC 4.4). With ``q`` in hand ``p[a] = pi_c q[c, j]`` costs no more
+    exponentials (and ``pi`` is computed the same way for ``theta`` and
+    ``theta_bar``, so equal parameters give bitwise equal policies).
     Returns False if the scores are not finite.
     """
     A = theta.shape[1]
+    per = A // n_own
     _combine(b, supp, m, theta, u)
     top = u[0]
     for a in range(1, A):
@@ -82,29 +88,23 @@ def _policy(b, supp, m, theta, act_table, agent, n_own, u, p, pi, q, with_q):
     if not math.isfinite(top):
         return False
     Z = 0.0
-    for a in range(A):
-        p[a] = math.exp(u[a] - top)
-        Z += p[a]
     for c in range(n_own):
-        pi[c] = 0.0
-    for a in range(A):
-        p[a] /= Z
-        pi[act_table[a, agent]] += p[a]
-    if with_q:
-        for c in range(n_own):
-            mc = -np.inf
-            for a in range(A):
-                if act_table[a, agent] == c and u[a] > mc:
-                    mc = u[a]
-            sc = 0.0
-            for a in range(A):
-                if act_table[a, agent] == c:
-                    q[c, a] = math.exp(u[a] - mc)
-                    sc += q[c, a]
-                else:
-                    q[c, a] = 0.0
-            for a in range(A):
-                q[c, a] /= sc
+        mc = -np.inf
+        for j in range(per):
+            if u[members[c, j]] > mc:
+                mc = u[members[c, j]]
+        sc = 0.0
+        for j in range(per):
+            q[c, j] = math.exp(u[members[c, j]] - mc)
+            sc += q[c, j]
+        for j in range(per):
+            q[c, j] /= sc
+        pi[c] = sc * math.exp(mc - top)
+        Z += pi[c]
+    for c in range(n_own):
+        pi[c] /= Z
+        for j in range(per):
+            p[members[c, j]] = pi[c] * q[c, j]
     return True
 
 
@@ -316,10 +316,57 @@ def _environment(a, s, u_y, u_z, env_T, env_O, reward):
     return y, z, r
 
 
+@njit(cache=True)
+def _sync(s, t, theta, tbar, w, last, cl, dl, c_t, d_t, natural):
+    """Bring row ``s`` of the lazily updated ``theta`` and ``theta_bar`` up to step ``t >= 1``.
+
+    The natural actor adds ``alpha_tau w`` to every row at every step, but ``w[s]``
+    only changes while ``s`` is in the belief's support, when the row is synced
+    first. With ``C_t = Σ_{tau < t} alpha_tau`` and ``D_t = Σ_{tau=1..t} C_tau``, a
+    row last synced at ``L`` has ``theta_t = theta_L + (C_t - C_L) w``, and the
+    running mean ``theta_bar_t = (theta_1 + .. + theta_t) / t`` is
+    ``theta_bar_L + ((t - L) (theta_L - theta_bar_L) + (D_t - D_L - (t - L) C_L) w) / t``
+    (so a row that never moves keeps ``theta_bar = theta`` exactly, as the
+    reference's running update does). Vanilla steps change only the support's
+    rows, so between syncs a row is constant.
+    """
+    L = last[s]
+    if L == t:
+        return
+    dt = t - L
+    A = theta.shape[1]
+    if natural:
+        cw = c_t - cl[s]
+        dw = (d_t - dl[s]) - dt * cl[s]
+        for a in range(A):
+            tbar[s, a] += (dt * (theta[s, a] - tbar[s, a]) + dw * w[s, a]) / t
+            theta[s, a] += cw * w[s, a]
+    else:
+        for a in range(A):
+            tbar[s, a] += dt * (theta[s, a] - tbar[s, a]) / t
+    last[s] = t
+    cl[s] = c_t
+    dl[s] = d_t
+
+
 @njit(parallel=True, cache=True)
-def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, impossible,
-                rewards, status,
-                act_table, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
+def finish_lazy(t, theta, tbar, w, last, cl, dl, cacc, dacc, natural):
+    """Sync every row to step ``t`` (the end of learning): ``theta``, ``tbar`` become exact."""
+    K, n, S, A = theta.shape
+    if t == 0:
+        return
+    for i in prange(K):
+        for k in range(n):
+            for s in range(S):
+                _sync(s, t, theta[i, k], tbar[i, k], w[i, k], last[i, k], cl[i, k], dl[i, k],
+                      cacc[i, k], dacc[i, k], natural)
+
+
+@njit(parallel=True, cache=True)
+def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, marg, wins,
+                losses, impossible, rewards, status,
+                act_table, members, obs_table, n_actions, strides, Q, env_T, env_O, reward,
+                O_k,
                 n_local, local_T, state_table, exc_states, exc_T,
                 gamma, independent, estimate, reward_beliefs, actor, step_rule, decaying,
                 const_feature, beta0, alpha_win, alpha_lose, schedule_scale, schedule_power):
@@ -328,13 +375,15 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
     Parameters
     ----------
     U : (K, B, n + 2) uniforms. state : (K,) int64 environment states.
-    theta, theta_bar, w : (K, n, S, A); v : (K, n, F); b : (K, n, S);
+    theta, tbar, w : (K, n, S, A) (``tbar``: theta_bar); v : (K, n, F); b : (K, n, S);
+    last, cl, dl : (K, n, S) and cacc, dacc : (K, n): the lazy actor (see :func:`_sync`);
     marg : (K, n, n, Xmax); wins, losses, impossible : (K, n) int64;
     rewards : (K, B) float64 out; status : (K, 3) int64 in/out.
     The rest: :class:`~decpomdp.learning.arrays.LearnerArrays` fields and config scalars.
     """
     K, B = U.shape[0], U.shape[1]
     n = act_table.shape[1]
+    per = members.shape[2]
     A = act_table.shape[0]
     S = Q.shape[0]
     nmax = 0
@@ -350,10 +399,10 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
         u = np.empty(A)
         p = np.empty((n, A))
         pi = np.empty((n, nmax))
-        q = np.empty((n, nmax, A))
+        q = np.empty((n, nmax, per))
         pbar = np.empty(A)
         pibar = np.empty(nmax)
-        qdummy = np.empty((1, 1))
+        qbar = np.empty((nmax, per))
         bQ = np.empty(A)
         sums = np.empty(nmax)
         cands = np.empty(A, dtype=np.int64)
@@ -378,10 +427,13 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
             if decaying:
                 g = (1.0 + tg / schedule_scale) ** (-schedule_power)
             beta = beta0 * g
-            # 1. policy (eq. 6) and each agent's action
+            # 1. policy (eq. 6) and each agent's action; rows of theta brought up to date
             for k in range(n):
-                if not _policy(b[i, k], supp[k], msupp[k], theta[i, k], act_table, k,
-                               n_actions[k], u, p[k], pi[k], q[k], True):
+                for j in range(msupp[k]):
+                    _sync(supp[k, j], tg, theta[i, k], tbar[i, k], w[i, k], last[i, k],
+                          cl[i, k], dl[i, k], cacc[i, k], dacc[i, k], actor == 0)
+                if not _policy(b[i, k], supp[k], msupp[k], theta[i, k], members[k],
+                               n_actions[k], u, p[k], pi[k], q[k]):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 1
                     failed = True
                     break
@@ -400,7 +452,6 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
                 vk = v[i, k]
                 wk = w[i, k]
                 thk = theta[i, k]
-                tbk = theta_bar[i, k]
                 c = acts[k]
                 # 3. belief update (SPEC 5)
                 imp = _track(k, bk, marg[i, k], supp[k], msupp[k], c, obs_table[z, k], r,
@@ -428,7 +479,9 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
                     break
                 # 4. compatible features phi = outer(b, q - p): only d = q - p is stored
                 for aa in range(A):
-                    d[aa] = q[k, c, aa] - p[k, aa]
+                    d[aa] = -p[k, aa]
+                for j in range(A // n_actions[k]):
+                    d[members[k, c, j]] += q[k, c, j]
                 phiw = 0.0
                 for j in range(msupp[k]):
                     sj = supp[k, j]
@@ -453,13 +506,16 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
                         wk[sj, aa] += coef * (bs * d[aa])
                 # 6. WoLF: A_hat(b, c) = phi_c . w, compare pi and pi_bar
                 _combine(bk, supp[k], msupp[k], wk, bw)
+                pbw = 0.0
+                for aa in range(A):
+                    pbw += p[k, aa] * bw[aa]
                 for cc in range(n_actions[k]):
                     tot = 0.0
-                    for aa in range(A):
-                        tot += (q[k, cc, aa] - p[k, aa]) * bw[aa]
-                    A_hat[cc] = tot
-                _policy(bk, supp[k], msupp[k], tbk, act_table, k, n_actions[k], u, pbar,
-                        pibar, qdummy, False)
+                    for j in range(A // n_actions[k]):
+                        tot += q[k, cc, j] * bw[members[k, cc, j]]
+                    A_hat[cc] = tot - pbw
+                _policy(bk, supp[k], msupp[k], tbar[i, k], members[k], n_actions[k], u, pbar,
+                        pibar, qbar)
                 D = 0.0
                 for cc in range(n_actions[k]):
                     D += (pi[k, cc] - pibar[cc]) * A_hat[cc]
@@ -475,22 +531,19 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
                 else:
                     alpha = alpha_lose
                 alpha *= g
-                # 7. actor
-                if actor == 0:
-                    for ss in range(S):
-                        for aa in range(A):
-                            thk[ss, aa] += alpha * wk[ss, aa]
-                else:
+                # 7. actor, lazily: natural steps only advance the cumulative step size
+                # (rows catch up in _sync); vanilla steps touch the support's rows
+                cacc[i, k] += alpha
+                dacc[i, k] += cacc[i, k]
+                if actor != 0:
                     ad = alpha * delta
                     for j in range(msupp[k]):
                         sj = supp[k, j]
                         bs = bk[sj]
                         for aa in range(A):
                             thk[sj, aa] += ad * (bs * d[aa])
-                den = tg + 1.0
-                for ss in range(S):
-                    for aa in range(A):
-                        tbk[ss, aa] += (thk[ss, aa] - tbk[ss, aa]) / den
+                            tbar[i, k, sj, aa] += (thk[sj, aa] - tbar[i, k, sj, aa]) / (tg + 1)
+                        last[i, k, sj] = tg + 1
                 # b_{t+1} becomes the agent's belief
                 for ss in range(S):
                     bk[ss] = bnew[ss]
@@ -508,7 +561,7 @@ def learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses, imp
 
 @njit(parallel=True, cache=True)
 def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
-                   act_table, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
+                   act_table, members, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
                    n_local, local_T, state_table, exc_states, exc_T,
                    independent, estimate, reward_beliefs):
     """Test runs of frozen policies (SPEC 6); twin of ``evaluation.policies.evaluate_reference``.
@@ -539,7 +592,7 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
         u = np.empty(A)
         p = np.empty(A)
         pi = np.empty(nmax)
-        qdummy = np.empty((1, 1))
+        qbuf = np.empty((nmax, A))
         bQ = np.empty(A)
         sums = np.empty(nmax)
         cands = np.empty(A, dtype=np.int64)
@@ -565,8 +618,8 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
         for t in range(steps):
             base = 1 + t * m_draw
             for k in range(n):
-                _policy(b[k], supp[k], msupp[k], theta[i, k], act_table, k, n_actions[k],
-                        u, p, pi, qdummy, False)
+                _policy(b[k], supp[k], msupp[k], theta[i, k], members[k], n_actions[k],
+                        u, p, pi, qbuf)
                 if greedy:
                     best = 0
                     for c in range(1, n_actions[k]):

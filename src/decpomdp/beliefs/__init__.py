@@ -6,7 +6,9 @@ observation ``z^k`` (and, optionally, the shared reward ``r``) and the model.
 For the others' actions it uses an *estimate* (SPEC 5), given here as a set of
 candidate joint actions with weights (one candidate with weight 1, or every
 completion of ``a^k`` with weight ``1/|A^{-k}|`` for the uniform estimate).
-The update is then Bayes' rule under that estimate:
+The update is then Bayes' rule under that estimate (sums run left to right, in state order, as in
+the compiled twin, so that both give bitwise equal beliefs and break ties in
+the estimates the same way):
 
 ``b'[y] ∝ Σ_a w_a · Σ_s b[s] T[a, s, y] · L_a(s, y)``,
 
@@ -36,6 +38,7 @@ __all__ = [
     "product_belief",
     "marginals_of",
     "REWARD_TOL",
+    "sequential_sum",
 ]
 
 
@@ -96,12 +99,17 @@ def _likelihood(
     return np.einsum("yz,syz->sy", O[:, mine], match[:, :, mine])
 
 
+def sequential_sum(x: np.ndarray) -> float:
+    """``x[0] + x[1] + ...`` left to right (NumPy's ``sum`` is pairwise; the kernels are not)."""
+    return float(np.cumsum(x)[-1]) if len(x) else 0.0
+
+
 def _normalise(f: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, bool]:
     """``f / Σf``, or the normalised prediction if ``Σf = 0`` (an impossible observation)."""
-    total = f.sum()
+    total = sequential_sum(f)
     if total > 0.0:
         return f / total, False
-    return pred / pred.sum(), True
+    return pred / sequential_sum(pred), True
 
 
 def update_joint(
@@ -129,11 +137,13 @@ def update_joint(
     f = np.zeros_like(b)
     for a, wa in zip(actions, weights):
         if arr.reward_beliefs:
-            joint = b[:, None] * arr.env_T[a]  # (S, S): P(s, y)
-            f += wa * (joint * _likelihood(arr, agent, a, z_k, r)).sum(axis=0)
-            pred += wa * joint.sum(axis=0)
+            L = _likelihood(arr, agent, a, z_k, r)
+            for s in np.flatnonzero(b):  # P(s, y) = b[s] T[a, s, y], weighted by L_a(s, y)
+                joint = b[s] * arr.env_T[a, s]
+                pred += wa * joint
+                f += wa * joint * L[s]
         else:
-            p = b @ arr.env_T[a]  # predict: Σ_s b[s] T[a, s, y]
+            p = belief_combination(b, arr.env_T[a])  # predict: Σ_s b[s] T[a, s, y]
             pred += wa * p
             f += wa * p * arr.O_k[agent, a, :, z_k]  # correct with O_k[a, y, z^k]
     return _normalise(f, pred)
@@ -153,7 +163,7 @@ def _predict_independent(arr: LearnerArrays, marginals: np.ndarray, a: int) -> n
     local = np.zeros_like(marginals)
     for j in range(arr.n_agents):
         X = arr.n_local[j]
-        local[j, :X] = marginals[j, :X] @ arr.local_T[j, comps[j], :X, :X]
+        local[j, :X] = belief_combination(marginals[j, :X], arr.local_T[j, comps[j], :X, :X])
     pred = product_belief(arr, local)
     for e, x in enumerate(arr.exc_states):
         mass = np.prod([marginals[j, arr.state_table[x, j]] for j in range(arr.n_agents)])

@@ -14,7 +14,7 @@ import numpy as np
 from decpomdp.errors import ConfigError
 from decpomdp.learning.config import LearnerConfig
 from decpomdp.models import DecPOMDP, TIDecPOMDP
-from decpomdp.models.joint import component_table, joint_index
+from decpomdp.models.joint import component_table, joint_index, n_joint
 from decpomdp.planning.mmdp import solve_mmdp
 
 __all__ = ["LearnerArrays", "prepare", "resolve_discount"]
@@ -35,6 +35,9 @@ class LearnerArrays:
         ``joint_index(a^1..a^n) = strides @ (a^1..a^n)`` (from :mod:`decpomdp.models.joint`).
     act_table : (A, n) int64
         Components of every joint action.
+    members : (n, max_k |A^k|, A / |A^k|) int64
+        ``members[k, c, :A // |A^k|]``: the joint actions whose component ``k`` is
+        ``c``, in order (zero padded where agents have different action counts).
     obs_table : (Z, n) int64
         Components of every joint observation.
     gamma : float
@@ -75,6 +78,7 @@ class LearnerArrays:
     n_observations: np.ndarray
     strides: np.ndarray
     act_table: np.ndarray
+    members: np.ndarray
     obs_table: np.ndarray
     gamma: float
     Q: np.ndarray
@@ -147,10 +151,16 @@ def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArray
     n_actions = np.asarray(model.n_actions, dtype=np.int64)
     n_obs = np.asarray(model.n_observations, dtype=np.int64)
     A, S = flat.n_joint_actions, flat.n_states
-    strides = np.array(
-        [joint_index(np.eye(n, dtype=np.int64)[k], n_actions) for k in range(n)], dtype=np.int64
-    )
+    # joint_index(a) = strides @ a, last agent fastest (models.joint's convention)
+    strides = np.array([n_joint(n_actions[k + 1 :]) for k in range(n)], dtype=np.int64)
+    assert all(joint_index(c, n_actions) == c @ strides for c in component_table(n_actions)[-1:])
     act_table = component_table(n_actions)
+    per = A // int(n_actions.min())
+    members = np.zeros((n, int(n_actions.max()), per), dtype=np.int64)
+    for k in range(n):
+        for c in range(n_actions[k]):
+            mine = np.flatnonzero(act_table[:, k] == c)
+            members[k, c, : len(mine)] = mine
     obs_table = component_table(n_obs)
 
     Q = np.ascontiguousarray(solve_mmdp(model, discount=gamma).Q)
@@ -194,6 +204,7 @@ def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArray
         n_observations=n_obs,
         strides=strides,
         act_table=act_table,
+        members=members,
         obs_table=obs_table,
         gamma=gamma,
         Q=Q,

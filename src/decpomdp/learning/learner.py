@@ -71,7 +71,7 @@ def block_steps(trials: int, draws_per_step: int, cap: int = 1000) -> int:
 def model_args(arr: LearnerArrays) -> tuple:
     """The model arrays in the order the kernels take them."""
     return (
-        arr.act_table, arr.obs_table, arr.n_actions, arr.strides, arr.Q, arr.env_T,
+        arr.act_table, arr.members, arr.obs_table, arr.n_actions, arr.strides, arr.Q, arr.env_T,
         arr.env_O, arr.reward, arr.O_k, arr.n_local, arr.local_T, arr.state_table,
         arr.exc_states, arr.exc_T,
     )
@@ -165,10 +165,15 @@ def learn(
         theta, theta_bar, v, w = get("theta"), get("theta_bar"), get("v"), get("w")
         wins, losses, impossible = get("wins"), get("losses"), get("impossible")
     else:
-        from decpomdp._kernels.learner import CODES, learn_block
+        from decpomdp._kernels.learner import CODES, finish_lazy, learn_block
 
         theta = np.broadcast_to(arr.theta0, (trials, n, S, A)).copy()
         theta_bar = theta.copy()
+        last = np.zeros((trials, n, S), dtype=np.int64)
+        cl = np.zeros((trials, n, S))
+        dl = np.zeros((trials, n, S))
+        cacc = np.zeros((trials, n))
+        dacc = np.zeros((trials, n))
         w = np.zeros((trials, n, S, A))
         v = np.zeros((trials, n, F))
         b_start, marg_start = reference.start_belief(arr)
@@ -195,17 +200,18 @@ def learn(
                 U = np.empty((trials, Bc, m))
             for i, g in enumerate(gens):
                 g.random(out=U[i])
-            learn_block(t0, U, state, theta, theta_bar, v, w, b, marg, wins, losses,
-                        impossible, buf, status, *margs, *scalars)
+            learn_block(t0, U, state, theta, theta_bar, last, cl, dl, cacc, dacc, v, w, b, marg,
+                        wins, losses, impossible, buf, status, *margs, *scalars)
             failed = np.flatnonzero(status[:, 0] >= 0)
             if len(failed):
                 i = int(failed[0])
                 step, agent, code = (int(x) for x in status[i])
                 raise NonFiniteError(CODES[code], step, agent, first_trial + i)
-            _check_finite(first_trial, t0 + Bc - 1, theta=theta)
+            _check_finite(first_trial, t0 + Bc - 1, theta=theta, w=w, theta_bar=theta_bar)
             if rewards is not None:
                 rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
             bar.update(Bc * trials)
+        finish_lazy(steps, theta, theta_bar, w, last, cl, dl, cacc, dacc, arr.actor == 0)
     seconds = time.perf_counter() - start
     bar.close()
     _check_finite(first_trial, max(steps - 1, 0), theta=theta, theta_bar=theta_bar, v=v, w=w)

@@ -78,6 +78,10 @@ class Policy:
 def policy(arr: LearnerArrays, agent: int, b: np.ndarray, theta: np.ndarray) -> Policy:
     """Evaluate agent ``agent``'s policy ``pi_theta(b, .)`` (paper eq. 6)."""
     u = belief_combination(b, theta)  # u = b @ theta, one score per joint action
+    if not np.isfinite(u.max()):  # diverged: the caller reports it (NonFiniteError)
+        nan = np.full_like(u, np.nan)
+        n_own = int(arr.n_actions[agent])
+        return Policy(u=u, p=nan, pi=np.full(n_own, np.nan), q=np.full((n_own, len(u)), np.nan))
     ex = np.exp(u - u.max())  # stable softmax: subtract the max
     p = ex / ex.sum()
     own = arr.act_table[:, agent]
