@@ -156,3 +156,22 @@ def test_cli_text_and_dry_run(reference, standin_file, tmp_path):
          "--quiet"], capture_output=True, text=True, check=True).stdout
     assert "| paper-grid | 0.010 | 0.001 | 0.004 | 5 |" in text
     assert "12 cells (12 already done, 0 run)" in text
+
+
+def test_no_swept_axis_gives_a_table_without_figure(tmp_path):
+    text = STANDIN[: STANDIN.index("[grid]")]
+    spec = parse_sweep(text, path="flat.toml")
+    assert spec.n_cells == 2 and spec.axes == () and spec.figure_x is None
+    outcome = run_sweep(spec, tmp_path / "out", workers=1)
+    assert outcome.figure is None and not (tmp_path / "out" / "sensitivity.png").exists()
+    header = (tmp_path / "out" / "summary.csv").read_text().splitlines()[0]
+    assert header == "problem,trials,mean,stderr,ci95_low,ci95_high"
+
+
+def test_progress_bar_counts_cells(standin_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    run_sweep(parse_sweep(STANDIN.replace("beta = [0.01, 0.1]", "beta = [0.01]"), path="s.toml"),
+              out, workers=1)
+    run_sweep(load_sweep(standin_file), out, workers=1, progress=True)
+    err = capsys.readouterr().err
+    assert "6/12" in err and "12/12" in err and "cell" in err

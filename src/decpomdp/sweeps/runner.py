@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from decpomdp import __version__
 from decpomdp._atomic import atomic_write_text
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.sweeps.backends import Backend, make_backend, run_cell
@@ -144,6 +145,7 @@ def _record(spec: SweepSpec, cell: Cell, result: dict[str, Any]) -> dict[str, An
         "greedy": task.greedy,
         "engine": task.engine,
         "task": spec.task,
+        "version": __version__,
         "scores": result["scores"],
         **stats,
         "seconds": result.get("seconds"),
