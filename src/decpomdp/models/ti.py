@@ -194,16 +194,14 @@ class TIDecPOMDP:
         Contracts ``values`` reshaped to ``(X^1, ..., X^n)`` with each agent's
         local transition matrix, then applies the exception rows.
         """
-        table = component_table(self.n_actions)
-        shape = self.n_local_states
-        out = np.empty((self.n_joint_actions, self.n_states))
-        V = np.asarray(values, dtype=np.float64).reshape(shape)
-        for a, comps in enumerate(table):
-            W = V
-            for k, c in enumerate(comps):
-                # axis k of W is agent k's next state; replace it by the current one
-                W = np.moveaxis(np.tensordot(self.local_T[k][c], W, axes=([1], [k])), 0, k)
-            out[a] = W.reshape(-1)
+        n = self.n_agents
+        W = np.asarray(values, dtype=np.float64).reshape(self.n_local_states)
+        # Invariant before agent k: W has axes (A^0..A^{k-1}, X^0..X^{k-1}, Y^k..Y^{n-1}).
+        for k, P in enumerate(self.local_T):
+            W = np.tensordot(W, P, axes=([2 * k], [2]))  # (..., Y^{k+1}.., A^k, X^k)
+            W = np.moveaxis(W, (-2, -1), (k, 2 * k + 1))
+        out = W.reshape(self.n_joint_actions, self.n_states).copy()
+        assert W.ndim == 2 * n
         for e, x in enumerate(self.exception_states):
             out[:, x] = self.exception_T[e] @ values
         return out

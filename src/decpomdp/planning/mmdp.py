@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,22 @@ def solve_mmdp(
     tol: float = 1e-10,
     max_iterations: int = 1_000_000,
 ) -> MMDPSolution:
+    """Value iteration on the underlying MMDP (see :func:`_solve_mmdp`); memoised per model.
+
+    Models are immutable, so the solution (read-only arrays) is computed once
+    per ``(model, discount, tol)`` and shared.
+    """
+    gamma = model.discount if discount is None else float(discount)
+    return _solve_mmdp(model, gamma, float(tol), int(max_iterations))
+
+
+@functools.lru_cache(maxsize=64)
+def _solve_mmdp(
+    model: DecPOMDP | TIDecPOMDP,
+    discount: float,
+    tol: float,
+    max_iterations: int,
+) -> MMDPSolution:
     """Value iteration on the underlying MMDP to a sup-norm residual below ``tol``.
 
     ``V_{k+1}[s] = max_a (R[a, s] + gamma * sum_s' T[a, s, s'] V_k[s'])``. For a
@@ -57,7 +74,7 @@ def solve_mmdp(
     tol : stop when the sup-norm error bound ``residual * gamma / (1 - gamma)``
         is below ``tol`` (so ``|V - V*| < tol`` everywhere, and the residual too).
     """
-    gamma = model.discount if discount is None else float(discount)
+    gamma = discount
     if not 0.0 <= gamma < 1.0:
         raise ValueError(
             f"the MMDP value needs a discount in [0, 1), got {gamma} "
@@ -77,6 +94,8 @@ def solve_mmdp(
         raise RuntimeError(f"value iteration did not reach {tol:g} in {max_iterations} sweeps")
     Q = (R + gamma * model.expected_next(V)).T.copy()
     V = Q.max(axis=1)
+    Q.flags.writeable = False
+    V.flags.writeable = False
     return MMDPSolution(
         Q=Q,
         V=V,
