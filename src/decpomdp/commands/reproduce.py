@@ -1,0 +1,116 @@
+"""``decpomdp reproduce``: the paper's Table 1 and Figure 3 (SPEC 6), with reference rows."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from decpomdp._atomic import atomic_write_text
+from decpomdp.commands._common import (
+    add_config_options,
+    config_from_args,
+    print_json,
+    to_jsonable,
+    use_progress,
+)
+from decpomdp.errors import ConfigError
+
+TABLE_FILES = ("table1.md", "table1.csv", "table1.json", "figure3.png", "learning_curves.png")
+ABLATION_FILES = ("ablations.md", "ablations.csv", "ablations.json")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from decpomdp.evaluation.protocol import ProtocolConfig
+    from decpomdp.learning import LearnerConfig
+
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's Table 1 and Figure 3 on paper-grid and dectiger",
+        description="Run the SPEC 6 protocol: per problem, --trials independent learners of "
+        "--steps steps, each tested once for --test-steps steps; print Table 1 beside the "
+        "paper's values and reference rows, and write tables and figures to --out.",
+    )
+    add_config_options(p, ProtocolConfig)
+    add_config_options(p, LearnerConfig, exclude=("discount",))
+    p.add_argument(
+        "--problems",
+        nargs="+",
+        default=["paper-grid", "dectiger"],
+        metavar="PROBLEM",
+        help="problems to run (default: paper-grid dectiger)",
+    )
+    p.add_argument("--out", default="results", help="output folder (default: results/)")
+    p.add_argument("--force", action="store_true", help="overwrite existing result files")
+    p.add_argument(
+        "--ablations", action="store_true", help="also run the ablation table on the same seeds"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from decpomdp.evaluation import figures, report
+    from decpomdp.evaluation.protocol import ProtocolConfig, reproduce, run_ablations
+    from decpomdp.learning import LearnerConfig
+
+    protocol = config_from_args(ProtocolConfig, args)
+    learner = config_from_args(LearnerConfig, args, discount=protocol.discount)
+    out = Path(args.out)
+    planned = TABLE_FILES + (ABLATION_FILES if args.ablations else ())
+    existing = [name for name in planned if (out / name).exists()]
+    if existing and not args.force:
+        raise ConfigError(
+            f"{out}/ already holds {', '.join(existing)}; pass --force to overwrite "
+            "or choose another --out"
+        )
+    progress = use_progress(args.quiet)
+    say = (lambda msg: None) if (args.quiet or args.json) else (lambda msg: print(msg, flush=True))
+    say(
+        f"Reproducing Table 1: {protocol.trials} trials x {protocol.steps} steps per problem, "
+        f"seed {protocol.seed}, gamma {protocol.discount}"
+    )
+
+    rep = reproduce(
+        protocol,
+        learner,
+        problems=args.problems,
+        progress=progress,
+        on_row=lambda r: say(f"  {r.problem}: {r.learned} ({r.seconds:.1f} s)"),
+    )
+    ablations = None
+    if args.ablations:
+        say("Ablations (same seeds) ...")
+        ablations = run_ablations(protocol, learner, problems=args.problems, progress=progress)
+
+    atomic_write_text(out / "table1.md", report.table1_markdown(rep))
+    atomic_write_text(out / "table1.csv", report.table1_csv(rep))
+    atomic_write_text(out / "table1.json", report.table1_json(rep))
+    figures.figure3(rep, out / "figure3.png")
+    if protocol.record_curves:
+        figures.learning_curves(rep, out / "learning_curves.png")
+    if ablations is not None:
+        atomic_write_text(out / "ablations.md", report.ablations_markdown(ablations, args.problems))
+        atomic_write_text(out / "ablations.csv", report.ablations_csv(ablations))
+        atomic_write_text(
+            out / "ablations.json",
+            json.dumps(to_jsonable([a.to_dict() for a in ablations]), indent=2) + "\n",
+        )
+
+    if args.json:
+        obj = json.loads(report.table1_json(rep))
+        if ablations is not None:
+            obj["ablations"] = [a.to_dict() for a in ablations]
+        print_json(obj)
+        return 0
+    print()
+    print(report.table1_markdown(rep))
+    if ablations is not None:
+        print("Ablations (mean ± s.e. [95% CI]):\n")
+        print(report.ablations_markdown(ablations, args.problems))
+    print(
+        f"Wrote {', '.join(str(out / n) for n in planned if (out / n).exists())} "
+        f"in {rep.seconds:.1f} s."
+    )
+    return 0

@@ -1,0 +1,369 @@
+"""The paper's evaluation protocol (paper §4, Table 1; SPEC 6).
+
+A *trial* is a fresh learner with its own seed that learns for ``steps``
+steps; its policies are then frozen and tested once for ``test_steps`` steps
+from a start state drawn from ``b0`` (beliefs restarted at ``b0``, still
+updated). Its score is ``sum_{t<test_steps} gamma^t r_t``. Table 1 is the mean
+over ``trials`` independent trials per problem, beside reference rows measured
+on the same score with the same number of test runs and the same seeds:
+
+- ``init_only``: the untrained optimistic initialisation (0 learning steps);
+- ``random``: uniform random policies (``theta = 0``);
+- ``mmdp_bound``: the fully observable, centralized optimum of the 50-step
+  score (exact, by backward induction; an upper bound), also simulated;
+- ``planner``: the 50-step score of the best stochastic finite-state
+  controllers the library's planner finds (decentralized).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from decpomdp._rng import resolve_rng
+from decpomdp.evaluation.statistics import Summary
+from decpomdp.learning import LearnerConfig, LearnResult, learn
+from decpomdp.models import DecPOMDP, TIDecPOMDP
+from decpomdp.planning import solve_mmdp_finite
+from decpomdp.problems import load
+
+__all__ = [
+    "PAPER_VALUES",
+    "ProtocolConfig",
+    "ProblemRow",
+    "Reproduction",
+    "AblationRow",
+    "ABLATIONS",
+    "run_problem",
+    "reproduce",
+    "run_ablations",
+    "simulate_mmdp",
+]
+
+#: Table 1 of the paper: average total discounted reward of a 50-step run.
+PAPER_VALUES = {"paper-grid": 34.001, "dectiger": 11.049}
+
+Model = DecPOMDP | TIDecPOMDP
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """Settings of the reproduction (SPEC 6); defaults are the paper's protocol."""
+
+    trials: int = field(default=2000, metadata={"doc": "independent trials per problem"})
+    steps: int = field(default=10_000, metadata={"doc": "learning steps per trial"})
+    test_steps: int = field(default=50, metadata={"doc": "length of the test run"})
+    seed: int = field(default=0, metadata={"doc": "run seed; trial i uses child i of it"})
+    discount: float = field(default=0.95, metadata={"doc": "gamma for both problems (SPEC 3)"})
+    greedy: bool = field(
+        default=False, metadata={"doc": "test with greedy instead of sampled actions"}
+    )
+    reading: Literal["trials", "one-policy"] = field(
+        default="trials",
+        metadata={
+            "doc": "'trials': one test run per independently learned policy (SPEC 6); "
+            "'one-policy': one learned policy tested over `trials` runs (the paper's other reading)"
+        },
+    )
+    planner_nodes: int = field(
+        default=2, metadata={"doc": "controller nodes per agent for the planner row (0: skip it)"}
+    )
+    record_curves: bool = field(
+        default=True, metadata={"doc": "record the reward of every learning step (learning curves)"}
+    )
+
+    def __post_init__(self) -> None:
+        from decpomdp.errors import ConfigError
+
+        for name in ("trials", "test_steps"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.steps < 0:
+            raise ConfigError(f"steps must be >= 0, got {self.steps}")
+        if not 0.0 <= self.discount < 1.0:
+            raise ConfigError(f"discount must be in [0, 1), got {self.discount}")
+        if self.reading not in ("trials", "one-policy"):
+            raise ConfigError(f"reading must be 'trials' or 'one-policy', got {self.reading!r}")
+
+
+@dataclass
+class ProblemRow:
+    """One problem's line of Table 1, with what the figures need."""
+
+    problem: str
+    paper: float | None
+    learned: Summary
+    init_only: Summary
+    random: Summary
+    mmdp_bound: float
+    mmdp_simulated: Summary
+    planner: float | None
+    planner_detail: dict | None
+    scores: np.ndarray
+    curve: np.ndarray | None  # (n_curve_trials, steps) float32 rewards, or None
+    sample_run: np.ndarray  # (test_steps,) rewards of one test run of trial 0's policy
+    diagnostics: dict
+    seconds: float
+
+    def to_dict(self) -> dict:
+        """The JSON record of this row (keys of ``decpomdp reproduce --json``)."""
+        return {
+            "problem": self.problem,
+            "paper": self.paper,
+            "mean": self.learned.mean,
+            "stderr": self.learned.stderr,
+            "ci95": list(self.learned.ci95),
+            "n": self.learned.n,
+            "init_only": self.init_only.mean,
+            "init_only_stderr": self.init_only.stderr,
+            "random": self.random.mean,
+            "random_stderr": self.random.stderr,
+            "mmdp_bound": self.mmdp_bound,
+            "mmdp_simulated": self.mmdp_simulated.mean,
+            "mmdp_simulated_stderr": self.mmdp_simulated.stderr,
+            "planner": self.planner,
+            "planner_detail": self.planner_detail,
+            "diagnostics": self.diagnostics,
+            "seconds": self.seconds,
+        }
+
+
+@dataclass
+class Reproduction:
+    """Table 1: one :class:`ProblemRow` per problem, and how it was made."""
+
+    rows: list[ProblemRow]
+    config: ProtocolConfig
+    learner: LearnerConfig
+    seconds: float
+
+
+def simulate_mmdp(model: Model, horizon: int, discount: float, runs: int, rng) -> np.ndarray:
+    """Scores of the optimal fully observable (centralized) policy over ``runs`` simulated runs.
+
+    Each run starts from ``s ~ b0`` and follows ``policy[t, s]`` of
+    :func:`solve_mmdp_finite`, collecting the realized reward of each outcome.
+    Returns ``(runs,)`` discounted scores; their mean estimates ``mmdp_bound``.
+    """
+    rng = resolve_rng(rng)
+    flat = model.flatten()
+    policy = solve_mmdp_finite(model, horizon, discount).policy
+    cdf_T = np.cumsum(flat.T, axis=2)
+    reward = flat.realized_reward()
+    s = np.minimum(
+        np.searchsorted(np.cumsum(flat.b0), rng.random(runs), side="right"), flat.n_states - 1
+    )
+    total = np.zeros(runs)
+    for t in range(horizon):
+        a = policy[t, s]
+        y = (rng.random(runs)[:, None] >= cdf_T[a, s]).sum(axis=1)
+        y = np.minimum(y, flat.n_states - 1)
+        total += discount**t * reward[a, s, y]
+        s = y
+    return total
+
+
+def _planner_row(model: Model, config: ProtocolConfig) -> tuple[float | None, dict | None]:
+    if config.planner_nodes <= 0:
+        return None, None
+    from decpomdp.planning import optimize_controllers
+
+    result = optimize_controllers(
+        model.flatten(), config.planner_nodes, discount=config.discount, seed=config.seed
+    )
+    score = float(result.score(horizon=config.test_steps))
+    detail = {
+        "method": "stochastic finite-state controllers",
+        "n_nodes": config.planner_nodes,
+        "infinite_horizon_value": float(result.value),
+        "seconds": float(result.seconds),
+    }
+    return score, detail
+
+
+def _evaluate(model: Model, result: LearnResult, config: ProtocolConfig) -> np.ndarray:
+    from decpomdp.evaluation import evaluate
+
+    episodes = config.trials if config.reading == "one-policy" else 1
+    return np.asarray(
+        evaluate(
+            model, result, test_steps=config.test_steps, episodes=episodes, greedy=config.greedy
+        )
+    ).ravel()
+
+
+def run_problem(
+    problem: str | Model,
+    config: ProtocolConfig = ProtocolConfig(),
+    learner: LearnerConfig | None = None,
+    progress: bool = False,
+) -> ProblemRow:
+    """Run the SPEC 6 protocol on one problem: the learned row and every reference row."""
+    start = time.perf_counter()
+    model = load(problem, discount=config.discount) if isinstance(problem, str) else problem
+    model = model.with_discount(config.discount)
+    learner = dataclasses.replace(learner or LearnerConfig(), discount=config.discount)
+    learn_trials = 1 if config.reading == "one-policy" else config.trials
+    result = learn(
+        model,
+        config=learner,
+        steps=config.steps,
+        trials=learn_trials,
+        seed=config.seed,
+        record_rewards=config.record_curves,
+        progress=progress,
+    )
+    scores = _evaluate(model, result, config)
+    # reference rows on the same seeds: 0 learning steps (theta = Q*/tau), and theta = 0
+    init = learn(model, config=learner, steps=0, trials=learn_trials, seed=config.seed)
+    uniform = learn(
+        model,
+        config=dataclasses.replace(learner, init="zero"),
+        steps=0,
+        trials=learn_trials,
+        seed=config.seed,
+    )
+    bound = solve_mmdp_finite(model, config.test_steps, config.discount).value
+    mmdp_rng = np.random.SeedSequence([config.seed, 0x6D6D6470])  # "mmdp": its own stream
+    mmdp_scores = simulate_mmdp(model, config.test_steps, config.discount, config.trials, mmdp_rng)
+    planner, planner_detail = _planner_row(model, config)
+    name = problem if isinstance(problem, str) else model.name
+    return ProblemRow(
+        problem=name,
+        paper=PAPER_VALUES.get(name),
+        learned=Summary.of(scores),
+        init_only=Summary.of(_evaluate(model, init, config)),
+        random=Summary.of(_evaluate(model, uniform, config)),
+        mmdp_bound=bound,
+        mmdp_simulated=Summary.of(mmdp_scores),
+        planner=planner,
+        planner_detail=planner_detail,
+        scores=scores,
+        curve=result.rewards,
+        sample_run=sample_run(model, result, config),
+        diagnostics={
+            "wolf_wins": int(np.sum(result.wins)),
+            "wolf_losses": int(np.sum(result.losses)),
+            "impossible_observations": int(np.sum(result.impossible)),
+            "learn_seconds": float(result.seconds),
+        },
+        seconds=time.perf_counter() - start,
+    )
+
+
+def sample_run(model: Model, result: LearnResult, config: ProtocolConfig) -> np.ndarray:
+    """Per-step rewards ``(test_steps,)`` of the first trial's test run (the paper's Figure 3).
+
+    A test run of ``t`` steps uses the first ``1 + t (n + 2)`` uniforms of the
+    trial's testing stream (:mod:`decpomdp.evaluation.policies`), so the runs of
+    length ``1 .. test_steps`` are prefixes of one run: ``r_t`` is the increment
+    of the score from ``t`` to ``t + 1`` steps, divided by ``gamma^t``.
+    """
+    from decpomdp.evaluation import evaluate
+
+    first = dataclasses.replace(
+        result,
+        trials=1,
+        theta=result.theta[:1],
+        theta_bar=result.theta_bar[:1],
+        v=result.v[:1],
+        w=result.w[:1],
+        rewards=None,
+        wins=result.wins[:1],
+        losses=result.losses[:1],
+        impossible=result.impossible[:1],
+    )
+    totals = [0.0] + [
+        float(evaluate(model, first, test_steps=t, greedy=config.greedy)[0, 0])
+        for t in range(1, config.test_steps + 1)
+    ]
+    return np.diff(totals) / config.discount ** np.arange(config.test_steps)
+
+
+def reproduce(
+    config: ProtocolConfig = ProtocolConfig(),
+    learner: LearnerConfig | None = None,
+    problems: Sequence[str] = ("paper-grid", "dectiger"),
+    progress: bool = False,
+    on_row: Callable[[ProblemRow], None] | None = None,
+) -> Reproduction:
+    """Table 1 of the paper (SPEC 6) for ``problems``."""
+    start = time.perf_counter()
+    learner = learner or LearnerConfig()
+    rows = []
+    for name in problems:
+        row = run_problem(name, config, learner, progress)
+        rows.append(row)
+        if on_row is not None:
+            on_row(row)
+    return Reproduction(rows, config, learner, time.perf_counter() - start)
+
+
+#: The ablations of ``decpomdp reproduce --ablations``: (label, LearnerConfig overrides).
+ABLATIONS: tuple[tuple[str, dict], ...] = (
+    ("full algorithm", {}),
+    ("vanilla actor (theta += alpha delta phi)", {"actor": "vanilla"}),
+    ("fixed step alpha_win", {"step_rule": "win"}),
+    ("fixed step alpha_lose", {"step_rule": "lose"}),
+    ("theta = 0 (no optimistic init)", {"init": "zero"}),
+    ("joint tracking", {"tracking": "joint"}),
+    ("independent tracking", {"tracking": "independent"}),
+    ("paper-literal action estimates", {"action_estimate": "paper-literal"}),
+    ("uniform action estimates", {"action_estimate": "uniform"}),
+    ("reward-conditioned beliefs", {"reward_beliefs": True}),
+)
+
+
+@dataclass
+class AblationRow:
+    """One ablation on one problem: its score, or why it does not apply."""
+
+    label: str
+    problem: str
+    overrides: dict
+    summary: Summary | None
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        out = {"label": self.label, "problem": self.problem, "overrides": self.overrides}
+        out.update(self.summary.to_dict() if self.summary else {"mean": None})
+        out["note"] = self.note
+        return out
+
+
+def run_ablations(
+    config: ProtocolConfig = ProtocolConfig(),
+    learner: LearnerConfig | None = None,
+    problems: Sequence[str] = ("paper-grid", "dectiger"),
+    progress: bool = False,
+) -> list[AblationRow]:
+    """Each ablation of :data:`ABLATIONS` on each problem, all on the same seeds."""
+    from decpomdp.errors import ConfigError
+
+    base = dataclasses.replace(learner or LearnerConfig(), discount=config.discount)
+    rows = []
+    for name in problems:
+        model = load(name, discount=config.discount)
+        for label, overrides in ABLATIONS:
+            try:
+                cfg = dataclasses.replace(base, **overrides)
+                result = learn(
+                    model,
+                    config=cfg,
+                    steps=config.steps,
+                    trials=config.trials,
+                    seed=config.seed,
+                    progress=progress,
+                )
+            except ConfigError as error:  # e.g. independent tracking on a flat model
+                rows.append(AblationRow(label, name, overrides, None, f"n/a: {error}"))
+                continue
+            rows.append(
+                AblationRow(label, name, overrides, Summary.of(_evaluate(model, result, config)))
+            )
+    return rows

@@ -1,0 +1,156 @@
+"""Writing the reproduction: Table 1 as Markdown, CSV and JSON; the ablation table."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import platform
+from collections.abc import Sequence
+
+import numpy as np
+
+from decpomdp.commands._common import to_jsonable
+from decpomdp.evaluation.protocol import AblationRow, Reproduction
+
+__all__ = ["table1_markdown", "table1_csv", "table1_json", "ablations_markdown", "ablations_csv"]
+
+_NAMES = {"paper-grid": "Grid world", "dectiger": "Dec-Tiger"}
+
+
+def _fmt(x: float | None, digits: int = 3) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def table1_markdown(rep: Reproduction) -> str:
+    """Table 1 beside the paper's values, one row per problem (Markdown)."""
+    c = rep.config
+    what = "independent trials" if c.reading == "trials" else "test runs of one learned policy"
+    lines = [
+        f"Total discounted reward of a {c.test_steps}-step test run (gamma = {c.discount}), "
+        f"mean over {c.trials} {what} "
+        f"of {c.steps} learning steps (seed {c.seed}).",
+        "",
+        "| Problem | Paper | This library (mean ± s.e.) | 95% CI | Untrained init | "
+        "Uniform random | MMDP optimum (upper bound) | Best decentralized planner |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rep.rows:
+        lo, hi = r.learned.ci95
+        lines.append(
+            f"| {_NAMES.get(r.problem, r.problem)} | {_fmt(r.paper)} | {r.learned} | "
+            f"[{lo:.3f}, {hi:.3f}] | {r.init_only} | {r.random} | {r.mmdp_bound:.3f} | "
+            f"{_fmt(r.planner)} |"
+        )
+    lines += [
+        "",
+        "Untrained init: 0 learning steps (theta = Q*/tau). Uniform random: theta = 0. "
+        "MMDP optimum: exact backward induction on the fully observable, centralized model "
+        f"(simulated over {c.trials} runs: "
+        + ", ".join(f"{_NAMES.get(r.problem, r.problem)} {r.mmdp_simulated}" for r in rep.rows)
+        + "). Planner: exact 50-step score of the best stochastic finite-state controllers found"
+        + (f" ({c.planner_nodes} nodes per agent)." if c.planner_nodes else " (not run)."),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def table1_csv(rep: Reproduction) -> str:
+    """Table 1 as CSV, one line per problem."""
+    out = io.StringIO()
+    fields = [
+        "problem",
+        "paper",
+        "mean",
+        "stderr",
+        "ci95_low",
+        "ci95_high",
+        "n",
+        "init_only",
+        "init_only_stderr",
+        "random",
+        "random_stderr",
+        "mmdp_bound",
+        "mmdp_simulated",
+        "mmdp_simulated_stderr",
+        "planner",
+    ]
+    writer = csv.DictWriter(out, fieldnames=fields, lineterminator="\n")
+    writer.writeheader()
+    for r in rep.rows:
+        d = r.to_dict()
+        d["ci95_low"], d["ci95_high"] = d.pop("ci95")
+        writer.writerow({k: d[k] for k in fields})
+    return out.getvalue()
+
+
+def table1_json(rep: Reproduction, extra: dict | None = None) -> str:
+    """Table 1 as one JSON object with the configs, seeds, library version and wall time."""
+    from decpomdp import __version__
+
+    obj = {
+        "rows": [r.to_dict() for r in rep.rows],
+        "trials": rep.config.trials,
+        "steps": rep.config.steps,
+        "seed": rep.config.seed,
+        "seconds": rep.seconds,
+        "protocol": rep.config,
+        "learner": rep.learner,
+        "version": __version__,
+        "machine": {
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+            "cpus": _cpus(),
+        },
+    }
+    obj.update(extra or {})
+    return json.dumps(to_jsonable(obj), indent=2) + "\n"
+
+
+def _cpus() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def ablations_markdown(rows: Sequence[AblationRow], problems: Sequence[str]) -> str:
+    """The ablation table: one line per variant, one column per problem (mean ± s.e. [CI])."""
+    head = "| Variant | " + " | ".join(_NAMES.get(p, p) for p in problems) + " |"
+    lines = [head, "|---|" + "---:|" * len(problems)]
+    labels = list(dict.fromkeys(r.label for r in rows))
+    by = {(r.label, r.problem): r for r in rows}
+    for label in labels:
+        cells = []
+        for p in problems:
+            r = by.get((label, p))
+            if r is None or r.summary is None:
+                cells.append("n/a")
+            else:
+                lo, hi = r.summary.ci95
+                cells.append(f"{r.summary} [{lo:.2f}, {hi:.2f}]")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def ablations_csv(rows: Sequence[AblationRow]) -> str:
+    """The ablation rows as CSV."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["label", "problem", "mean", "stderr", "ci95_low", "ci95_high", "n", "note"])
+    for r in rows:
+        if r.summary is None:
+            writer.writerow([r.label, r.problem, "", "", "", "", "", r.note])
+        else:
+            lo, hi = r.summary.ci95
+            writer.writerow(
+                [r.label, r.problem, r.summary.mean, r.summary.stderr, lo, hi, r.summary.n, r.note]
+            )
+    return out.getvalue()
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average over the last axis (``window`` clipped to the length)."""
+    window = max(1, min(window, x.shape[-1]))
+    c = np.cumsum(x, axis=-1, dtype=np.float64)
+    c[..., window:] = c[..., window:] - c[..., :-window]
+    counts = np.minimum(np.arange(1, x.shape[-1] + 1), window)
+    return c / counts

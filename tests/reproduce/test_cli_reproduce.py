@@ -1,0 +1,38 @@
+"""``decpomdp reproduce``: files written, JSON keys, no overwrite without --force."""
+
+import json
+
+from decpomdp.cli import main
+
+TINY = ["--trials", "4", "--steps", "200", "--planner-nodes", "0", "--quiet"]
+
+
+def test_reproduce_writes_tables_and_figures(tmp_path, capsys):
+    out = tmp_path / "res"
+    assert main(["reproduce", *TINY, "--out", str(out), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["trials"] == 4 and obj["steps"] == 200 and obj["seed"] == 0
+    assert [r["problem"] for r in obj["rows"]] == ["paper-grid", "dectiger"]
+    for name in ("table1.md", "table1.csv", "table1.json", "figure3.png", "learning_curves.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert (out / "figure3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    saved = json.loads((out / "table1.json").read_text())
+    assert saved["rows"][0]["mean"] == obj["rows"][0]["mean"]
+    assert "Grid world" in (out / "table1.md").read_text()
+
+
+def test_existing_results_are_not_overwritten(tmp_path, capsys):
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "table1.md").write_text("precious")
+    assert main(["reproduce", *TINY, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--force" in err and "table1.md" in err
+    assert (out / "table1.md").read_text() == "precious"
+    assert main(["reproduce", *TINY, "--out", str(out), "--force", "--problems", "dectiger"]) == 0
+    assert (out / "table1.md").read_text() != "precious"
+
+
+def test_bad_option_is_a_clean_error(capsys):
+    assert main(["reproduce", "--trials", "0", "--quiet"]) == 2
+    assert "trials must be >= 1" in capsys.readouterr().err

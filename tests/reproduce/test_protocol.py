@@ -1,0 +1,107 @@
+"""The reproduction protocol (SPEC 6), small: learner beats random; same seed, same table."""
+
+import json
+
+import numpy as np
+import pytest
+
+from decpomdp.evaluation import report
+from decpomdp.evaluation.protocol import (
+    ProtocolConfig,
+    reproduce,
+    run_problem,
+    sample_run,
+    simulate_mmdp,
+)
+from decpomdp.evaluation.statistics import Summary
+from decpomdp.learning import learn
+from decpomdp.planning import solve_mmdp_finite
+from decpomdp.problems import load
+
+SMALL = ProtocolConfig(trials=32, steps=2000, planner_nodes=0, record_curves=False)
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    return reproduce(SMALL)
+
+
+def test_learner_beats_uniform_random_beyond_the_cis(small_run):
+    for row in small_run.rows:
+        learned_low = row.learned.ci95[0]
+        random_high = row.random.ci95[1]
+        assert learned_low > random_high, (row.problem, row.learned, row.random)
+
+
+def test_rows_respect_the_upper_bound(small_run):
+    for row in small_run.rows:
+        # the MMDP optimum bounds every decentralized score, and every reference row
+        assert max(row.learned.mean, row.init_only.mean, row.random.mean) < row.mmdp_bound
+
+
+def test_same_seed_gives_identical_tables(small_run):
+    again = reproduce(SMALL)
+    assert report.table1_markdown(again) == report.table1_markdown(small_run)
+    assert report.table1_csv(again) == report.table1_csv(small_run)
+    for a, b in zip(again.rows, small_run.rows):
+        np.testing.assert_array_equal(a.scores, b.scores)
+
+
+def test_other_seed_gives_other_scores(small_run):
+    other = run_problem(
+        "dectiger",
+        ProtocolConfig(trials=32, steps=2000, seed=1, planner_nodes=0, record_curves=False),
+    )
+    assert not np.array_equal(other.scores, small_run.rows[1].scores)
+
+
+def test_sample_run_adds_up_to_the_trials_score():
+    model = load("dectiger", discount=0.95)
+    cfg = ProtocolConfig(trials=3, steps=500, planner_nodes=0)
+    from decpomdp.evaluation import evaluate
+    from decpomdp.learning import LearnerConfig
+
+    result = learn(model, config=LearnerConfig(discount=0.95), steps=500, trials=3, seed=5)
+    rewards = sample_run(model, result, cfg)
+    assert rewards.shape == (50,)
+    score = evaluate(model, result, test_steps=50)[0, 0]
+    assert np.sum(0.95 ** np.arange(50) * rewards) == pytest.approx(score, abs=1e-9)
+    # Dec-Tiger rewards are one of the joint rewards of the model
+    assert set(np.round(rewards, 6)) <= set(np.round(model.R.ravel(), 6))
+
+
+def test_simulated_mmdp_matches_exact_bound():
+    model = load("paper-grid")
+    exact = solve_mmdp_finite(model, 50, 0.95).value
+    s = Summary.of(simulate_mmdp(model, 50, 0.95, 4000, 0))
+    assert abs(s.mean - exact) < 4 * s.stderr
+
+
+def test_json_has_the_documented_keys(small_run):
+    obj = json.loads(report.table1_json(small_run))
+    assert {"rows", "seconds", "trials", "steps", "seed"} <= set(obj)
+    for row in obj["rows"]:
+        assert {
+            "problem",
+            "paper",
+            "mean",
+            "stderr",
+            "ci95",
+            "init_only",
+            "random",
+            "mmdp_bound",
+        } <= set(row)
+    assert obj["rows"][0]["paper"] == 34.001 and obj["rows"][1]["paper"] == 11.049
+
+
+def test_one_policy_reading_tests_one_learner_many_times():
+    row = run_problem(
+        "dectiger",
+        ProtocolConfig(
+            trials=16, steps=300, planner_nodes=0, reading="one-policy", record_curves=False
+        ),
+    )
+    assert (
+        row.learned.n == 16
+        and row.diagnostics["wolf_wins"] + row.diagnostics["wolf_losses"] == 2 * 300
+    )
