@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from decpomdp.commands._common import positive_int, print_json, use_progress
 
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         cells = cells_of(spec)
         done = read_finished(out / "cells", cells)
-        rows = [
+        rows: list[dict[str, Any]] = [
             {"index": c.index, "problem": c.problem, "point": c.point, "seed": c.task.seed,
              "file": f"cells/{c.filename}", "done": c.index in done}
             for c in cells

@@ -62,7 +62,9 @@ class DecPOMDPParallelEnv(ParallelEnv):
     max_steps : the episode length, or ``None`` for one endless stream.
     """
 
-    metadata = {"render_modes": ["ansi", "human"], "name": "decpomdp_v0", "is_parallelizable": True}
+    metadata: dict[str, Any] = {
+        "render_modes": ["ansi", "human"], "name": "decpomdp_v0", "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -272,10 +274,15 @@ def _grid_layout(
     if not isinstance(source, TIDecPOMDP):
         return None
     names = source.local_state_names
-    parsed = [[_CELL_NAME.match(n) for n in agent_names] for agent_names in names]
-    if not all(m is not None for agent in parsed for m in agent):
-        return None
-    rows = [[(int(m.group(1)), int(m.group(2))) for m in agent] for agent in parsed]
+    rows: list[list[tuple[int, int]]] = []
+    for agent_names in names:
+        cells = []
+        for n in agent_names:
+            m = _CELL_NAME.match(n)
+            if m is None:
+                return None
+            cells.append((int(m.group(1)), int(m.group(2))))
+        rows.append(cells)
     height = 1 + max(r for agent in rows for r, _ in agent)
     width = 1 + max(c for agent in rows for _, c in agent)
     if isinstance(grid_map, str):
@@ -290,5 +297,5 @@ def _grid_layout(
     # robot k's cell index row*width+col in every joint state
     local = [np.array([r * width + c for r, c in agent]) for agent in rows]
     table = component_table(source.n_local_states)
-    cells = np.stack([local[k][table[:, k]] for k in range(source.n_agents)], axis=1)
-    return _GridLayout(height, width, cells, grid_map)
+    where = np.stack([local[k][table[:, k]] for k in range(source.n_agents)], axis=1)
+    return _GridLayout(height, width, where, grid_map)

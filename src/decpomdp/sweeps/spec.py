@@ -81,6 +81,9 @@ _OPS = {
     "<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
     "==": operator.eq, "!=": operator.ne,
 }
+#: ``fail(where, message)`` raises the ConfigError that names the file, table and key.
+Fail = typing.Callable[[str, str], typing.NoReturn]
+
 _CONDITION = re.compile(r"^\s*([A-Za-z_]\w*)\s*(<=|>=|==|!=|<|>)\s*(\S+)\s*$")
 
 
@@ -93,7 +96,7 @@ class Condition:
     right: str | float
     text: str
 
-    def holds(self, values: dict[str, Any], fail) -> bool:
+    def holds(self, values: dict[str, Any], fail: Fail) -> bool:
         """Whether the condition holds for the config ``values`` (defaults included)."""
         try:
             right = values[self.right] if isinstance(self.right, str) else self.right
@@ -275,11 +278,12 @@ def parse_sweep(
     conditions = _conditions(sweep.get("where", []), fields, fail)
     configs = []
     kept = []
-    defaults = {
-        name: f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        for name, f in fields.items()
-        if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
-    }
+    defaults: dict[str, Any] = {}
+    for field_name, f in fields.items():
+        if f.default is not dataclasses.MISSING:
+            defaults[field_name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            defaults[field_name] = f.default_factory()
     for point in points:
         values = {**fixed, **point}
         # filter before building the config: the dropped points are the ones it would reject
@@ -338,14 +342,14 @@ def parse_sweep(
     )
 
 
-def _table(data: dict, name: str, fail) -> dict:
+def _table(data: dict, name: str, fail: Fail) -> dict:
     table = data.get(name, {})
     if name != "points" and not isinstance(table, dict):
         fail(f"[{name}]", "expected a table")
     return table
 
 
-def _config_class(name: str, fail) -> type:
+def _config_class(name: str, fail: Fail) -> type:
     import importlib
 
     module_name, _, attr = name.partition(":")
@@ -353,7 +357,7 @@ def _config_class(name: str, fail) -> type:
         cls = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as error:
         fail("[sweep] config_class", f"cannot import {name} ({error})")
-    if not dataclasses.is_dataclass(cls):
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         fail("[sweep] config_class", f"{name} is not a dataclass")
     return cls
 
@@ -379,7 +383,7 @@ def _resolve(config_cls: type, values: dict[str, Any], path: str, point: dict) -
     return {f.name: getattr(config, f.name) for f in dataclasses.fields(config) if f.init}
 
 
-def _conditions(raw: Any, fields: dict, fail) -> list[Condition]:
+def _conditions(raw: Any, fields: dict, fail: Fail) -> list[Condition]:
     if not isinstance(raw, list) or not all(isinstance(c, str) for c in raw):
         fail("[sweep] where", f"expected {_SWEEP_KEYS['where']}, got {raw!r}")
     out = []
@@ -391,14 +395,15 @@ def _conditions(raw: Any, fields: dict, fail) -> list[Condition]:
         left, op, right = match.groups()
         if left not in fields:
             fail("[sweep] where", f"{text!r}: {left!r} is not a config field")
-        try:
-            rvalue: str | float = float(right)
-            if not math.isfinite(rvalue):
-                raise ValueError
-        except ValueError:
-            if right not in fields:
+        rvalue: str | float = right
+        if right not in fields:
+            try:
+                number = float(right)
+            except ValueError:
+                number = math.nan
+            if not math.isfinite(number):
                 fail("[sweep] where", f"{text!r}: {right!r} is neither a config field nor a number")
-            rvalue = right
+            rvalue = number
         out.append(Condition(left, op, rvalue, text))
     return out
 

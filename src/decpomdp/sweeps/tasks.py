@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import importlib
 import time
+import typing
 from collections.abc import Callable
 from typing import Any
 
@@ -55,7 +56,8 @@ def _set_threads(threads: int) -> None:
         import numba
     except ImportError:  # pragma: no cover - numba is a core dependency
         return
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+    numba.set_num_threads(max(1, min(int(threads), most)))
 
 
 def learn_and_evaluate(cell: CellTask) -> dict[str, Any]:
@@ -76,7 +78,7 @@ def learn_and_evaluate(cell: CellTask) -> dict[str, Any]:
     start = time.perf_counter()
     result = learn(
         model, config=config, steps=cell.steps, trials=cell.trials, seed=cell.seed,
-        engine=cell.engine,
+        engine=typing.cast(Any, cell.engine),
     )
     learned = time.perf_counter()
     scores = evaluate(
