@@ -945,9 +945,14 @@ def parse_dpomdp(text: str | bytes, path: str = "<string>", validate: bool = Tru
         ModelError: the file parses but is not a valid model (``validate=True``).
     """
     path = str(path)
-    parsed = _parse(decode(text, path), path, validate)
     name = "model" if path == "<string>" else model_name(path)
-    return _build(parsed, path, name, validate)
+    try:
+        return _build(_parse(decode(text, path), path, validate), path, name, validate)
+    except MemoryError:
+        # sizes within MAX_ENTRIES that this machine still cannot hold
+        raise ParseError(
+            "not enough memory for a model of the sizes this file declares", path
+        ) from None
 
 
 def read_dpomdp(path: str | os.PathLike, validate: bool = True) -> DecPOMDP:

@@ -162,7 +162,10 @@ def read_toi_dpomdp(path: str | os.PathLike, validate: bool = True) -> TIDecPOMD
     for k in range(n_agents):
         member = f"{stem}.agent{k}"
         text = decode(read_bytes(member), member)
-        parsed = _parse(text, member, validate)
+        try:
+            parsed = _parse(text, member, validate)
+        except MemoryError:
+            raise ParseError("not enough memory for the sizes this file declares", member) from None
         if len(parsed.n_actions) != 1:
             raise ParseError(
                 "an agent file holds one agent's local model, found "
