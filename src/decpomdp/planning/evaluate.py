@@ -1,0 +1,184 @@
+"""Exact and Monte Carlo evaluation of a deterministic joint policy over a finite horizon.
+
+The value of joint policy ``pi`` from ``b0`` is ``V(pi) = E[sum_{t<H} gamma^t R(a_t, s_t)]``
+(Oliehoek, Spaan and Vlassis, JAIR 2008, eq. 2.6). The exact evaluator propagates the
+joint distribution ``P(s_t, h^1_t, ..., h^n_t)`` over states and the agents'
+observation histories forward, keeping only the joint histories of positive
+probability, so it costs what the policy actually reaches rather than ``prod_k |Z^k|^t``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from decpomdp._rng import RngLike, resolve_rng
+from decpomdp.models import DecPOMDP
+from decpomdp.models.joint import component_table
+from decpomdp.planning.policy_tree import JointPolicy, extend_history, history_offsets
+
+__all__ = [
+    "evaluate_policy",
+    "monte_carlo_policy",
+    "MonteCarloResult",
+    "joint_action_table",
+    "sample_rows",
+]
+
+
+def joint_action_table(sizes: tuple[int, ...]) -> np.ndarray:
+    """Array of shape ``sizes``: entry ``[c_1, ..., c_n]`` is the joint index (``models.joint``)."""
+    table = component_table(sizes)
+    out = np.empty(tuple(int(s) for s in sizes), dtype=np.int64)
+    out[tuple(table.T)] = np.arange(table.shape[0])
+    return out
+
+
+def _discount(model: DecPOMDP, discount: float | None) -> float:
+    gamma = model.discount if discount is None else float(discount)
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"discount must lie in [0, 1], got {gamma}")
+    return gamma
+
+
+def _check(model: DecPOMDP, policy: JointPolicy) -> None:
+    if policy.n_actions != model.n_actions or policy.n_observations != model.n_observations:
+        raise ValueError(
+            f"policy for actions {policy.n_actions} / observations {policy.n_observations} "
+            f"does not fit model {model.name!r} ({model.n_actions} / {model.n_observations})"
+        )
+
+
+def evaluate_policy(
+    model: DecPOMDP, policy: JointPolicy, discount: float | None = None, *, per_stage: bool = False
+) -> float | np.ndarray:
+    """Exact value ``sum_{t<H} gamma^t E[R(a_t, s_t)]`` of ``policy`` from ``b0``.
+
+    Parameters
+    ----------
+    model : flat Dec-POMDP (``T (A,S,S)``, ``O (A,S,Z)``, ``R (A,S)``, ``b0 (S,)``).
+    policy : deterministic joint policy of horizon ``H``.
+    discount : ``gamma`` (default: the model's); 1 gives the undiscounted value.
+    per_stage : return the ``(H,)`` undiscounted expected reward of each stage instead.
+    """
+    model = model.flatten()
+    _check(model, policy)
+    gamma = _discount(model, discount)
+    n = model.n_agents
+    ja = joint_action_table(model.n_actions)
+    zc = component_table(model.n_observations)  # (Z, n)
+    offsets = [history_offsets(z, policy.horizon) for z in model.n_observations]
+    hist = np.zeros((1, n), dtype=np.int64)
+    P = model.b0[None, :].copy()
+    stage_reward = np.zeros(policy.horizon)
+    for t in range(policy.horizon):
+        acts = np.stack([policy.actions[k][offsets[k][t] + hist[:, k]] for k in range(n)], axis=1)
+        a = ja[tuple(acts.T)]
+        stage_reward[t] = float(np.einsum("ks,ks->", P, model.R[a]))
+        if t == policy.horizon - 1:
+            break
+        nxt = np.empty((P.shape[0], model.n_states, model.n_joint_observations))
+        for action in np.unique(a):
+            rows = a == action
+            # P(s', z | h) = sum_s P(s, h) T[a, s, s'] O[a, s', z], grouped by joint action
+            nxt[rows] = (P[rows] @ model.T[action])[:, :, None] * model.O[action][None]
+        mass = nxt.sum(axis=1)  # (K, Z)
+        keep_k, keep_z = np.nonzero(mass > 0.0)
+        P = nxt[keep_k, :, keep_z]
+        hist = np.stack(
+            [
+                extend_history(hist[keep_k, k], zc[keep_z, k], model.n_observations[k])
+                for k in range(n)
+            ],
+            axis=1,
+        )
+    if per_stage:
+        return stage_reward
+    return float(np.sum(stage_reward * gamma ** np.arange(policy.horizon)))
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """A Monte Carlo estimate of a policy's value.
+
+    Attributes
+    ----------
+    mean : float
+        Average discounted return over the episodes.
+    std_error : float
+        Standard error of the mean.
+    ci95 : (float, float)
+        Normal-approximation 95% interval ``mean +- 1.96 * std_error``.
+    n_episodes : int
+    """
+
+    mean: float
+    std_error: float
+    ci95: tuple[float, float]
+    n_episodes: int
+
+
+def sample_rows(probs: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Inverse-CDF draws: one index per row of ``probs (K, m)`` from uniforms ``u (K,)``."""
+    cum = np.cumsum(probs, axis=1)
+    idx = (u[:, None] * cum[:, -1:] > cum).sum(axis=1)
+    return np.minimum(idx, probs.shape[1] - 1)
+
+
+def realized_rewards(model: DecPOMDP, a: np.ndarray, s: np.ndarray, s2: np.ndarray, z: np.ndarray):
+    """Reward of each simulated outcome: ``R_obs``, else ``R_next``, else ``R`` (SPEC 1)."""
+    if model.R_obs is not None:
+        return model.R_obs[a, s, s2, z]
+    if model.R_next is not None:
+        return model.R_next[a, s, s2]
+    return model.R[a, s]
+
+
+def monte_carlo_policy(
+    model: DecPOMDP,
+    policy: JointPolicy,
+    n_episodes: int = 10_000,
+    discount: float | None = None,
+    rng: RngLike = None,
+) -> MonteCarloResult:
+    """Simulate ``n_episodes`` independent runs of ``policy`` from ``s_0 ~ b0``.
+
+    Each run samples ``s_{t+1} ~ T[a_t, s_t]``, ``z_{t+1} ~ O[a_t, s_{t+1}]`` and
+    collects the realized reward (end-state and observation dependent where the
+    model defines it), discounted by ``gamma^t``; the agents act on their own
+    observation histories only.
+
+    Parameters
+    ----------
+    model, policy, discount : as in :func:`evaluate_policy`.
+    n_episodes : number of runs (simulated side by side).
+    rng : ``Generator | int | None``.
+    """
+    model = model.flatten()
+    _check(model, policy)
+    if n_episodes < 2:
+        raise ValueError(f"n_episodes must be at least 2, got {n_episodes}")
+    gamma = _discount(model, discount)
+    gen = resolve_rng(rng)
+    n = model.n_agents
+    ja = joint_action_table(model.n_actions)
+    zc = component_table(model.n_observations)
+    offsets = [history_offsets(z, policy.horizon) for z in model.n_observations]
+    s = sample_rows(np.broadcast_to(model.b0, (n_episodes, model.n_states)), gen.random(n_episodes))
+    hist = np.zeros((n_episodes, n), dtype=np.int64)
+    total = np.zeros(n_episodes)
+    for t in range(policy.horizon):
+        acts = np.stack([policy.actions[k][offsets[k][t] + hist[:, k]] for k in range(n)], axis=1)
+        a = ja[tuple(acts.T)]
+        s2 = sample_rows(model.T[a, s], gen.random(n_episodes))
+        z = sample_rows(model.O[a, s2], gen.random(n_episodes))
+        total += gamma**t * realized_rewards(model, a, s, s2, z)
+        hist = np.stack(
+            [extend_history(hist[:, k], zc[z, k], model.n_observations[k]) for k in range(n)],
+            axis=1,
+        )
+        s = s2
+    mean = float(total.mean())
+    se = float(total.std(ddof=1) / np.sqrt(n_episodes))
+    return MonteCarloResult(mean, se, (mean - 1.96 * se, mean + 1.96 * se), n_episodes)

@@ -1,0 +1,47 @@
+"""The result object every finite-horizon planner returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from decpomdp.planning.policy_tree import JointPolicy
+
+__all__ = ["PlanResult"]
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A joint policy found by a planner, with its exact value and what is known about optimality.
+
+    Attributes
+    ----------
+    policy : JointPolicy
+        The best joint policy found (horizon ``H``).
+    value : float
+        Its exact value from ``b0``, ``sum_{t<H} gamma^t E[r_t]``.
+    upper_bound : float
+        An upper bound on the optimal value: equal to ``value`` when ``optimal``;
+        the best remaining heuristic bound when a time limit stopped an exact
+        search; ``nan`` for heuristic methods (JESP).
+    horizon : int
+    discount : float
+    method : str
+        ``"exact"``, ``"jesp"`` or ``"bruteforce"``.
+    optimal : bool
+        True when ``value`` is proven optimal.
+    seconds : float
+        Wall-clock time of the search.
+    stats : dict
+        Method-specific counters (nodes expanded, restarts, ...).
+    """
+
+    policy: JointPolicy
+    value: float
+    upper_bound: float
+    horizon: int
+    discount: float
+    method: str
+    optimal: bool
+    seconds: float
+    stats: dict[str, Any] = field(default_factory=dict)
