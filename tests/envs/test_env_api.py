@@ -150,3 +150,11 @@ def test_same_seed_same_episode(seed, actions):
         return out
 
     assert episode() == episode()
+
+
+def test_render_human_prints(capsys):
+    env = parallel_env("dectiger", render_mode="human")
+    env.reset(seed=0)
+    assert env.render() is None
+    env.step({"agent_0": 0, "agent_1": 0})  # human mode draws every step
+    assert capsys.readouterr().out.count("step ") == 2

@@ -110,7 +110,7 @@ def test_killed_sweep_resumes_to_the_same_table(reference, standin_file, tmp_pat
     """kill -9 the CLI after some cells are written; the rerun finishes, redoing none of them."""
     out = tmp_path / "out"
     proc = cli(str(standin_file), "--out", str(out), "--workers", "1", "--quiet",
-               env={"STANDIN_DELAY": "0.25"}, start_new_session=True,
+               env={"STANDIN_DELAY": "0.4"}, start_new_session=True,
                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
     try:
