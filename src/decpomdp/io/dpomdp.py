@@ -1105,7 +1105,7 @@ def write_dpomdp(model: DecPOMDP | TIDecPOMDP, path: str | os.PathLike) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        # mkstemp makes the file private (0600); give it the mode a plain open() would
+        # mkstemp makes the file private (0600): keep the mode of the file replaced, else 0644
         mode = where.stat().st_mode & 0o777 if where.exists() else 0o644
         os.chmod(tmp, mode)
         os.replace(tmp, where)
