@@ -133,5 +133,6 @@ def test_shipped_sweep_files_are_valid():
         assert spec.n_cells >= 2 and spec.figure_x is not None
     steps = load_sweep(root / "step_sizes.toml")
     assert set(steps.axes) == {"beta", "alpha_win", "alpha_lose"}
-    assert steps.discount == 0.95 and steps.seed != 0
+    assert steps.discount == 0.95 and steps.seed != 0 and steps.n_cells == 36
+    assert all(c["alpha_lose"] > c["alpha_win"] for c in steps.configs)
     assert set(steps.problems) == {"paper-grid", "dectiger"}

@@ -164,7 +164,9 @@ class RayBackend(Backend):
         if not calls:
             return
         ray = self._ray
-        remote = ray.remote(num_cpus=1, max_retries=0)(fn)
+        # Ray's default retries re-run a cell whose worker died (a lost node); a cell's
+        # result depends only on the cell, so a retry gives the same result.
+        remote = ray.remote(num_cpus=1)(fn)
         queue = list(enumerate(calls))[::-1]
         running: dict[Any, int] = {}
         try:
