@@ -27,10 +27,11 @@ def dec_tiger(discount: float = 1.0, b0: tuple[float, float] = (0.5, 0.5)) -> De
     T = np.full((A, S, S), 0.5)
     T[ja(LISTEN, LISTEN)] = np.eye(2)
     O = np.full((A, S, Z), 0.25)
-    # both listen: each hears the tiger's side with probability 0.85, independently
-    for s, right in ((TL, 0), (TR, 1)):
-        p = np.array([0.85, 0.15]) if right == 0 else np.array([0.15, 0.85])
-        O[ja(LISTEN, LISTEN), s] = np.outer(p, p).reshape(-1)
+    # both listen: each hears the tiger's side with probability 0.85, independently;
+    # written as the file's literals (0.85 * 0.85 is 0.7224999999999999 in floating point)
+    same, mixed, wrong = 0.7225, 0.1275, 0.0225
+    O[ja(LISTEN, LISTEN), TL] = (same, mixed, mixed, wrong)  # hl-hl, hl-hr, hr-hl, hr-hr
+    O[ja(LISTEN, LISTEN), TR] = (wrong, mixed, mixed, same)
     R = np.zeros((A, S))
     R[ja(LISTEN, LISTEN)] = -2
     R[ja(OPEN_L, OPEN_L)] = (-50, 20)
