@@ -93,7 +93,6 @@ def test_dec_tiger_from_file_equals_the_built_in_one(problems_dir):
     reference = dec_tiger()
     for what in ("T", "R", "b0"):
         assert np.array_equal(getattr(model, what), getattr(reference, what)), what
-    # the built-in model computes 0.85 * 0.85 = 0.7224999999999999; the file says 0.7225
     np.testing.assert_array_equal(model.O, reference.O)
     assert model.discount == reference.discount == 1.0
     assert model.state_names == reference.state_names
