@@ -92,6 +92,7 @@ def test_steps_zero_gives_the_initialisation(grid):
     assert not zero.theta.any()
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the overflow being tested
 def test_non_finite_parameters_stop_the_run(tiger):
     cfg = LearnerConfig(beta=1e150, alpha_win=1e200, alpha_lose=1e300)
     errors = {}

@@ -123,14 +123,20 @@ def _estimate(b, supp, m, agent, own, Q, act_table, n_actions, strides, estimate
         for i in range(count):
             cw[i] = 1.0 / count
         return count
-    _combine(b, supp, m, Q, bQ)
-    if estimate == 0:
+    if estimate == 0:  # only the completions of a^k are compared
         best = -1
+        bestv = 0.0
         for a in range(A):
-            if act_table[a, agent] == own and (best < 0 or bQ[a] > bQ[best]):
-                best = a
+            if act_table[a, agent] == own:
+                v = 0.0
+                for j in range(m):
+                    v += b[supp[j]] * Q[supp[j], a]
+                if best < 0 or v > bestv:
+                    best = a
+                    bestv = v
         cands[0] = best
     else:
+        _combine(b, supp, m, Q, bQ)
         joint = 0
         for j in range(n):
             if j == agent:
@@ -240,15 +246,19 @@ def _update_independent(marg, cands, cw, nc, agent, zk, n_local, local_T, state_
     for i in range(nc):
         a = cands[i]
         wa = cw[i]
-        # local predicts b^j @ P^j[a^j]
+        # local predicts b^j @ P^j[a^j], over the marginal's support
         for j in range(n):
-            c = act_table[a, j]
+            P = local_T[j, act_table[a, j]]
             X = n_local[j]
+            mj = marg[j]
+            lj = local[j]
             for y in range(X):
-                acc = 0.0
-                for x in range(X):
-                    acc += marg[j, x] * local_T[j, c, x, y]
-                local[j, y] = acc
+                lj[y] = 0.0
+            for x in range(X):
+                bx = mj[x]
+                if bx != 0.0:
+                    for y in range(X):
+                        lj[y] += bx * P[x, y]
         _product(local, state_table, n, p1)
         for e in range(exc_states.shape[0]):
             xe = exc_states[e]
@@ -256,25 +266,34 @@ def _update_independent(marg, cands, cw, nc, agent, zk, n_local, local_T, state_
             for j in range(n):
                 mass *= marg[j, state_table[xe, j]]
             if mass > 0.0:
+                # the product's row for x_e, replaced by the exception row
+                for j in range(n):
+                    P = local_T[j, act_table[a, j]]
+                    xj = state_table[xe, j]
+                    for y in range(n_local[j]):
+                        local[j, y] = P[xj, y]
+                row = out_b  # scratch
+                _product(local, state_table, n, row)
+                ex = exc_T[e, a]
                 for y in range(S):
-                    row = 1.0
-                    for j in range(n):
-                        row *= local_T[j, act_table[a, j], state_table[xe, j], state_table[y, j]]
-                    p1[y] -= mass * row
+                    p1[y] -= mass * row[y]
                 for y in range(S):
-                    p1[y] += mass * exc_T[e, a, y]
+                    p1[y] += mass * ex[y]
+        Ok = O_k[agent, a]
         for y in range(S):
-            if p1[y] < 0.0:
-                p1[y] = 0.0
-            pred[y] += wa * p1[y]
-            f[y] += wa * p1[y] * O_k[agent, a, y, zk]
+            v = p1[y]
+            if v < 0.0:
+                v = 0.0
+            pred[y] += wa * v
+            f[y] += wa * v * Ok[y, zk]
     impossible = _finish(f, pred, p1)
     for j in range(n):
         for x in range(out_marg.shape[1]):
             out_marg[j, x] = 0.0
     for y in range(S):
+        v = p1[y]
         for j in range(n):
-            out_marg[j, state_table[y, j]] += p1[y]
+            out_marg[j, state_table[y, j]] += v
     _product(out_marg, state_table, n, out_b)
     return impossible
 
@@ -454,11 +473,19 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                 thk = theta[i, k]
                 c = acts[k]
                 # 3. belief update (SPEC 5)
-                imp = _track(k, bk, marg[i, k], supp[k], msupp[k], c, obs_table[z, k], r,
-                             independent, reward_beliefs, estimate, act_table, n_actions,
-                             strides, Q, env_T, env_O, O_k, reward, obs_table, n_local,
-                             local_T, state_table, exc_states, exc_T, bQ, sums, cands, cw,
-                             local, f, pred, acc, bj, margnew, bnew)
+                if independent and not reward_beliefs:  # the common case, without _track's call
+                    nc = _estimate(bk, supp[k], msupp[k], k, c, Q, act_table, n_actions,
+                                   strides, estimate, bQ, sums, cands, cw)
+                    imp = _update_independent(marg[i, k], cands, cw, nc, k, obs_table[z, k],
+                                              n_local, local_T, state_table, act_table,
+                                              exc_states, exc_T, O_k, local, f, pred, acc,
+                                              margnew, bnew)
+                else:
+                    imp = _track(k, bk, marg[i, k], supp[k], msupp[k], c, obs_table[z, k], r,
+                                 independent, reward_beliefs, estimate, act_table, n_actions,
+                                 strides, Q, env_T, env_O, O_k, reward, obs_table, n_local,
+                                 local_T, state_table, exc_states, exc_T, bQ, sums, cands, cw,
+                                 local, f, pred, acc, bj, margnew, bnew)
                 if imp:
                     impossible[i, k] += 1
                 m2 = _support(bnew, supp2)
@@ -482,13 +509,11 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                     d[aa] = -p[k, aa]
                 for j in range(A // n_actions[k]):
                     d[members[k, c, j]] += q[k, c, j]
+                # phi . w = d . (b @ w), and b @ w is needed again after the w update
+                _combine(bk, supp[k], msupp[k], wk, bw)
                 phiw = 0.0
-                for j in range(msupp[k]):
-                    sj = supp[k, j]
-                    row = 0.0
-                    for aa in range(A):
-                        row += d[aa] * wk[sj, aa]
-                    phiw += bk[sj] * row
+                for aa in range(A):
+                    phiw += d[aa] * bw[aa]
                 if not math.isfinite(phiw):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 3
                     failed = True
@@ -499,13 +524,17 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                 if const_feature:
                     vk[S] += bd
                 coef = beta * (delta - phiw)
+                bb = 0.0
                 for j in range(msupp[k]):
                     sj = supp[k, j]
                     bs = bk[sj]
+                    bb += bs * bs
                     for aa in range(A):
                         wk[sj, aa] += coef * (bs * d[aa])
-                # 6. WoLF: A_hat(b, c) = phi_c . w, compare pi and pi_bar
-                _combine(bk, supp[k], msupp[k], wk, bw)
+                # 6. WoLF: A_hat(b, c) = phi_c . w with the new w:
+                # b @ w_new = b @ w + coef |b|^2 d
+                for aa in range(A):
+                    bw[aa] += coef * bb * d[aa]
                 pbw = 0.0
                 for aa in range(A):
                     pbw += p[k, aa] * bw[aa]

@@ -14,7 +14,7 @@ __all__ = ["LearnerConfig", "SWEEP_NOTE"]
 
 #: Where the step-size defaults come from (``experiments/step_size_sweep.py``, docs/learner.md).
 SWEEP_NOTE = (
-    "chosen by experiments/step_size_sweep.py (seeds 1000+, 200 trials per cell, "
+    "chosen by experiments/step_size_sweep.py (seed 1000, 100 trials x 10^4 steps per cell, "
     "paper-grid and dectiger at discount 0.95; docs/learner.md)"
 )
 
@@ -36,7 +36,7 @@ class LearnerConfig:
         metadata={"doc": "actor step size when winning (SPEC 4.6); " + SWEEP_NOTE},
     )
     alpha_lose: float = field(
-        default=0.004,
+        default=0.002,
         metadata={"doc": "actor step size when losing, > alpha_win (SPEC 4.6); " + SWEEP_NOTE},
     )
     tau: float = field(
