@@ -157,7 +157,15 @@ def write_figure(
         line_values = [None] if lines is None else list(
             dict.fromkeys(key(r["config"][lines]) for r in mine)
         )
-        others = sorted({a for r in mine for a in r["point"]} - {x, lines})
+        # the other axes that take several values at one (x, line): those the profile maximises
+        groups: dict[tuple[str, str], list[dict]] = {}
+        for r in mine:
+            lv_key = "" if lines is None else key(r["config"][lines])
+            groups.setdefault((key(r["config"][x]), lv_key), []).append(r)
+        others = sorted(
+            a for a in {a for r in mine for a in r["point"]} - {x, lines}
+            if any(len({key(r["config"][a]) for r in g}) > 1 for g in groups.values())
+        )
         span = (max(xs) - min(xs)) or 1.0
         for j, lv in enumerate(line_values):
             # dodge the lines sideways a little so that their error bars do not hide each other
