@@ -47,3 +47,36 @@ def standin_task(cell: CellTask) -> dict:
         for seq in spawn_seeds(cell.seed, cell.trials)
     ]
     return {"scores": scores, "pid": os.getpid()}
+
+
+#: A 2 problems x 6 points sweep of the stand-in (one grid point fails the WoLF condition).
+STANDIN = """
+[sweep]
+name = "standin"
+problems = ["paper-grid", "dectiger"]
+seed = 7
+trials = 5
+steps = 100
+episodes = 2
+task = "sweep_standin:standin_task"
+config_class = "sweep_standin:StandinConfig"
+where = ["alpha_lose > alpha_win"]
+
+[config]
+actor = "natural"
+
+[grid]
+beta = [0.01, 0.1]
+alpha_win = [0.001, 0.01]
+alpha_lose = [0.004, 0.02]
+"""
+
+
+def learner_available() -> bool:
+    """Whether the real learner (issue 3) has landed: ``learn`` and ``evaluate`` import."""
+    try:
+        from decpomdp.evaluation import evaluate  # noqa: F401
+        from decpomdp.learning import LearnerConfig, learn  # noqa: F401
+    except ImportError:
+        return False
+    return True

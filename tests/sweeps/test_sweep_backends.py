@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sweep_standin import STANDIN, learner_available
 
-from conftest import STANDIN, learner_available
 from decpomdp.errors import ConfigError
 from decpomdp.sweeps import RayBackend, cells_of, load_sweep, make_backend, parse_sweep, run_sweep
 

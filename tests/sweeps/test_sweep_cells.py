@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sweep_standin import STANDIN
 
-from conftest import STANDIN
 from decpomdp.sweeps import cell_seed, cell_statistics, cells_of, parse_sweep
 from decpomdp.sweeps.summary import t_quantile_975
 

@@ -11,8 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_standin import STANDIN
 
-from conftest import STANDIN
 from decpomdp.errors import ConfigError
 from decpomdp.sweeps import SweepCellError, load_sweep, parse_sweep, run_sweep
 

@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 import pytest
+from sweep_standin import STANDIN
 
-from conftest import STANDIN
 from decpomdp.errors import ConfigError
 from decpomdp.sweeps import cells_of, load_sweep, parse_sweep
 
