@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from sweep_standin import STANDIN
+from sweep_standin import STANDIN, StandinConfig
 
 from decpomdp.errors import ConfigError
 from decpomdp.sweeps import SweepCellError, load_sweep, parse_sweep, run_sweep
@@ -175,3 +175,12 @@ def test_progress_bar_counts_cells(standin_file, tmp_path, capsys):
     run_sweep(load_sweep(standin_file), out, workers=1, progress=True)
     err = capsys.readouterr().err
     assert "6/12" in err and "12/12" in err and "cell" in err
+
+
+def test_a_misspelt_problem_fails_before_any_cell_runs(tmp_path):
+    text = STANDIN.replace('task = "sweep_standin:standin_task"\n', "").replace(
+        'config_class = "sweep_standin:StandinConfig"\n', "").replace('"dectiger"', '"dectigr"')
+    spec = parse_sweep(text, path="typo.toml", config_cls=StandinConfig)
+    with pytest.raises(ConfigError, match=r"typo\.toml: \[sweep\] problems: dectigr: unknown"):
+        run_sweep(spec, tmp_path / "out", workers=1)
+    assert not list((tmp_path / "out" / "cells").glob("*.json"))

@@ -34,7 +34,7 @@ from decpomdp._atomic import atomic_write_text
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.sweeps.backends import Backend, make_backend, run_cell
 from decpomdp.sweeps.cells import Cell, cells_of
-from decpomdp.sweeps.spec import SweepSpec
+from decpomdp.sweeps.spec import DEFAULT_TASK, SweepSpec
 from decpomdp.sweeps.summary import cell_statistics, write_figure, write_tables
 from decpomdp.sweeps.tasks import Task
 
@@ -111,6 +111,18 @@ def read_finished(cells_dir: Path, cells: list[Cell]) -> dict[int, dict[str, Any
         if isinstance(record, dict) and record.get("key") == cell.key:
             out[cell.index] = record
     return out
+
+
+def _check_problems(spec: SweepSpec, paths: set[str]) -> None:
+    """Load each problem once here, so that a misspelt name fails before any worker starts."""
+    from decpomdp.problems import load
+
+    for problem, path in zip(spec.problems, spec.problem_paths):
+        if path in paths:
+            try:
+                load(path, discount=spec.discount)
+            except (DecPOMDPError, OSError) as error:
+                raise ConfigError(f"{spec.path}: [sweep] problems: {problem}: {error}") from None
 
 
 def _record(spec: SweepSpec, cell: Cell, result: dict[str, Any]) -> dict[str, Any]:
@@ -208,6 +220,8 @@ def run_sweep(
             records = read_finished(cells_dir, cells)
             todo = [c for c in cells if c.index not in records]
             skipped = len(records)
+            if todo and task is None and spec.task == DEFAULT_TASK:
+                _check_problems(spec, {c.task.problem_path for c in todo})
             from tqdm.auto import tqdm
 
             bar = tqdm(total=len(cells), initial=skipped, unit="cell", desc=spec.name,
