@@ -120,3 +120,12 @@ def test_evaluate_refuses_another_model(grid, tiger):
     r = learn(tiger, steps=10)
     with pytest.raises(ConfigError, match="learned on"):
         evaluate(grid, r)
+
+
+def test_a_nearly_impossible_observation_does_not_overflow(grid):
+    # trial 1223 of seed 0 meets an observation whose likelihood sum is subnormal at
+    # step 3078; normalising by multiplying with 1 / sum overflowed there once
+    for engine in ("compiled", "reference"):
+        r = learn(grid, LearnerConfig(beta=0.05, alpha_win=0.001, alpha_lose=0.002),
+                  steps=3100, trials=1, first_trial=1223, engine=engine)
+        assert np.isfinite(r.v).all()

@@ -172,7 +172,10 @@ def _likelihood_reward(a, s, y, zk, r, agent, O_k, env_O, reward, obs_table):
 
 @njit(cache=True)
 def _finish(f, pred, out):
-    """``out = f / Σf``; if ``Σf = 0`` the normalised prediction. Returns True if impossible."""
+    """``out = f / Σf``; if ``Σf = 0`` the normalised prediction. Returns True if impossible.
+
+    (A division, not ``f * (1 / Σf)``: ``Σf`` can be subnormal, and ``1 / Σf`` then overflows.)
+    """
     S = f.shape[0]
     total = 0.0
     for y in range(S):
@@ -354,15 +357,16 @@ def _sync(s, t, theta, tbar, w, last, cl, dl, c_t, d_t, natural):
         return
     dt = t - L
     A = theta.shape[1]
+    inv_t = 1.0 / t
     if natural:
         cw = c_t - cl[s]
         dw = (d_t - dl[s]) - dt * cl[s]
         for a in range(A):
-            tbar[s, a] += (dt * (theta[s, a] - tbar[s, a]) + dw * w[s, a]) / t
+            tbar[s, a] += (dt * (theta[s, a] - tbar[s, a]) + dw * w[s, a]) * inv_t
             theta[s, a] += cw * w[s, a]
     else:
         for a in range(A):
-            tbar[s, a] += dt * (theta[s, a] - tbar[s, a]) / t
+            tbar[s, a] += dt * (theta[s, a] - tbar[s, a]) * inv_t
     last[s] = t
     cl[s] = c_t
     dl[s] = d_t
