@@ -44,7 +44,6 @@ __all__ = [
     "new_trial",
     "environment_step",
     "learning_step",
-    "run_trial",
 ]
 
 
@@ -270,12 +269,3 @@ def learning_step(arr: LearnerArrays, trial: TrialState, U: np.ndarray) -> StepI
 def _check(value: float, t: int, agent: int, quantity: str) -> None:
     if not np.isfinite(value):
         raise NonFiniteError(quantity=quantity, step=t, agent=agent)
-
-
-def run_trial(arr: LearnerArrays, u_start: float, blocks) -> TrialState:
-    """Learn one trial from ``u_start``: one :func:`learning_step` per row of each block."""
-    trial = new_trial(arr, u_start)
-    for U in blocks:
-        for row in U:
-            learning_step(arr, trial, row)
-    return trial
