@@ -209,6 +209,103 @@ def _softmax_grad(p: np.ndarray, g: np.ndarray) -> np.ndarray:
     return p * (g - (p * g).sum(axis=-1, keepdims=True))
 
 
+def _one_hot(index: np.ndarray, size: int) -> np.ndarray:
+    return np.eye(size)[index]
+
+
+def _deterministic(act, nxt, N):
+    """``(psi, eta, iota)`` of deterministic controllers that start in node 0."""
+    psi = tuple(_one_hot(a, p) for a, p in act)
+    eta = tuple(_one_hot(x, N) for x in nxt)
+    iota = tuple(_one_hot(np.array(0), N) for _ in range(2))
+    return psi, eta, iota
+
+
+def _local_search(model, act, nxt, N, gamma, gen, budget, deadline):
+    """Iterated local search over deterministic controllers, within ``budget`` evaluations.
+
+    Hill climbing by first improvement, then, from the best controllers so far,
+    random kicks (three random changes) followed by hill climbing again, keeping
+    whatever is best (Lourenco, Martin and Stuetzle, "Iterated local search", 2003).
+    """
+    state = {"evals": 0}
+    best = _hill_climb(model, act, nxt, N, gamma, gen, budget, deadline, state)
+    sizes = [model.n_actions[k] for k in range(2)]
+    while state["evals"] < budget and (deadline is None or time.perf_counter() < deadline):
+        act = [a.copy() for a in best[0]]
+        nxt = [x.copy() for x in best[1]]
+        both = all(np.array_equal(a, b) for a, b in ((act[0], act[1]), (nxt[0], nxt[1])))
+        for _ in range(3):
+            k = int(gen.integers(2))
+            q = int(gen.integers(N))
+            agents = (0, 1) if both else (k,)
+            if gen.random() < 0.5:
+                c = int(gen.integers(sizes[k]))
+                for j in agents:
+                    act[j][q] = c
+            else:
+                z, c = int(gen.integers(nxt[k].shape[1])), int(gen.integers(N))
+                for j in agents:
+                    nxt[j][q, z] = c
+        trial = _hill_climb(model, act, nxt, N, gamma, gen, budget, deadline, state)
+        if trial[2] > best[2]:
+            best = trial
+    return best
+
+
+def _hill_climb(model, act, nxt, N, gamma, gen, budget, deadline, state):
+    """First-improvement hill climbing over deterministic controllers.
+
+    A move changes one node's action or one (node, observation) successor of one
+    agent; where the agents have the same sizes, the same change made for both
+    is tried as well (it escapes miscoordinated optima such as both agents
+    opening a door forever, and symmetric problems such as Dec-Tiger have their
+    good controllers among identical ones). Returns the local optimum and its value.
+    """
+    sizes = [model.n_actions[k] for k in range(2)]
+    act = [a.copy() for a in act]
+    nxt = [x.copy() for x in nxt]
+    value = _evaluate(model, *_deterministic(zip(act, sizes), nxt, N), gamma, False)[0]
+    sideways = 4 * N
+    improved = True
+    while improved and state["evals"] < budget:
+        improved = False
+        moves = []
+        paired = sizes[0] == sizes[1] and nxt[0].shape == nxt[1].shape
+        for k in (0, 1, "both") if paired else (0, 1):
+            agent = 0 if k == "both" else k
+            for q in range(N):
+                moves += [(k, "act", q, None, c) for c in range(sizes[agent]) if c != act[agent][q]]
+                for z in range(nxt[agent].shape[1]):
+                    moves += [(k, "nxt", q, z, c) for c in range(N) if c != nxt[agent][q, z]]
+        for i in gen.permutation(len(moves)):
+            late = deadline is not None and time.perf_counter() > deadline
+            if state["evals"] >= budget or late:
+                break
+            k, kind, q, z, c = moves[i]
+            agents = (0, 1) if k == "both" else (k,)
+            trial_act = [a.copy() for a in act]
+            trial_nxt = [x.copy() for x in nxt]
+            for j in agents:
+                if kind == "act":
+                    trial_act[j][q] = c
+                else:
+                    trial_nxt[j][q, z] = c
+            trial = _deterministic(zip(trial_act, sizes), trial_nxt, N)
+            v = _evaluate(model, *trial, gamma, False)[0]
+            state["evals"] += 1
+            if v > value + 1e-10 * max(1.0, abs(value)):
+                act, nxt, value, improved = trial_act, trial_nxt, v, True
+                break
+            if sideways > 0 and v >= value - 1e-10 * max(1.0, abs(value)):
+                # a plateau (e.g. the grid's robots never reaching their goals, where
+                # no single change matters): take a few equal-valued steps across it
+                sideways -= 1
+                act, nxt, improved = trial_act, trial_nxt, True
+                break
+    return act, nxt, value
+
+
 @blas_single_threaded
 def optimize_controllers(
     model: DecPOMDP,
@@ -216,24 +313,38 @@ def optimize_controllers(
     *,
     discount: float | None = None,
     restarts: int = 8,
-    iterations: int = 400,
+    iterations: int = 150,
     seed: int = 0,
     time_limit: float | None = None,
     learning_rate: float = 0.2,
+    local_search: int | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
 ) -> ControllerResult:
-    """Best ``n_nodes``-node stochastic controllers per agent by exact-gradient ascent.
+    """Best ``n_nodes``-node stochastic controllers per agent, from random restarts.
+
+    Restarts ``0 (mod 3)`` (i) draw random deterministic controllers (the same
+    for both agents where their sizes allow), (ii) improve them by iterated local
+    search over deterministic controllers (:func:`_local_search`), and (iii)
+    polish the result, softened to logits ``1.5 * one_hot``, by Adam ascent on
+    the exact gradient of the value (module docstring). The other restarts run
+    the gradient ascent alone, from logits drawn from ``N(0, 0.1^2)`` (``1 mod 3``)
+    or ``N(0, 1)`` (``2 mod 3``). Local search is what escapes Dec-Tiger's
+    always-listen optimum; gradient steps from stochastic controllers are what
+    cross the grid's plateaus (deterministic robots that never meet their goals).
+    The best controllers over all restarts are kept.
 
     Parameters
     ----------
     model : flat (or TI, flattened here) two-agent Dec-POMDP.
     n_nodes : nodes per agent ``N >= 1``.
     discount : ``gamma`` in ``[0, 1)`` (default: the model's).
-    restarts : random starts (logits drawn from ``N(0, 1)``, seeded by ``seed``).
-    iterations : Adam steps per start.
+    restarts : random starts, seeded by ``seed``.
+    iterations : Adam steps per start (0: deterministic controllers only).
     seed : non-negative integer seed.
     time_limit : seconds; stops the current start early and starts no new one after it.
     learning_rate : Adam step size on the logits.
+    local_search : evaluations allowed to the hill climbing of each restart (default:
+        2000, 1000, 300 or 100 for systems of order ``N^2 |S|`` up to 128, 400, 800, or more).
     progress : called after each start with ``{"done", "best"}``.
     """
     model = model.flatten()
@@ -246,30 +357,54 @@ def optimize_controllers(
     if int(n_nodes) < 1 or int(restarts) < 1 or int(iterations) < 0:
         raise ValueError("n_nodes and restarts must be >= 1 and iterations >= 0")
     N = int(n_nodes)
+    if local_search is None:
+        size = N * N * model.n_states  # the linear system's order; a solve costs ~ size^3
+        local_search = (
+            2000 if size <= 128 else 1000 if size <= 400 else 300 if size <= 800 else 100
+        )
     gen = resolve_rng(int(seed))
     start_time = time.perf_counter()
     deadline = None if time_limit is None else start_time + float(time_limit)
     A1, A2 = model.n_actions
     Z1, Z2 = model.n_observations
+    symmetric = (A1, Z1) == (A2, Z2)
     shapes = [(N, A1), (N, A2), (N, Z1, N), (N, Z2, N), (N,), (N,)]
     best: tuple[float, Any] = (-np.inf, None)
     values: list[float] = []
     for restart in range(int(restarts)):
         if deadline is not None and values and time.perf_counter() > deadline:
             break
-        logits = [gen.normal(size=s) for s in shapes]
-        m1 = [np.zeros(s) for s in shapes]
-        m2 = [np.zeros(s) for s in shapes]
+        if restart % 3 != 0:
+            # a stochastic start, gradient ascent only: logits from N(0, 1), or from
+            # N(0, 0.1^2) (nearly uniform controllers, which explore the whole space)
+            logits = [gen.normal(size=sh) * (1.0 if restart % 3 == 2 else 0.1) for sh in shapes]
+            probs0 = [_softmax(x) for x in logits]
+        else:
+            # (i) random deterministic controllers (every third restart the same for both)
+            act = [gen.integers(0, A1, N), gen.integers(0, A2, N)]
+            nxt = [gen.integers(0, N, (N, Z1)), gen.integers(0, N, (N, Z2))]
+            if symmetric and restart % 3 == 0:
+                act[1], nxt[1] = act[0].copy(), nxt[0].copy()
+            # (ii) iterated local search over deterministic controllers
+            act, nxt, _ = _local_search(model, act, nxt, N, gamma, gen, local_search, deadline)
+            # (iii) exact-gradient ascent from the result, softened to logits 1.5 * one_hot
+            psi0, eta0, iota0 = _deterministic(zip(act, (A1, A2)), nxt, N)
+            probs0 = [*psi0, *eta0, *iota0]
+            logits = [1.5 * x + 0.1 * gen.normal(size=x.shape) for x in probs0]
+        J0 = _evaluate(model, (probs0[0], probs0[1]), (probs0[2], probs0[3]),
+                       (probs0[4], probs0[5]), gamma, False)[0]
+        run_best: tuple[float, Any] = (J0, probs0)
+        m1 = [np.zeros(sh) for sh in shapes]
+        m2 = [np.zeros(sh) for sh in shapes]
         b1, b2, eps = 0.9, 0.999, 1e-8
-        run_best: tuple[float, Any] = (-np.inf, None)
-        for it in range(1, int(iterations) + 2):
+        for it in range(1, int(iterations) + 1):
+            if deadline is not None and time.perf_counter() > deadline:
+                break
             probs = [_softmax(x) for x in logits]
             psi, eta, iota = (probs[0], probs[1]), (probs[2], probs[3]), (probs[4], probs[5])
-            J, grads = _evaluate(model, psi, eta, iota, gamma, grad=it <= iterations)
+            J, grads = _evaluate(model, psi, eta, iota, gamma, grad=True)
             if J > run_best[0]:
                 run_best = (J, [p.copy() for p in probs])
-            if grads is None or (deadline is not None and time.perf_counter() > deadline):
-                break
             flat = [grads[0][0], grads[0][1], grads[1][0], grads[1][1], grads[2][0], grads[2][1]]
             for j in range(6):
                 g = _softmax_grad(probs[j], flat[j])
@@ -277,7 +412,7 @@ def optimize_controllers(
                 m2[j] = b2 * m2[j] + (1 - b2) * g * g
                 step = m1[j] / (1 - b1**it) / (np.sqrt(m2[j] / (1 - b2**it)) + eps)
                 logits[j] = logits[j] + learning_rate * step  # ascent
-        values.append(run_best[0])
+        values.append(float(run_best[0]))
         if run_best[0] > best[0]:
             best = run_best
         if progress is not None:
