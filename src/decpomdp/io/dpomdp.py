@@ -30,13 +30,13 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from decpomdp._atomic import atomic_write_bytes
 from decpomdp.errors import ModelError, ParseError
 from decpomdp.io._source import (
     content_lines,
@@ -1098,20 +1098,4 @@ def write_dpomdp(model: DecPOMDP | TIDecPOMDP, path: str | os.PathLike) -> None:
         import gzip
 
         data = gzip.compress(data, mtime=0)
-    directory = where.parent
-    fd, tmp = tempfile.mkstemp(prefix=f".{where.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        # mkstemp makes the file private (0600): keep the mode of the file replaced, else 0644
-        mode = where.stat().st_mode & 0o777 if where.exists() else 0o644
-        os.chmod(tmp, mode)
-        os.replace(tmp, where)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write_bytes(where, data)

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from decpomdp._atomic import atomic_open
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.learning.config import LearnerConfig
 
@@ -131,14 +131,8 @@ class LearnResult:
         if self.rewards is not None:
             arrays["rewards"] = self.rewards
         arrays["metadata"] = np.array(json.dumps(self.metadata()))
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(handle, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb") as handle:
+            np.savez(handle, **arrays)
         return path
 
     @classmethod
