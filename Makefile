@@ -1,6 +1,6 @@
 # Two entry points, each doing its own set-up in .venv:
-#   make reproduce   the paper's reproduction at its default settings
-#   make test        the whole test suite
+#   make reproduce   the paper's reproduction at its default settings (ARGS=... passes options)
+#   make test        the whole test suite (what CI runs)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 reproduce: $(STAMP)
-	$(BIN)/decpomdp info --list
+	$(BIN)/decpomdp reproduce $(ARGS)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q
