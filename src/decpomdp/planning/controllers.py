@@ -328,7 +328,9 @@ def optimize_controllers(
     polish the result, softened to logits ``1.5 * one_hot``, by Adam ascent on
     the exact gradient of the value (module docstring). The other restarts run
     the gradient ascent alone, from logits drawn from ``N(0, 0.1^2)`` (``1 mod 3``)
-    or ``N(0, 1)`` (``2 mod 3``). Local search is what escapes Dec-Tiger's
+    or ``N(0, 1)`` (``2 mod 3``). Where an evaluation is cheap (``N^2 |S| <= 128``,
+    Dec-Tiger up to 8 nodes) every restart is of the first kind, alternately with
+    identical and independent initial controllers. Local search is what escapes Dec-Tiger's
     always-listen optimum; gradient steps from stochastic controllers are what
     cross the grid's plateaus (deterministic robots that never meet their goals).
     The best controllers over all restarts are kept.
@@ -374,16 +376,17 @@ def optimize_controllers(
     for restart in range(int(restarts)):
         if deadline is not None and values and time.perf_counter() > deadline:
             break
-        if restart % 3 != 0:
+        cheap = N * N * model.n_states <= 128
+        if not cheap and restart % 3 != 0:
             # a stochastic start, gradient ascent only: logits from N(0, 1), or from
             # N(0, 0.1^2) (nearly uniform controllers, which explore the whole space)
             logits = [gen.normal(size=sh) * (1.0 if restart % 3 == 2 else 0.1) for sh in shapes]
             probs0 = [_softmax(x) for x in logits]
         else:
-            # (i) random deterministic controllers (every third restart the same for both)
+            # (i) random deterministic controllers, the same for both agents where sizes allow
             act = [gen.integers(0, A1, N), gen.integers(0, A2, N)]
             nxt = [gen.integers(0, N, (N, Z1)), gen.integers(0, N, (N, Z2))]
-            if symmetric and restart % 3 == 0:
+            if symmetric and (not cheap or restart % 2 == 0):
                 act[1], nxt[1] = act[0].copy(), nxt[0].copy()
             # (ii) iterated local search over deterministic controllers
             act, nxt, _ = _local_search(model, act, nxt, N, gamma, gen, local_search, deadline)
