@@ -1,6 +1,6 @@
 """Reach of the planners: exact values and times per bundled problem and horizon, and controllers.
 
-Run: ``.venv/bin/python benchmarks/bench_planners.py [--time-limit 60] [--horizons 2 3 4 5]``.
+Run: ``.venv/bin/python benchmarks/bench_planners.py [--time-limit 30] [--horizons 2 3 4 5]``.
 Prints one row per (problem, horizon): the exact planner's value (undiscounted unless
 ``--discount``), whether it is proven optimal within the time limit (else the best
 value and the remaining upper bound), the seconds taken and the largest BG (types
@@ -39,13 +39,13 @@ def _exact(name: str, horizon: int, discount: float | None, limit: float, queue)
 
 
 def exact_row(name: str, horizon: int, discount: float | None, limit: float) -> str:
-    """One table row; the run happens in a child process killed at 3x the limit
+    """One table row; the run happens in a child process killed at twice the limit
     (a single heuristic or BG computation is not interruptible)."""
     queue: mp.Queue = mp.Queue()
     proc = mp.Process(target=_exact, args=(name, horizon, discount, limit, queue))
     start = time.perf_counter()
     proc.start()
-    proc.join(3 * limit + 10)
+    proc.join(2 * limit + 10)
     if proc.is_alive():
         proc.kill()
         proc.join()
@@ -62,14 +62,14 @@ def exact_row(name: str, horizon: int, discount: float | None, limit: float) -> 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--time-limit", type=float, default=30.0)
     parser.add_argument("--horizons", type=int, nargs="+", default=[2, 3, 4, 5])
     parser.add_argument("--discount", type=float, default=None, help="default 1 (undiscounted)")
     parser.add_argument("--problems", nargs="+", default=None)
     parser.add_argument("--no-controllers", action="store_true")
     parser.add_argument("--controller-sizes", type=int, nargs="+", default=[2, 3, 4])
     parser.add_argument("--controller-restarts", type=int, default=9)
-    parser.add_argument("--controller-time-limit", type=float, default=120.0)
+    parser.add_argument("--controller-time-limit", type=float, default=60.0)
     args = parser.parse_args()
     names = args.problems or [p for p in decpomdp.available() if p not in SKIP]
     print(f"exact planner (GMAA*-ICE), time limit {args.time_limit:g} s per case")

@@ -20,6 +20,7 @@ from decpomdp.planning import (
     monte_carlo_policy,
     save_policy,
 )
+from decpomdp.planning.evaluate import stage_rewards
 from decpomdp.planning.jesp import random_policy
 
 
@@ -87,7 +88,7 @@ def test_monte_carlo_with_realized_rewards_on_the_paper_grid():
 def test_per_stage_rewards_sum_to_the_value():
     model = decpomdp.load("dectiger").flatten()
     policy = JointPolicy.constant(model, 5, (0, 0))  # always listen
-    stages = evaluate_policy(model, policy, per_stage=True)
+    stages = stage_rewards(model, policy)
     np.testing.assert_allclose(stages, -2.0)
     assert evaluate_policy(model, policy, 0.5) == pytest.approx(-2 * (1 - 0.5**5) / 0.5)
 

@@ -70,7 +70,8 @@ def brute_force(
         for a, length in zip(model.n_actions, lengths)
     ]
     n = model.n_agents
-    best_value, best_policy = -np.inf, None
+    best_value: float = -np.inf
+    best_policy: JointPolicy | None = None
     fixed_last = [np.zeros(lengths[-1], np.int64)]
     last_options = per_agent[-1] if exhaustive else fixed_last
     for combo in itertools.product(*per_agent[:-1]):
@@ -87,6 +88,7 @@ def brute_force(
                 policy, value = best_response(model, policy, n - 1, gamma)
             if value > best_value + 1e-12:
                 best_value, best_policy = value, policy
+    assert best_policy is not None  # at least one policy was evaluated
     return PlanResult(
         policy=best_policy,
         value=float(best_value),

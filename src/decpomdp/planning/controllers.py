@@ -66,8 +66,8 @@ def _check_two_agents(model: DecPOMDP) -> None:
 
 def controller_system(
     model: DecPOMDP,
-    psi: tuple[np.ndarray, np.ndarray],
-    eta: tuple[np.ndarray, np.ndarray],
+    psi: tuple[np.ndarray, ...],
+    eta: tuple[np.ndarray, ...],
     discount: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The Markov chain of two controllers over ``(joint node, state)``.

@@ -20,6 +20,7 @@ from decpomdp.planning.policy_tree import JointPolicy, extend_history, history_o
 
 __all__ = [
     "evaluate_policy",
+    "stage_rewards",
     "monte_carlo_policy",
     "MonteCarloResult",
     "joint_action_table",
@@ -50,9 +51,7 @@ def _check(model: DecPOMDP, policy: JointPolicy) -> None:
         )
 
 
-def evaluate_policy(
-    model: DecPOMDP, policy: JointPolicy, discount: float | None = None, *, per_stage: bool = False
-) -> float | np.ndarray:
+def evaluate_policy(model: DecPOMDP, policy: JointPolicy, discount: float | None = None) -> float:
     """Exact value ``sum_{t<H} gamma^t E[R(a_t, s_t)]`` of ``policy`` from ``b0``.
 
     Parameters
@@ -60,11 +59,16 @@ def evaluate_policy(
     model : flat Dec-POMDP (``T (A,S,S)``, ``O (A,S,Z)``, ``R (A,S)``, ``b0 (S,)``).
     policy : deterministic joint policy of horizon ``H``.
     discount : ``gamma`` (default: the model's); 1 gives the undiscounted value.
-    per_stage : return the ``(H,)`` undiscounted expected reward of each stage instead.
     """
+    gamma = _discount(model, discount)
+    rewards = stage_rewards(model, policy)
+    return float(np.sum(rewards * gamma ** np.arange(policy.horizon)))
+
+
+def stage_rewards(model: DecPOMDP, policy: JointPolicy) -> np.ndarray:
+    """Expected reward ``E[R(a_t, s_t)]`` of each stage ``t < H``, undiscounted: ``(H,)``."""
     model = model.flatten()
     _check(model, policy)
-    gamma = _discount(model, discount)
     n = model.n_agents
     ja = joint_action_table(model.n_actions)
     zc = component_table(model.n_observations)  # (Z, n)
@@ -93,9 +97,7 @@ def evaluate_policy(
             ],
             axis=1,
         )
-    if per_stage:
-        return stage_reward
-    return float(np.sum(stage_reward * gamma ** np.arange(policy.horizon)))
+    return stage_reward
 
 
 @dataclass(frozen=True)

@@ -120,10 +120,11 @@ class _Node:
 
     def __init__(self, t: int, base: float, bound: float, parent: _Node | None, beta):
         self.t, self.base, self.bound, self.parent, self.beta = t, base, bound, parent, beta
-        self.P: np.ndarray | None = None
-        self.maps: list[np.ndarray] | None = None
-        self.bg: BGEnumerator | None = None
-        self.reward: np.ndarray | None = None
+        # set when the node is expanded (``_Search._build``), released when it is done
+        self.P: Any = None  # (n_1, ..., n_n, S) joint distribution over types and states
+        self.maps: Any = None  # per agent: observation history -> type (-1: impossible)
+        self.bg: Any = None  # BGEnumerator over the stage's BG policies
+        self.reward: Any = None  # (n_joint_types, A): P(theta) R(b_theta, a)
 
 
 class _Search:
@@ -134,7 +135,7 @@ class _Search:
         self.ja = joint_action_table(model.n_actions)
         self.n = model.n_agents
         self.incumbent = -np.inf
-        self.best: tuple[_Node, tuple[np.ndarray, ...]] | None = None
+        self.best: Any = None  # (last-stage node, its BG policy) of the incumbent
         self.stats: dict[str, Any] = {
             "nodes_expanded": 0,
             "children_generated": 0,

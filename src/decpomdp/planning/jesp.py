@@ -69,7 +69,8 @@ def jesp(
     gamma = model.discount if discount is None else float(discount)
     gen = resolve_rng(rng)
     start = time.perf_counter()
-    best_value, best_policy = -np.inf, None
+    best_value: float = -np.inf
+    best_policy: JointPolicy | None = None
     values: list[float] = []
     rounds_used: list[int] = []
     for _ in range(int(restarts)):
@@ -90,6 +91,7 @@ def jesp(
         rounds_used.append(rounds)
         if value > best_value:
             best_value, best_policy = value, policy
+    assert best_policy is not None  # at least one policy was evaluated
     return PlanResult(
         policy=best_policy,
         value=float(evaluate_policy(model, best_policy, gamma)),
