@@ -104,3 +104,37 @@ def test_cli_controllers(capsys):
     for key in ("value", "score50", "n_nodes", "discount", "seconds"):
         assert key in out
     assert out["n_nodes"] == 2 and out["discount"] == 0.95
+
+
+def _counting_controller(margin: int):
+    """SPEC 7's counting controller: count hear-left minus hear-right, open the far door at
+    +-margin and restart the count; node 0 is the count 0."""
+    order = [0] + [p for p in range(-margin, margin + 1) if p != 0]
+    idx = {p: i for i, p in enumerate(order)}
+    N = len(order)
+    act = np.zeros(N, int)
+    nxt = np.zeros((N, 2), int)
+    for p, i in idx.items():
+        if abs(p) == margin:
+            act[i] = 2 if p > 0 else 1  # count +margin: tiger heard left, open right
+            nxt[i] = idx[0]
+        else:
+            nxt[i] = (idx[p + 1], idx[p - 1])
+    one_hot = np.eye(max(3, N))
+    psi = (one_hot[act][:, :3],) * 2
+    eta = (np.eye(N)[nxt],) * 2
+    iota = (np.eye(N)[0],) * 2
+    return psi, eta, iota
+
+
+def test_counting_controllers_landmark(tiger95):
+    """SPEC 7: margin-3 counting controllers score about 11.1 (exactly 10.874 here)."""
+    from decpomdp.planning.controllers import ControllerResult
+
+    psi, eta, iota = _counting_controller(3)
+    value = _evaluate(tiger95, psi, eta, iota, 0.95, False)[0]
+    r = ControllerResult(value, 7, psi, eta, iota, 0.95, 0, [], 0.0, _model=tiger95)
+    assert r.score(50) == pytest.approx(10.874, abs=1e-3)
+    assert r.score(50) > ALWAYS_LISTEN_50
+    mc = monte_carlo_controllers(tiger95, r, horizon=50, n_episodes=20_000, rng=5)
+    assert abs(mc.mean - r.score(50)) <= 3.3 * mc.std_error
