@@ -4,7 +4,7 @@ import json
 
 from decpomdp.cli import main
 
-TINY = ["--trials", "4", "--steps", "200", "--planner-nodes", "0", "--quiet"]
+TINY = ["--trials", "4", "--steps", "200", "--planner-sizes", "0", "--quiet"]
 
 
 def test_reproduce_writes_tables_and_figures(tmp_path, capsys):

@@ -18,7 +18,7 @@ from decpomdp.learning import learn
 from decpomdp.planning import solve_mmdp_finite
 from decpomdp.problems import load
 
-SMALL = ProtocolConfig(trials=32, steps=2000, planner_nodes=0, record_curves=False)
+SMALL = ProtocolConfig(trials=32, steps=2000, planner_sizes="", record_curves=False)
 
 
 @pytest.fixture(scope="module")
@@ -50,14 +50,14 @@ def test_same_seed_gives_identical_tables(small_run):
 def test_other_seed_gives_other_scores(small_run):
     other = run_problem(
         "dectiger",
-        ProtocolConfig(trials=32, steps=2000, seed=1, planner_nodes=0, record_curves=False),
+        ProtocolConfig(trials=32, steps=2000, seed=1, planner_sizes="", record_curves=False),
     )
     assert not np.array_equal(other.scores, small_run.rows[1].scores)
 
 
 def test_sample_run_adds_up_to_the_trials_score():
     model = load("dectiger", discount=0.95)
-    cfg = ProtocolConfig(trials=3, steps=500, planner_nodes=0)
+    cfg = ProtocolConfig(trials=3, steps=500, planner_sizes="")
     from decpomdp.evaluation import evaluate
     from decpomdp.learning import LearnerConfig
 
@@ -98,10 +98,28 @@ def test_one_policy_reading_tests_one_learner_many_times():
     row = run_problem(
         "dectiger",
         ProtocolConfig(
-            trials=16, steps=300, planner_nodes=0, reading="one-policy", record_curves=False
+            trials=16, steps=300, planner_sizes="", reading="one-policy", record_curves=False
         ),
     )
     assert (
         row.learned.n == 16
         and row.diagnostics["wolf_wins"] + row.diagnostics["wolf_losses"] == 2 * 300
     )
+
+
+def test_planner_row_is_a_decentralized_value_below_the_bound():
+    cfg = ProtocolConfig(
+        trials=8, steps=100, planner_sizes="2,5", planner_time_limit=5, record_curves=False
+    )
+    row = run_problem("dectiger", cfg)
+    tried = {t["n_nodes"]: t["score"] for t in row.planner_detail["tried"]}
+    assert set(tried) == {2, 5} and row.planner == max(tried.values())
+    # at least as good as both agents listening forever, and below the centralized optimum
+    assert -2 * (1 - 0.95**50) / 0.05 - 1e-6 <= row.planner < row.mmdp_bound
+
+
+def test_bad_planner_sizes_are_refused():
+    from decpomdp.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="planner_sizes"):
+        ProtocolConfig(planner_sizes="2,x")

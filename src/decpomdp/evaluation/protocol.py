@@ -70,8 +70,15 @@ class ProtocolConfig:
             "'one-policy': one learned policy tested over `trials` runs (the paper's other reading)"
         },
     )
-    planner_nodes: int = field(
-        default=2, metadata={"doc": "controller nodes per agent for the planner row (0: skip it)"}
+    planner_sizes: str = field(
+        default="2,5",
+        metadata={
+            "doc": "controller sizes (nodes per agent, comma-separated) tried for the planner "
+            "row, the best 50-step score kept ('' or '0': skip the row)"
+        },
+    )
+    planner_time_limit: float = field(
+        default=10.0, metadata={"doc": "seconds of controller search per size and problem"}
     )
     record_curves: bool = field(
         default=True, metadata={"doc": "record the reward of every learning step (learning curves)"}
@@ -87,8 +94,23 @@ class ProtocolConfig:
             raise ConfigError(f"steps must be >= 0, got {self.steps}")
         if not 0.0 <= self.discount < 1.0:
             raise ConfigError(f"discount must be in [0, 1), got {self.discount}")
+        try:
+            sizes = self.sizes()
+        except ValueError:
+            raise ConfigError(
+                f"planner_sizes must be comma-separated integers, got {self.planner_sizes!r}"
+            ) from None
+        if any(n < 1 for n in sizes):
+            raise ConfigError(f"planner_sizes must be >= 1, got {self.planner_sizes!r}")
         if self.reading not in ("trials", "one-policy"):
             raise ConfigError(f"reading must be 'trials' or 'one-policy', got {self.reading!r}")
+
+    def sizes(self) -> tuple[int, ...]:
+        """The controller sizes of :attr:`planner_sizes` (empty: no planner row)."""
+        text = self.planner_sizes.replace(" ", "")
+        if text in ("", "0"):
+            return ()
+        return tuple(int(x) for x in text.split(","))
 
 
 @dataclass
@@ -169,21 +191,41 @@ def simulate_mmdp(model: Model, horizon: int, discount: float, runs: int, rng) -
 
 
 def _planner_row(model: Model, config: ProtocolConfig) -> tuple[float | None, dict | None]:
-    if config.planner_nodes <= 0:
+    """The best 50-step score of stochastic controllers of each size in ``planner_sizes``.
+
+    Each size gets ``planner_time_limit`` seconds of search (random restarts,
+    seeded by the run's seed); the score is computed exactly, so the row is an
+    achievable decentralized value (a lower bound on the best one).
+    """
+    if not config.sizes():
         return None, None
     from decpomdp.planning import optimize_controllers
 
-    result = optimize_controllers(
-        model.flatten(), config.planner_nodes, discount=config.discount, seed=config.seed
-    )
-    score = float(result.score(horizon=config.test_steps))
-    detail = {
+    flat = model.flatten()
+    tried = []
+    for n_nodes in config.sizes():
+        result = optimize_controllers(
+            flat,
+            n_nodes,
+            discount=config.discount,
+            seed=config.seed,
+            time_limit=config.planner_time_limit,
+        )
+        tried.append(
+            {
+                "n_nodes": n_nodes,
+                "score": float(result.score(horizon=config.test_steps)),
+                "infinite_horizon_value": float(result.value),
+                "restarts": int(result.restarts),
+                "seconds": float(result.seconds),
+            }
+        )
+    best = max(tried, key=lambda r: r["score"])
+    return best["score"], {
         "method": "stochastic finite-state controllers",
-        "n_nodes": config.planner_nodes,
-        "infinite_horizon_value": float(result.value),
-        "seconds": float(result.seconds),
+        "best": best,
+        "tried": tried,
     }
-    return score, detail
 
 
 def _evaluate(model: Model, result: LearnResult, config: ProtocolConfig) -> np.ndarray:

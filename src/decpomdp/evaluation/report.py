@@ -48,8 +48,19 @@ def table1_markdown(rep: Reproduction) -> str:
         "MMDP optimum: exact backward induction on the fully observable, centralized model "
         f"(simulated over {c.trials} runs: "
         + ", ".join(f"{_NAMES.get(r.problem, r.problem)} {r.mmdp_simulated}" for r in rep.rows)
-        + "). Planner: exact 50-step score of the best stochastic finite-state controllers found"
-        + (f" ({c.planner_nodes} nodes per agent)." if c.planner_nodes else " (not run)."),
+        + "). Planner: exact 50-step score of the best stochastic finite-state controllers "
+        + (
+            "found ("
+            + "; ".join(
+                f"{_NAMES.get(r.problem, r.problem)}: {r.planner_detail['best']['n_nodes']} "
+                "nodes per agent"
+                for r in rep.rows
+                if r.planner_detail
+            )
+            + f"; sizes {c.planner_sizes} tried, {c.planner_time_limit:g} s each)."
+            if c.sizes()
+            else "(not run)."
+        ),
     ]
     return "\n".join(lines) + "\n"
 
