@@ -384,13 +384,304 @@ def finish_lazy(t, theta, tbar, w, last, cl, dl, cacc, dacc, natural):
                 _sync(s, t, theta[i, k], tbar[i, k], w[i, k], last[i, k], cl[i, k], dl[i, k],
                       cacc[i, k], dacc[i, k], natural)
 
+# ---------------------------------------------------------------------------------------------
+# The per-step kernels. The helpers below are inlined into ``learn_block`` and
+# ``evaluate_block`` (``inline="always"``) and index the full arrays with scalar
+# indices instead of taking views: a view of a shared array, or an array passed
+# to a function that is not inlined, costs an atomic reference-count increment
+# and decrement (NRT) on the array's memory info, which two threads then fight
+# over; that was more than half of an agent-step's time. They do exactly the
+# arithmetic of the helpers above (the twins of the reference engine), in the
+# same order, so every result is bitwise the same.
 
-@njit(parallel=True, cache=True)
+
+@njit(inline="always")
+def _pick(P, k, n, u):
+    """``_sample(P[k, :n], n, u)`` without a view."""
+    c = 0.0
+    for x in range(n):
+        c += P[k, x]
+        if u < c:
+            return x
+    for x in range(n - 1, -1, -1):
+        if P[k, x] > 0.0:
+            return x
+    return n - 1
+
+
+@njit(inline="always")
+def _pick3(P, a, s, n, u):
+    """``_sample(P[a, s, :n], n, u)`` without a view."""
+    c = 0.0
+    for x in range(n):
+        c += P[a, s, x]
+        if u < c:
+            return x
+    for x in range(n - 1, -1, -1):
+        if P[a, s, x] > 0.0:
+            return x
+    return n - 1
+
+
+@njit(inline="always")
+def _support_row(x, supp, k):
+    """``supp[k, :m]`` = the non-zero entries of ``x`` in order; returns ``m`` (no branches)."""
+    m = 0
+    for s in range(x.shape[0]):
+        supp[k, m] = s
+        m += x[s] != 0.0
+    return m
+
+
+@njit(inline="always")
+def _softmax(u, k, members, n_own, per, q, pi, p, full):
+    """``_policy`` from the scores ``u[k]``: ``pi[k]``, and with ``full`` also ``q[k]``, ``p[k]``.
+
+    The same operations as :func:`_policy`, except that ``exp(0.0) = 1.0`` is not
+    called (the subset's max, and the top subset's ``exp(mc - top)``): glibc's
+    ``exp`` returns exactly 1 there, so the results are bitwise equal. Without
+    ``full`` (the policy of ``theta_bar``, of which only ``pi`` is used) ``q``
+    holds the subset's unnormalised exponentials and ``p`` is not written.
+    Returns False if the scores are not finite.
+    """
+    A = u.shape[1]
+    top = u[k, 0]
+    for a in range(1, A):
+        if u[k, a] > top:
+            top = u[k, a]
+    if not math.isfinite(top):
+        return False
+    Z = 0.0
+    for c in range(n_own):
+        mc = -np.inf
+        for j in range(per):
+            x = u[k, members[k, c, j]]
+            if x > mc:
+                mc = x
+        sc = 0.0
+        for j in range(per):
+            x = u[k, members[k, c, j]] - mc
+            e = 1.0 if x == 0.0 else math.exp(x)
+            q[k, c, j] = e
+            sc += e
+        if full:
+            for j in range(per):
+                q[k, c, j] /= sc
+        x = mc - top
+        pc = sc if x == 0.0 else sc * math.exp(x)
+        pi[k, c] = pc
+        Z += pc
+    for c in range(n_own):
+        pi[k, c] /= Z
+    if full:
+        for c in range(n_own):
+            for j in range(per):
+                p[k, members[k, c, j]] = pi[k, c] * q[k, c, j]
+    return True
+
+
+@njit(inline="always")
+def _estimate_from(bQ, k, own, members, per, act_table, n_actions, strides, estimate,
+                   sums, cands, cw):
+    """``_estimate`` given ``bQ[k] = b @ Q*`` (summed over the support in state order)."""
+    A = act_table.shape[0]
+    n = act_table.shape[1]
+    if estimate == 2:
+        for j in range(per):
+            cands[j] = members[k, own, j]
+        for j in range(per):
+            cw[j] = 1.0 / per
+        return per
+    if estimate == 0:  # only the completions of a^k are compared, in increasing order
+        best = -1
+        bestv = 0.0
+        for j in range(per):
+            a = members[k, own, j]
+            v = bQ[k, a]
+            if best < 0 or v > bestv:
+                best = a
+                bestv = v
+        cands[0] = best
+    else:
+        joint = 0
+        for j in range(n):
+            if j == k:
+                joint += own * strides[j]
+                continue
+            for c in range(n_actions[j]):
+                sums[c] = 0.0
+            for a in range(A):
+                sums[act_table[a, j]] += bQ[k, a]
+            bestc = 0
+            for c in range(1, n_actions[j]):
+                if sums[c] > sums[bestc]:
+                    bestc = c
+            joint += bestc * strides[j]
+        cands[0] = joint
+    cw[0] = 1.0
+    return 1
+
+
+@njit(inline="always")
+def _completions(b, i, k, supp, m, Q, members, own, per, bQ):
+    """``bQ[k, a] = Σ_s b[i, k, s] Q*[s, a]`` (support, state order) for ``a`` with ``a_k = own``."""
+    for j in range(per):
+        bQ[k, members[k, own, j]] = 0.0
+    for jj in range(m):
+        s = supp[k, jj]
+        bs = b[i, k, s]
+        for j in range(per):
+            a = members[k, own, j]
+            bQ[k, a] += bs * Q[s, a]
+
+
+@njit(inline="always")
+def _finish_into(f, pred, out):
+    """:func:`_finish`, inlined."""
+    S = f.shape[0]
+    total = 0.0
+    for y in range(S):
+        total += f[y]
+    if total > 0.0:
+        for y in range(S):
+            out[y] = f[y] / total
+        return False
+    total = 0.0
+    for y in range(S):
+        total += pred[y]
+    for y in range(S):
+        out[y] = pred[y] / total
+    return True
+
+
+@njit(inline="always")
+def _joint_update(b, i, k, supp, m, cands, cw, nc, zk, env_T, O_kT, f, pred, acc, out):
+    """:func:`_update_joint` without reward conditioning, on ``b[i, k]``.
+
+    ``O_kT[k, a, z, y] = O_k[k, a, y, z]`` (contiguous in ``y``).
+    """
+    S = f.shape[0]
+    for y in range(S):
+        f[y] = 0.0
+        pred[y] = 0.0
+    for ci in range(nc):
+        a = cands[ci]
+        wa = cw[ci]
+        for y in range(S):
+            acc[y] = 0.0
+        for j in range(m):
+            s = supp[k, j]
+            bs = b[i, k, s]
+            for y in range(S):
+                acc[y] += bs * env_T[a, s, y]
+        for y in range(S):
+            pred[y] += wa * acc[y]
+            f[y] += wa * acc[y] * O_kT[k, a, zk, y]
+    return _finish_into(f, pred, out)
+
+
+@njit(inline="always")
+def _expand(rows, n, n_local, out):
+    """``out[y] = (((1 * rows[0, y_0]) * rows[1, y_1]) * ..)``: :func:`_product` without the table.
+
+    Joint states are numbered last agent fastest (``models.joint``), so the
+    product is built in place, one agent at a time, with the same rounding.
+    """
+    out[0] = 1.0
+    size = 1
+    for j in range(n):
+        X = n_local[j]
+        for idx in range(size - 1, -1, -1):
+            val = out[idx]
+            base = idx * X
+            for x in range(X):
+                out[base + x] = val * rows[j, x]
+        size *= X
+
+
+@njit(inline="always")
+def _project(p1, n, n_local, lstr, out_marg):
+    """``out_marg[j, x] = Σ_{y : y_j = x} p1[y]`` summed in increasing ``y`` (as ``_update_independent``).
+
+    ``lstr[j]`` is agent ``j``'s stride in the joint state index.
+    """
+    S = p1.shape[0]
+    for j in range(n):
+        X = n_local[j]
+        ls = lstr[j]
+        for x in range(out_marg.shape[1]):
+            out_marg[j, x] = 0.0
+        if ls == 1:
+            for o in range(S // X):
+                base = o * X
+                for x in range(X):
+                    out_marg[j, x] += p1[base + x]
+        else:
+            for o in range(S // (X * ls)):
+                for x in range(X):
+                    base = (o * X + x) * ls
+                    tot = out_marg[j, x]
+                    for r in range(ls):
+                        tot += p1[base + r]
+                    out_marg[j, x] = tot
+
+
+@njit(inline="always")
+def _independent_update(marg, i, k, cands, cw, nc, zk, n_local, lstr, local_T, state_table,
+                        act_table, exc_states, exc_T, O_kT, local, f, pred, p1, row,
+                        out_marg, out_b):
+    """:func:`_update_independent` on the marginals ``marg[i, k]`` (same rounding)."""
+    S = p1.shape[0]
+    n = n_local.shape[0]
+    for y in range(S):
+        f[y] = 0.0
+        pred[y] = 0.0
+    for ci in range(nc):
+        a = cands[ci]
+        wa = cw[ci]
+        for j in range(n):  # local predicts b^j @ P^j[a^j], over the marginal's support
+            aj = act_table[a, j]
+            X = n_local[j]
+            for y in range(X):
+                local[j, y] = 0.0
+            for x in range(X):
+                bx = marg[i, k, j, x]
+                if bx != 0.0:
+                    for y in range(X):
+                        local[j, y] += bx * local_T[j, aj, x, y]
+        _expand(local, n, n_local, p1)  # their product
+        for e in range(exc_states.shape[0]):
+            xe = exc_states[e]
+            mass = 1.0
+            for j in range(n):
+                mass *= marg[i, k, j, state_table[xe, j]]
+            if mass > 0.0:  # the product's row for x_e, replaced by the exception row
+                for j in range(n):
+                    aj = act_table[a, j]
+                    xj = state_table[xe, j]
+                    for y in range(n_local[j]):
+                        local[j, y] = local_T[j, aj, xj, y]
+                _expand(local, n, n_local, row)
+                for y in range(S):
+                    p1[y] = (p1[y] - mass * row[y]) + mass * exc_T[e, a, y]
+        for y in range(S):
+            val = p1[y]
+            if val < 0.0:
+                val = 0.0
+            pred[y] += wa * val
+            f[y] += wa * val * O_kT[k, a, zk, y]
+    impossible = _finish_into(f, pred, p1)
+    _project(p1, n, n_local, lstr, out_marg)
+    _expand(out_marg, n, n_local, out_b)
+    return impossible
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
 def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, marg, wins,
-                losses, impossible, rewards, status,
+                losses, impossible, rewards, status, nonfinite,
                 act_table, members, obs_table, n_actions, strides, Q, env_T, env_O, reward,
                 O_k,
-                n_local, local_T, state_table, exc_states, exc_T,
+                n_local, local_T, state_table, exc_states, exc_T, O_kT, lstr,
                 gamma, independent, estimate, reward_beliefs, actor, step_rule, decaying,
                 const_feature, beta0, alpha_win, alpha_lose, schedule_scale, schedule_power):
     """Run steps ``t0 .. t0 + B - 1`` of every trial (twin of ``reference.learning_step``).
@@ -401,32 +692,41 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
     theta, tbar, w : (K, n, S, A) (``tbar``: theta_bar); v : (K, n, F); b : (K, n, S);
     last, cl, dl : (K, n, S) and cacc, dacc : (K, n): the lazy actor (see :func:`_sync`);
     marg : (K, n, n, Xmax); wins, losses, impossible : (K, n) int64;
-    rewards : (K, B) float64 out; status : (K, 3) int64 in/out.
+    rewards : (K, B) float64 out; status : (K, 3) int64 in/out;
+    nonfinite : (K,) bool out: a non-finite entry in ``theta``, ``w`` or ``tbar`` at the end.
     The rest: :class:`~decpomdp.learning.arrays.LearnerArrays` fields and config scalars.
+
+    Per step and agent, one pass over the support's rows brings ``theta`` and
+    ``theta_bar`` up to date (:func:`_sync`) and sums ``b @ theta``,
+    ``b @ theta_bar``, ``b @ w`` and ``b @ Q*`` together (each in state order, as
+    the reference does); a second pass updates ``w``.
     """
     K, B = U.shape[0], U.shape[1]
     n = act_table.shape[1]
-    per = members.shape[2]
     A = act_table.shape[0]
     S = Q.shape[0]
     nmax = 0
     for k in range(n):
         nmax = max(nmax, n_actions[k])
+    pmax = members.shape[2]
     X = marg.shape[3]
+    natural = actor == 0
+    need_bQ = estimate == 1  # paper-literal: all of b @ Q*; optimistic: see step 3
     for i in prange(K):
         if status[i, 0] >= 0:
             continue
         supp = np.empty((n, S), dtype=np.int64)
         msupp = np.empty(n, dtype=np.int64)
-        supp2 = np.empty(S, dtype=np.int64)
-        u = np.empty(A)
+        supp2 = np.empty((1, S), dtype=np.int64)
+        u = np.empty((n, A))
+        ubar = np.empty((n, A))
+        bw = np.empty((n, A))
+        bQ = np.zeros((n, A))
         p = np.empty((n, A))
         pi = np.empty((n, nmax))
-        q = np.empty((n, nmax, per))
-        pbar = np.empty(A)
-        pibar = np.empty(nmax)
-        qbar = np.empty((nmax, per))
-        bQ = np.empty(A)
+        q = np.empty((n, nmax, pmax))
+        pibar = np.zeros((n, nmax))
+        qbar = np.empty((n, nmax, pmax))
         sums = np.empty(nmax)
         cands = np.empty(A, dtype=np.int64)
         cw = np.empty(A)
@@ -435,14 +735,19 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
         acc = np.empty(S)
         bj = np.empty(S)
         bnew = np.empty(S)
+        bQ1 = np.empty(A)
         local = np.empty((n, X))
         margnew = np.empty((n, X))
         d = np.empty(A)
-        bw = np.empty(A)
         A_hat = np.empty(nmax)
         acts = np.empty(n, dtype=np.int64)
         for k in range(n):
-            msupp[k] = _support(b[i, k], supp[k])
+            m = 0
+            for s in range(S):
+                if b[i, k, s] != 0.0:
+                    supp[k, m] = s
+                    m += 1
+            msupp[k] = m
         failed = False
         for t in range(B):
             tg = t0 + t
@@ -452,106 +757,152 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
             beta = beta0 * g
             # 1. policy (eq. 6) and each agent's action; rows of theta brought up to date
             for k in range(n):
+                n_own = n_actions[k]
+                per = A // n_own
+                for a in range(A):
+                    u[k, a] = 0.0
+                    ubar[k, a] = 0.0
+                    bw[k, a] = 0.0
+                if need_bQ:
+                    for a in range(A):
+                        bQ[k, a] = 0.0
+                c_t = cacc[i, k]
+                d_t = dacc[i, k]
                 for j in range(msupp[k]):
-                    _sync(supp[k, j], tg, theta[i, k], tbar[i, k], w[i, k], last[i, k],
-                          cl[i, k], dl[i, k], cacc[i, k], dacc[i, k], actor == 0)
-                if not _policy(b[i, k], supp[k], msupp[k], theta[i, k], members[k],
-                               n_actions[k], u, p[k], pi[k], q[k]):
+                    s = supp[k, j]
+                    L = last[i, k, s]
+                    if L != tg:  # _sync(s, tg, ...)
+                        dt = tg - L
+                        inv_t = 1.0 / tg
+                        if natural:
+                            cwt = c_t - cl[i, k, s]
+                            dwt = (d_t - dl[i, k, s]) - dt * cl[i, k, s]
+                            for a in range(A):
+                                tbar[i, k, s, a] += (dt * (theta[i, k, s, a] - tbar[i, k, s, a])
+                                                     + dwt * w[i, k, s, a]) * inv_t
+                                theta[i, k, s, a] += cwt * w[i, k, s, a]
+                        else:
+                            for a in range(A):
+                                tbar[i, k, s, a] += dt * (theta[i, k, s, a]
+                                                          - tbar[i, k, s, a]) * inv_t
+                        last[i, k, s] = tg
+                        cl[i, k, s] = c_t
+                        dl[i, k, s] = d_t
+                    bs = b[i, k, s]
+                    for a in range(A):
+                        u[k, a] += bs * theta[i, k, s, a]
+                        ubar[k, a] += bs * tbar[i, k, s, a]
+                        bw[k, a] += bs * w[i, k, s, a]
+                    if need_bQ:
+                        for a in range(A):
+                            bQ[k, a] += bs * Q[s, a]
+                if not _softmax(u, k, members, n_own, per, q, pi, p, True):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 1
                     failed = True
                     break
-                acts[k] = _sample(pi[k], n_actions[k], U[i, t, k])
+                # theta_bar's policy (step 6); not finite: pibar keeps its last value, as before
+                _softmax(ubar, k, members, n_own, per, qbar, pibar, p, False)
+                acts[k] = _pick(pi, k, n_own, U[i, t, k])
             if failed:
                 break
-            a = 0
+            a_joint = 0
             for k in range(n):
-                a += acts[k] * strides[k]
+                a_joint += acts[k] * strides[k]
             # 2. environment
-            s = state[i]
-            y, z, r = _environment(a, s, U[i, t, n], U[i, t, n + 1], env_T, env_O, reward)
+            s_now = state[i]
+            y = _pick3(env_T, a_joint, s_now, S, U[i, t, n])
+            z = _pick3(env_O, a_joint, y, env_O.shape[2], U[i, t, n + 1])
+            r = reward[a_joint, s_now, y, z if reward.shape[3] > 1 else 0]
             rewards[i, t] = r
             for k in range(n):
-                bk = b[i, k]
-                vk = v[i, k]
-                wk = w[i, k]
-                thk = theta[i, k]
                 c = acts[k]
+                n_own = n_actions[k]
+                per = A // n_own
+                zk = obs_table[z, k]
+                m = msupp[k]
                 # 3. belief update (SPEC 5)
-                if independent and not reward_beliefs:  # the common case, without _track's call
-                    nc = _estimate(bk, supp[k], msupp[k], k, c, Q, act_table, n_actions,
-                                   strides, estimate, bQ, sums, cands, cw)
-                    imp = _update_independent(marg[i, k], cands, cw, nc, k, obs_table[z, k],
-                                              n_local, local_T, state_table, act_table,
-                                              exc_states, exc_T, O_k, local, f, pred, acc,
-                                              margnew, bnew)
+                if reward_beliefs:
+                    imp = _track(k, b[i, k], marg[i, k], supp[k], m, c, zk, r, independent,
+                                 True, estimate, act_table, n_actions, strides, Q, env_T,
+                                 env_O, O_k, reward, obs_table, n_local, local_T, state_table,
+                                 exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, acc,
+                                 bj, margnew, bnew)
                 else:
-                    imp = _track(k, bk, marg[i, k], supp[k], msupp[k], c, obs_table[z, k], r,
-                                 independent, reward_beliefs, estimate, act_table, n_actions,
-                                 strides, Q, env_T, env_O, O_k, reward, obs_table, n_local,
-                                 local_T, state_table, exc_states, exc_T, bQ, sums, cands, cw,
-                                 local, f, pred, acc, bj, margnew, bnew)
+                    if estimate == 0:  # b @ Q* for the completions of a^k only
+                        _completions(b, i, k, supp, m, Q, members, c, per, bQ)
+                    nc = _estimate_from(bQ, k, c, members, per, act_table, n_actions, strides,
+                                        estimate, sums, cands, cw)
+                    if independent:
+                        imp = _independent_update(marg, i, k, cands, cw, nc, zk, n_local, lstr,
+                                                  local_T, state_table, act_table, exc_states,
+                                                  exc_T, O_kT, local, f, pred, acc, bj, margnew,
+                                                  bnew)
+                    else:
+                        imp = _joint_update(b, i, k, supp, m, cands, cw, nc, zk, env_T, O_kT,
+                                            f, pred, acc, bnew)
                 if imp:
                     impossible[i, k] += 1
-                m2 = _support(bnew, supp2)
+                m2 = _support_row(bnew, supp2, 0)
                 # 5. critic: delta = r + gamma xi(b').v - xi(b).v
                 xv = 0.0
-                for j in range(msupp[k]):
-                    xv += bk[supp[k, j]] * vk[supp[k, j]]
+                for j in range(m):
+                    s = supp[k, j]
+                    xv += b[i, k, s] * v[i, k, s]
                 xv2 = 0.0
                 for j in range(m2):
-                    xv2 += bnew[supp2[j]] * vk[supp2[j]]
+                    s = supp2[0, j]
+                    xv2 += bnew[s] * v[i, k, s]
                 if const_feature:
-                    xv += vk[S]
-                    xv2 += vk[S]
+                    xv += v[i, k, S]
+                    xv2 += v[i, k, S]
                 delta = r + gamma * xv2 - xv
                 if not math.isfinite(delta):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 2
                     failed = True
                     break
                 # 4. compatible features phi = outer(b, q - p): only d = q - p is stored
-                for aa in range(A):
-                    d[aa] = -p[k, aa]
-                for j in range(A // n_actions[k]):
+                for a in range(A):
+                    d[a] = -p[k, a]
+                for j in range(per):
                     d[members[k, c, j]] += q[k, c, j]
-                # phi . w = d . (b @ w), and b @ w is needed again after the w update
-                _combine(bk, supp[k], msupp[k], wk, bw)
+                # phi . w = d . (b @ w)
                 phiw = 0.0
-                for aa in range(A):
-                    phiw += d[aa] * bw[aa]
+                for a in range(A):
+                    phiw += d[a] * bw[k, a]
                 if not math.isfinite(phiw):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 3
                     failed = True
                     break
                 bd = beta * delta
-                for j in range(msupp[k]):
-                    vk[supp[k, j]] += bd * bk[supp[k, j]]
+                for j in range(m):
+                    s = supp[k, j]
+                    v[i, k, s] += bd * b[i, k, s]
                 if const_feature:
-                    vk[S] += bd
+                    v[i, k, S] += bd
                 coef = beta * (delta - phiw)
                 bb = 0.0
-                for j in range(msupp[k]):
-                    sj = supp[k, j]
-                    bs = bk[sj]
+                for j in range(m):
+                    s = supp[k, j]
+                    bs = b[i, k, s]
                     bb += bs * bs
-                    for aa in range(A):
-                        wk[sj, aa] += coef * (bs * d[aa])
+                    for a in range(A):
+                        w[i, k, s, a] += coef * (bs * d[a])
                 # 6. WoLF: A_hat(b, c) = phi_c . w with the new w:
                 # b @ w_new = b @ w + coef |b|^2 d
-                for aa in range(A):
-                    bw[aa] += coef * bb * d[aa]
+                cbb = coef * bb
+                for a in range(A):
+                    bw[k, a] += cbb * d[a]
                 pbw = 0.0
-                for aa in range(A):
-                    pbw += p[k, aa] * bw[aa]
-                for cc in range(n_actions[k]):
+                for a in range(A):
+                    pbw += p[k, a] * bw[k, a]
+                for cc in range(n_own):
                     tot = 0.0
-                    for j in range(A // n_actions[k]):
-                        tot += q[k, cc, j] * bw[members[k, cc, j]]
+                    for j in range(per):
+                        tot += q[k, cc, j] * bw[k, members[k, cc, j]]
                     A_hat[cc] = tot - pbw
-                _policy(bk, supp[k], msupp[k], tbar[i, k], members[k], n_actions[k], u, pbar,
-                        pibar, qbar)
                 D = 0.0
-                for cc in range(n_actions[k]):
-                    D += (pi[k, cc] - pibar[cc]) * A_hat[cc]
+                for cc in range(n_own):
+                    D += (pi[k, cc] - pibar[k, cc]) * A_hat[cc]
                 win = D > 0.0
                 if win:
                     wins[i, k] += 1
@@ -565,37 +916,45 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                     alpha = alpha_lose
                 alpha *= g
                 # 7. actor, lazily: natural steps only advance the cumulative step size
-                # (rows catch up in _sync); vanilla steps touch the support's rows
+                # (rows catch up in the sync above); vanilla steps touch the support's rows
                 cacc[i, k] += alpha
                 dacc[i, k] += cacc[i, k]
-                if actor != 0:
+                if not natural:
                     ad = alpha * delta
-                    for j in range(msupp[k]):
-                        sj = supp[k, j]
-                        bs = bk[sj]
-                        for aa in range(A):
-                            thk[sj, aa] += ad * (bs * d[aa])
-                            tbar[i, k, sj, aa] += (thk[sj, aa] - tbar[i, k, sj, aa]) / (tg + 1)
-                        last[i, k, sj] = tg + 1
+                    for j in range(m):
+                        s = supp[k, j]
+                        bs = b[i, k, s]
+                        for a in range(A):
+                            theta[i, k, s, a] += ad * (bs * d[a])
+                            tbar[i, k, s, a] += (theta[i, k, s, a] - tbar[i, k, s, a]) / (tg + 1)
+                        last[i, k, s] = tg + 1
                 # b_{t+1} becomes the agent's belief
-                for ss in range(S):
-                    bk[ss] = bnew[ss]
+                for s in range(S):
+                    b[i, k, s] = bnew[s]
                 if independent:
                     for j in range(n):
                         for x in range(X):
                             marg[i, k, j, x] = margnew[j, x]
                 msupp[k] = m2
                 for j in range(m2):
-                    supp[k, j] = supp2[j]
+                    supp[k, j] = supp2[0, j]
             if failed:
                 break
             state[i] = y
+        bad = False
+        for k in range(n):
+            for s in range(S):
+                for a in range(A):
+                    if not (math.isfinite(theta[i, k, s, a]) and math.isfinite(w[i, k, s, a])
+                            and math.isfinite(tbar[i, k, s, a])):
+                        bad = True
+        nonfinite[i] = bad
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
                    act_table, members, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
-                   n_local, local_T, state_table, exc_states, exc_T,
+                   n_local, local_T, state_table, exc_states, exc_T, O_kT, lstr,
                    independent, estimate, reward_beliefs):
     """Test runs of frozen policies (SPEC 6); twin of ``evaluation.policies.evaluate_reference``.
 
@@ -614,19 +973,22 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
     nmax = 0
     for k in range(n):
         nmax = max(nmax, n_actions[k])
+    pmax = members.shape[2]
     X = marg_start.shape[1]
+    need_bQ = estimate == 1  # paper-literal: all of b @ Q*; optimistic: see step 3
     for job in prange(K * E):
         i = job // E
         e = job - i * E
-        b = np.empty((n, S))
-        marg = np.empty((n, n, X))
+        b = np.empty((1, n, S))
+        marg = np.empty((1, n, n, X))
         supp = np.empty((n, S), dtype=np.int64)
         msupp = np.empty(n, dtype=np.int64)
-        u = np.empty(A)
-        p = np.empty(A)
-        pi = np.empty(nmax)
-        qbuf = np.empty((nmax, A))
-        bQ = np.empty(A)
+        u = np.empty((n, A))
+        p = np.empty((n, A))
+        pi = np.empty((n, nmax))
+        q = np.empty((n, nmax, pmax))
+        bQ = np.zeros((n, A))
+        bQ1 = np.empty(A)
         sums = np.empty(nmax)
         cands = np.empty(A, dtype=np.int64)
         cw = np.empty(A)
@@ -640,46 +1002,75 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
         acts = np.empty(n, dtype=np.int64)
         for k in range(n):
             for ss in range(S):
-                b[k, ss] = b_start[ss]
+                b[0, k, ss] = b_start[ss]
             for j in range(n):
                 for x in range(X):
-                    marg[k, j, x] = marg_start[j, x]
-            msupp[k] = _support(b[k], supp[k])
+                    marg[0, k, j, x] = marg_start[j, x]
+            msupp[k] = _support_row(b_start, supp, k)
         s = _sample(b0, S, U[i, e, 0])
         score = 0.0
         disc = 1.0
         for t in range(steps):
             base = 1 + t * m_draw
             for k in range(n):
-                _policy(b[k], supp[k], msupp[k], theta[i, k], members[k], n_actions[k],
-                        u, p, pi, qbuf)
+                n_own = n_actions[k]
+                for a in range(A):
+                    u[k, a] = 0.0
+                if need_bQ:
+                    for a in range(A):
+                        bQ[k, a] = 0.0
+                for j in range(msupp[k]):
+                    ss = supp[k, j]
+                    bs = b[0, k, ss]
+                    for a in range(A):
+                        u[k, a] += bs * theta[i, k, ss, a]
+                    if need_bQ:
+                        for a in range(A):
+                            bQ[k, a] += bs * Q[ss, a]
+                _softmax(u, k, members, n_own, A // n_own, q, pi, p, False)
                 if greedy:
                     best = 0
-                    for c in range(1, n_actions[k]):
-                        if pi[c] > pi[best]:
+                    for c in range(1, n_own):
+                        if pi[k, c] > pi[k, best]:
                             best = c
                     acts[k] = best
                 else:
-                    acts[k] = _sample(pi, n_actions[k], U[i, e, base + k])
-            a = 0
+                    acts[k] = _pick(pi, k, n_own, U[i, e, base + k])
+            a_joint = 0
             for k in range(n):
-                a += acts[k] * strides[k]
-            y, z, r = _environment(a, s, U[i, e, base + n], U[i, e, base + n + 1],
-                                   env_T, env_O, reward)
+                a_joint += acts[k] * strides[k]
+            y = _pick3(env_T, a_joint, s, S, U[i, e, base + n])
+            z = _pick3(env_O, a_joint, y, env_O.shape[2], U[i, e, base + n + 1])
+            r = reward[a_joint, s, y, z if reward.shape[3] > 1 else 0]
             score += disc * r
             disc *= gamma
             for k in range(n):
-                _track(k, b[k], marg[k], supp[k], msupp[k], acts[k], obs_table[z, k], r,
-                       independent, reward_beliefs, estimate, act_table, n_actions, strides, Q,
-                       env_T, env_O, O_k, reward, obs_table, n_local, local_T, state_table,
-                       exc_states, exc_T, bQ, sums, cands, cw, local, f, pred, acc, bj,
-                       margnew, bnew)
+                zk = obs_table[z, k]
+                if reward_beliefs:
+                    _track(k, b[0, k], marg[0, k], supp[k], msupp[k], acts[k], zk, r,
+                           independent, True, estimate, act_table, n_actions, strides, Q,
+                           env_T, env_O, O_k, reward, obs_table, n_local, local_T, state_table,
+                           exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, acc, bj,
+                           margnew, bnew)
+                else:
+                    if estimate == 0:
+                        _completions(b, 0, k, supp, msupp[k], Q, members, acts[k],
+                                     A // n_actions[k], bQ)
+                    nc = _estimate_from(bQ, k, acts[k], members, A // n_actions[k], act_table,
+                                        n_actions, strides, estimate, sums, cands, cw)
+                    if independent:
+                        _independent_update(marg, 0, k, cands, cw, nc, zk, n_local, lstr,
+                                            local_T, state_table, act_table, exc_states, exc_T,
+                                            O_kT, local, f, pred, acc, bj, margnew, bnew)
+                    else:
+                        _joint_update(b, 0, k, supp, msupp[k], cands, cw, nc, zk, env_T, O_kT,
+                                      f, pred, acc, bnew)
                 for ss in range(S):
-                    b[k, ss] = bnew[ss]
+                    b[0, k, ss] = bnew[ss]
                 if independent:
                     for j in range(n):
                         for x in range(X):
-                            marg[k, j, x] = margnew[j, x]
-                msupp[k] = _support(b[k], supp[k])
+                            marg[0, k, j, x] = margnew[j, x]
+                msupp[k] = _support_row(bnew, supp, k)
             s = y
         scores[i, e] = score

@@ -22,7 +22,7 @@ import numpy as np
 from decpomdp.errors import ConfigError
 from decpomdp.learning import reference
 from decpomdp.learning.arrays import LearnerArrays, prepare
-from decpomdp.learning.learner import ENGINES, model_args, trial_streams
+from decpomdp.learning.learner import ENGINES, kernel_args, trial_streams
 from decpomdp.learning.result import LearnResult
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 
@@ -131,6 +131,6 @@ def evaluate(
             from decpomdp._kernels.learner import evaluate_block
 
             evaluate_block(U, theta, b_start, marg_start, arr.b0, bool(greedy), arr.gamma,
-                           scores[lo:hi], *model_args(arr), arr.independent, arr.estimate,
+                           scores[lo:hi], *kernel_args(arr), arr.independent, arr.estimate,
                            arr.reward_beliefs)
     return scores

@@ -44,8 +44,9 @@ from decpomdp.learning.arrays import LearnerArrays, prepare
 from decpomdp.learning.config import LearnerConfig
 from decpomdp.learning.result import LearnResult, NonFiniteError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
+from decpomdp.models.joint import component_table, n_joint
 
-__all__ = ["learn", "trial_streams", "block_steps", "model_args", "ENGINES"]
+__all__ = ["learn", "trial_streams", "block_steps", "model_args", "kernel_args", "ENGINES"]
 
 ENGINES = ("compiled", "reference")
 #: Uniforms drawn per block (all trials together), about 16 MB.
@@ -75,6 +76,22 @@ def model_args(arr: LearnerArrays) -> tuple:
         arr.env_O, arr.reward, arr.O_k, arr.n_local, arr.local_T, arr.state_table,
         arr.exc_states, arr.exc_T,
     )
+
+
+def kernel_args(arr: LearnerArrays) -> tuple:
+    """:func:`model_args` plus what only the compiled kernels read.
+
+    ``O_kT[k, a, z, y] = O_k[k, a, y, z]`` (contiguous over next states) and
+    ``lstr[j]``, agent ``j``'s stride in the joint state index (the kernels form
+    products and marginals of independent beliefs from it; joint states are
+    numbered last agent fastest, as ``state_table`` says).
+    """
+    O_kT = np.ascontiguousarray(arr.O_k.transpose(0, 1, 3, 2))
+    n_local = arr.n_local
+    lstr = np.array([n_joint(n_local[j + 1 :]) for j in range(len(n_local))], dtype=np.int64)
+    if arr.independent:
+        assert np.array_equal(arr.state_table, component_table(n_local)), "joint state order"
+    return (*model_args(arr), O_kT, lstr)
 
 
 def _check_arguments(steps: int, trials: int, seed: int, first_trial: int, engine: str) -> None:
@@ -186,6 +203,7 @@ def learn(
         losses = np.zeros_like(wins)
         impossible = np.zeros_like(wins)
         status = np.full((trials, 3), -1, dtype=np.int64)
+        nonfinite = np.zeros(trials, dtype=np.bool_)
         U = np.empty((trials, B, m))
         buf = np.empty((trials, B))
         scalars = (
@@ -193,7 +211,7 @@ def learn(
             arr.step_rule, arr.decaying, arr.const_feature, arr.beta, arr.alpha_win,
             arr.alpha_lose, arr.schedule_scale, arr.schedule_power,
         )
-        margs = model_args(arr)
+        margs = kernel_args(arr)
         for t0 in range(0, steps, B):
             Bc = min(B, steps - t0)
             if Bc != U.shape[1]:
@@ -201,13 +219,14 @@ def learn(
             for i, g in enumerate(gens):
                 g.random(out=U[i])
             learn_block(t0, U, state, theta, theta_bar, last, cl, dl, cacc, dacc, v, w, b, marg,
-                        wins, losses, impossible, buf, status, *margs, *scalars)
+                        wins, losses, impossible, buf, status, nonfinite, *margs, *scalars)
             failed = np.flatnonzero(status[:, 0] >= 0)
             if len(failed):
                 i = int(failed[0])
                 step, agent, code = (int(x) for x in status[i])
                 raise NonFiniteError(CODES[code], step, agent, first_trial + i)
-            _check_finite(first_trial, t0 + Bc - 1, theta=theta, w=w, theta_bar=theta_bar)
+            if nonfinite.any():  # the kernel checked every trial's theta, w, theta_bar
+                _check_finite(first_trial, t0 + Bc - 1, theta=theta, w=w, theta_bar=theta_bar)
             if rewards is not None:
                 rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
             bar.update(Bc * trials)
