@@ -78,7 +78,7 @@ class ProtocolConfig:
         },
     )
     planner_time_limit: float = field(
-        default=10.0, metadata={"doc": "seconds of controller search per size and problem"}
+        default=20.0, metadata={"doc": "seconds of controller search per size and problem"}
     )
     record_curves: bool = field(
         default=True, metadata={"doc": "record the reward of every learning step (learning curves)"}
@@ -353,6 +353,7 @@ ABLATIONS: tuple[tuple[str, dict], ...] = (
     ("fixed step alpha_win", {"step_rule": "win"}),
     ("fixed step alpha_lose", {"step_rule": "lose"}),
     ("theta = 0 (no optimistic init)", {"init": "zero"}),
+    ("softer optimistic init (tau = 10)", {"tau": 10.0}),
     ("joint tracking", {"tracking": "joint"}),
     ("independent tracking", {"tracking": "independent"}),
     ("paper-literal action estimates", {"action_estimate": "paper-literal"}),
