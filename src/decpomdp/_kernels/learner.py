@@ -526,13 +526,12 @@ def _estimate_from(bQ, k, own, members, per, act_table, n_actions, strides, esti
 def _completions(b, i, k, supp, m, Q, members, own, per, bQ):
     """``bQ[k, a] = Σ_s b[i, k, s] Q*[s, a]`` (support, state order) for ``a`` with ``a_k = own``."""
     for j in range(per):
-        bQ[k, members[k, own, j]] = 0.0
-    for jj in range(m):
-        s = supp[k, jj]
-        bs = b[i, k, s]
-        for j in range(per):
-            a = members[k, own, j]
-            bQ[k, a] += bs * Q[s, a]
+        a = members[k, own, j]
+        tot = 0.0
+        for jj in range(m):
+            s = supp[k, jj]
+            tot += b[i, k, s] * Q[s, a]
+        bQ[k, a] = tot
 
 
 @njit(inline="always")
@@ -587,6 +586,14 @@ def _expand(rows, n, n_local, out):
     Joint states are numbered last agent fastest (``models.joint``), so the
     product is built in place, one agent at a time, with the same rounding.
     """
+    if n == 2:
+        X1 = n_local[1]
+        for x0 in range(n_local[0]):
+            v0 = 1.0 * rows[0, x0]
+            base = x0 * X1
+            for x1 in range(X1):
+                out[base + x1] = v0 * rows[1, x1]
+        return
     out[0] = 1.0
     size = 1
     for j in range(n):
@@ -770,17 +777,25 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                 d_t = dacc[i, k]
                 for j in range(msupp[k]):
                     s = supp[k, j]
+                    bs = b[i, k, s]
                     L = last[i, k, s]
-                    if L != tg:  # _sync(s, tg, ...)
+                    if L != tg:
                         dt = tg - L
                         inv_t = 1.0 / tg
-                        if natural:
+                        if natural:  # _sync(s, tg, ...), fused with the sums
                             cwt = c_t - cl[i, k, s]
                             dwt = (d_t - dl[i, k, s]) - dt * cl[i, k, s]
                             for a in range(A):
-                                tbar[i, k, s, a] += (dt * (theta[i, k, s, a] - tbar[i, k, s, a])
-                                                     + dwt * w[i, k, s, a]) * inv_t
-                                theta[i, k, s, a] += cwt * w[i, k, s, a]
+                                th = theta[i, k, s, a]
+                                tb = tbar[i, k, s, a]
+                                ww = w[i, k, s, a]
+                                tb += (dt * (th - tb) + dwt * ww) * inv_t
+                                th += cwt * ww
+                                tbar[i, k, s, a] = tb
+                                theta[i, k, s, a] = th
+                                u[k, a] += bs * th
+                                ubar[k, a] += bs * tb
+                                bw[k, a] += bs * ww
                         else:
                             for a in range(A):
                                 tbar[i, k, s, a] += dt * (theta[i, k, s, a]
@@ -788,11 +803,11 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                         last[i, k, s] = tg
                         cl[i, k, s] = c_t
                         dl[i, k, s] = d_t
-                    bs = b[i, k, s]
-                    for a in range(A):
-                        u[k, a] += bs * theta[i, k, s, a]
-                        ubar[k, a] += bs * tbar[i, k, s, a]
-                        bw[k, a] += bs * w[i, k, s, a]
+                    if L == tg or not natural:
+                        for a in range(A):
+                            u[k, a] += bs * theta[i, k, s, a]
+                            ubar[k, a] += bs * tbar[i, k, s, a]
+                            bw[k, a] += bs * w[i, k, s, a]
                     if need_bQ:
                         for a in range(A):
                             bQ[k, a] += bs * Q[s, a]
