@@ -168,3 +168,14 @@ def test_ti_validation_names_local_entry():
         )
     with pytest.raises(ModelError, match="exactly one of O"):
         TIDecPOMDP(local_T=ti.local_T, n_observations=(2, 2), R=ti.R, b0=ti.b0, discount=0.9)
+
+
+def test_writeable_arrays_are_copied_read_only_ones_shared():
+    kw = random_flat(np.random.default_rng(6))
+    T = kw["T"].copy()
+    m = DecPOMDP(**{**kw, "T": T})
+    T[0, 0, 0] = 99.0  # the caller's array changes, the model's does not
+    assert m.T[0, 0, 0] != 99.0 and m.T is not T
+    frozen = kw["T"].copy()
+    frozen.flags.writeable = False
+    assert DecPOMDP(**{**kw, "T": frozen}).T is frozen

@@ -910,6 +910,9 @@ def _parse(text: str, path: str, validate: bool) -> _Parsed:
 
 
 def _build(parsed: _Parsed, path: str, name: str, validate: bool) -> DecPOMDP:
+    for array in (parsed.T, parsed.O, parsed.R, parsed.b0, parsed.R_next, parsed.R_obs):
+        if isinstance(array, np.ndarray) and array.dtype == np.float64:
+            array.flags.writeable = False  # handed over to the model: shared, not copied
     try:
         return DecPOMDP(
             n_actions=parsed.n_actions,

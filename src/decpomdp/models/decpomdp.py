@@ -20,9 +20,23 @@ __all__ = ["DecPOMDP", "default_names", "joint_names", "freeze"]
 
 
 def freeze(array: np.ndarray | None, dtype: type = np.float64) -> np.ndarray | None:
-    """A read-only, C-contiguous copy of ``array`` (``None`` stays ``None``)."""
+    """A read-only, C-contiguous ``dtype`` array with the values of ``array``.
+
+    A writeable input is copied, so the model cannot change under its owner's
+    hands; an input that is already read-only, C-contiguous and of ``dtype``
+    is shared as is (readers hand over their freshly built arrays that way,
+    which saves copying the 0.5 GB arrays of the largest benchmark files).
+    ``None`` stays ``None``.
+    """
     if array is None:
         return None
+    if (
+        isinstance(array, np.ndarray)
+        and not array.flags.writeable
+        and array.flags.c_contiguous
+        and array.dtype == dtype
+    ):
+        return array
     out = np.array(array, dtype=dtype, order="C", copy=True)
     out.flags.writeable = False
     return out
