@@ -434,8 +434,8 @@ def _support_row(x, supp, k):
 
 
 @njit(inline="always")
-def _softmax(u, k, members, n_own, per, q, pi, p, full):
-    """``_policy`` from the scores ``u[k]``: ``pi[k]``, and with ``full`` also ``q[k]``, ``p[k]``.
+def _softmax(u, k, r, members, n_own, per, q, pi, p, full):
+    """``_policy`` from the scores ``u[k, r]``: ``pi[k]``, and with ``full`` also ``q[k]``, ``p[k]``.
 
     The same operations as :func:`_policy`, except that ``exp(0.0) = 1.0`` is not
     called (the subset's max, and the top subset's ``exp(mc - top)``): glibc's
@@ -444,23 +444,23 @@ def _softmax(u, k, members, n_own, per, q, pi, p, full):
     holds the subset's unnormalised exponentials and ``p`` is not written.
     Returns False if the scores are not finite.
     """
-    A = u.shape[1]
-    top = u[k, 0]
+    A = u.shape[2]
+    top = u[k, r, 0]
     for a in range(1, A):
-        if u[k, a] > top:
-            top = u[k, a]
+        if u[k, r, a] > top:
+            top = u[k, r, a]
     if not math.isfinite(top):
         return False
     Z = 0.0
     for c in range(n_own):
         mc = -np.inf
         for j in range(per):
-            x = u[k, members[k, c, j]]
+            x = u[k, r, members[k, c, j]]
             if x > mc:
                 mc = x
         sc = 0.0
         for j in range(per):
-            x = u[k, members[k, c, j]] - mc
+            x = u[k, r, members[k, c, j]] - mc
             e = 1.0 if x == 0.0 else math.exp(x)
             q[k, c, j] = e
             sc += e
@@ -481,9 +481,9 @@ def _softmax(u, k, members, n_own, per, q, pi, p, full):
 
 
 @njit(inline="always")
-def _estimate_from(bQ, k, own, members, per, act_table, n_actions, strides, estimate,
+def _estimate_from(sums4, k, own, members, per, act_table, n_actions, strides, estimate,
                    sums, cands, cw):
-    """``_estimate`` given ``bQ[k] = b @ Q*`` (summed over the support in state order)."""
+    """``_estimate`` given ``sums4[k, 3] = b @ Q*`` (summed over the support in state order)."""
     A = act_table.shape[0]
     n = act_table.shape[1]
     if estimate == 2:
@@ -497,7 +497,7 @@ def _estimate_from(bQ, k, own, members, per, act_table, n_actions, strides, esti
         bestv = 0.0
         for j in range(per):
             a = members[k, own, j]
-            v = bQ[k, a]
+            v = sums4[k, 3, a]
             if best < 0 or v > bestv:
                 best = a
                 bestv = v
@@ -511,7 +511,7 @@ def _estimate_from(bQ, k, own, members, per, act_table, n_actions, strides, esti
             for c in range(n_actions[j]):
                 sums[c] = 0.0
             for a in range(A):
-                sums[act_table[a, j]] += bQ[k, a]
+                sums[act_table[a, j]] += sums4[k, 3, a]
             bestc = 0
             for c in range(1, n_actions[j]):
                 if sums[c] > sums[bestc]:
@@ -520,18 +520,6 @@ def _estimate_from(bQ, k, own, members, per, act_table, n_actions, strides, esti
         cands[0] = joint
     cw[0] = 1.0
     return 1
-
-
-@njit(inline="always")
-def _completions(b, i, k, supp, m, Q, members, own, per, bQ):
-    """``bQ[k, a] = Σ_s b[i, k, s] Q*[s, a]`` (support, state order) for ``a`` with ``a_k = own``."""
-    for j in range(per):
-        a = members[k, own, j]
-        tot = 0.0
-        for jj in range(m):
-            s = supp[k, jj]
-            tot += b[i, k, s] * Q[s, a]
-        bQ[k, a] = tot
 
 
 @njit(inline="always")
@@ -703,9 +691,12 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
     nonfinite : (K,) bool out: a non-finite entry in ``theta``, ``w`` or ``tbar`` at the end.
     The rest: :class:`~decpomdp.learning.arrays.LearnerArrays` fields and config scalars.
 
-    Per step and agent, one pass over the support's rows brings ``theta`` and
-    ``theta_bar`` up to date (:func:`_sync`) and sums ``b @ theta``,
-    ``b @ theta_bar``, ``b @ w`` and ``b @ Q*`` together (each in state order, as
+    A trial's ``theta``, ``theta_bar`` and ``w`` are copied for the block into one
+    local array ``par[k, s] = (theta[s], theta_bar[s], w[s])``, and the sums over
+    the support into ``acc[k] = (b @ theta, b @ theta_bar, b @ w, b @ Q*)``: two
+    arrays the vectoriser checks against each other, instead of seven. Per step
+    and agent, one pass over the support's rows brings ``theta`` and ``theta_bar``
+    up to date (:func:`_sync`) and forms the four sums (each in state order, as
     the reference does); a second pass updates ``w``.
     """
     K, B = U.shape[0], U.shape[1]
@@ -718,17 +709,21 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
     pmax = members.shape[2]
     X = marg.shape[3]
     natural = actor == 0
-    need_bQ = estimate == 1  # paper-literal: all of b @ Q*; optimistic: see step 3
+    need_bQ = estimate != 2
     for i in prange(K):
         if status[i, 0] >= 0:
             continue
-        supp = np.empty((n, S), dtype=np.int64)
+        par = np.empty((n, S, 3, A))
+        for k in range(n):
+            for s in range(S):
+                for a in range(A):
+                    par[k, s, 0, a] = theta[i, k, s, a]
+                    par[k, s, 1, a] = tbar[i, k, s, a]
+                    par[k, s, 2, a] = w[i, k, s, a]
+        acc = np.zeros((n, 4, A))
+        supp = np.empty((n, S), dtype=np.uint64)  # unsigned: indexing without wraparound
         msupp = np.empty(n, dtype=np.int64)
-        supp2 = np.empty((1, S), dtype=np.int64)
-        u = np.empty((n, A))
-        ubar = np.empty((n, A))
-        bw = np.empty((n, A))
-        bQ = np.zeros((n, A))
+        supp2 = np.empty((1, S), dtype=np.uint64)
         p = np.empty((n, A))
         pi = np.empty((n, nmax))
         q = np.empty((n, nmax, pmax))
@@ -739,7 +734,7 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
         cw = np.empty(A)
         f = np.empty(S)
         pred = np.empty(S)
-        acc = np.empty(S)
+        tmp = np.empty(S)
         bj = np.empty(S)
         bnew = np.empty(S)
         bQ1 = np.empty(A)
@@ -766,13 +761,9 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
             for k in range(n):
                 n_own = n_actions[k]
                 per = A // n_own
-                for a in range(A):
-                    u[k, a] = 0.0
-                    ubar[k, a] = 0.0
-                    bw[k, a] = 0.0
-                if need_bQ:
+                for r in range(4):
                     for a in range(A):
-                        bQ[k, a] = 0.0
+                        acc[k, r, a] = 0.0
                 c_t = cacc[i, k]
                 d_t = dacc[i, k]
                 for j in range(msupp[k]):
@@ -786,37 +777,37 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                             cwt = c_t - cl[i, k, s]
                             dwt = (d_t - dl[i, k, s]) - dt * cl[i, k, s]
                             for a in range(A):
-                                th = theta[i, k, s, a]
-                                tb = tbar[i, k, s, a]
-                                ww = w[i, k, s, a]
+                                th = par[k, s, 0, a]
+                                tb = par[k, s, 1, a]
+                                ww = par[k, s, 2, a]
                                 tb += (dt * (th - tb) + dwt * ww) * inv_t
                                 th += cwt * ww
-                                tbar[i, k, s, a] = tb
-                                theta[i, k, s, a] = th
-                                u[k, a] += bs * th
-                                ubar[k, a] += bs * tb
-                                bw[k, a] += bs * ww
+                                par[k, s, 0, a] = th
+                                par[k, s, 1, a] = tb
+                                acc[k, 0, a] += bs * th
+                                acc[k, 1, a] += bs * tb
+                                acc[k, 2, a] += bs * ww
                         else:
                             for a in range(A):
-                                tbar[i, k, s, a] += dt * (theta[i, k, s, a]
-                                                          - tbar[i, k, s, a]) * inv_t
+                                par[k, s, 1, a] += dt * (par[k, s, 0, a]
+                                                         - par[k, s, 1, a]) * inv_t
                         last[i, k, s] = tg
                         cl[i, k, s] = c_t
                         dl[i, k, s] = d_t
                     if L == tg or not natural:
                         for a in range(A):
-                            u[k, a] += bs * theta[i, k, s, a]
-                            ubar[k, a] += bs * tbar[i, k, s, a]
-                            bw[k, a] += bs * w[i, k, s, a]
+                            acc[k, 0, a] += bs * par[k, s, 0, a]
+                            acc[k, 1, a] += bs * par[k, s, 1, a]
+                            acc[k, 2, a] += bs * par[k, s, 2, a]
                     if need_bQ:
                         for a in range(A):
-                            bQ[k, a] += bs * Q[s, a]
-                if not _softmax(u, k, members, n_own, per, q, pi, p, True):
+                            acc[k, 3, a] += bs * Q[s, a]
+                if not _softmax(acc, k, 0, members, n_own, per, q, pi, p, True):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 1
                     failed = True
                     break
-                # theta_bar's policy (step 6); not finite: pibar keeps its last value, as before
-                _softmax(ubar, k, members, n_own, per, qbar, pibar, p, False)
+                # theta_bar's policy (step 6); not finite: pibar keeps its last value
+                _softmax(acc, k, 1, members, n_own, per, qbar, pibar, p, False)
                 acts[k] = _pick(pi, k, n_own, U[i, t, k])
             if failed:
                 break
@@ -840,21 +831,19 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                     imp = _track(k, b[i, k], marg[i, k], supp[k], m, c, zk, r, independent,
                                  True, estimate, act_table, n_actions, strides, Q, env_T,
                                  env_O, O_k, reward, obs_table, n_local, local_T, state_table,
-                                 exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, acc,
+                                 exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, tmp,
                                  bj, margnew, bnew)
                 else:
-                    if estimate == 0:  # b @ Q* for the completions of a^k only
-                        _completions(b, i, k, supp, m, Q, members, c, per, bQ)
-                    nc = _estimate_from(bQ, k, c, members, per, act_table, n_actions, strides,
+                    nc = _estimate_from(acc, k, c, members, per, act_table, n_actions, strides,
                                         estimate, sums, cands, cw)
                     if independent:
                         imp = _independent_update(marg, i, k, cands, cw, nc, zk, n_local, lstr,
                                                   local_T, state_table, act_table, exc_states,
-                                                  exc_T, O_kT, local, f, pred, acc, bj, margnew,
+                                                  exc_T, O_kT, local, f, pred, tmp, bj, margnew,
                                                   bnew)
                     else:
                         imp = _joint_update(b, i, k, supp, m, cands, cw, nc, zk, env_T, O_kT,
-                                            f, pred, acc, bnew)
+                                            f, pred, tmp, bnew)
                 if imp:
                     impossible[i, k] += 1
                 m2 = _support_row(bnew, supp2, 0)
@@ -883,7 +872,7 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                 # phi . w = d . (b @ w)
                 phiw = 0.0
                 for a in range(A):
-                    phiw += d[a] * bw[k, a]
+                    phiw += d[a] * acc[k, 2, a]
                 if not math.isfinite(phiw):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 3
                     failed = True
@@ -901,19 +890,19 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                     bs = b[i, k, s]
                     bb += bs * bs
                     for a in range(A):
-                        w[i, k, s, a] += coef * (bs * d[a])
+                        par[k, s, 2, a] += coef * (bs * d[a])
                 # 6. WoLF: A_hat(b, c) = phi_c . w with the new w:
                 # b @ w_new = b @ w + coef |b|^2 d
                 cbb = coef * bb
                 for a in range(A):
-                    bw[k, a] += cbb * d[a]
+                    acc[k, 2, a] += cbb * d[a]
                 pbw = 0.0
                 for a in range(A):
-                    pbw += p[k, a] * bw[k, a]
+                    pbw += p[k, a] * acc[k, 2, a]
                 for cc in range(n_own):
                     tot = 0.0
                     for j in range(per):
-                        tot += q[k, cc, j] * bw[k, members[k, cc, j]]
+                        tot += q[k, cc, j] * acc[k, 2, members[k, cc, j]]
                     A_hat[cc] = tot - pbw
                 D = 0.0
                 for cc in range(n_own):
@@ -940,8 +929,8 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                         s = supp[k, j]
                         bs = b[i, k, s]
                         for a in range(A):
-                            theta[i, k, s, a] += ad * (bs * d[a])
-                            tbar[i, k, s, a] += (theta[i, k, s, a] - tbar[i, k, s, a]) / (tg + 1)
+                            par[k, s, 0, a] += ad * (bs * d[a])
+                            par[k, s, 1, a] += (par[k, s, 0, a] - par[k, s, 1, a]) / (tg + 1)
                         last[i, k, s] = tg + 1
                 # b_{t+1} becomes the agent's belief
                 for s in range(S):
@@ -960,8 +949,13 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
         for k in range(n):
             for s in range(S):
                 for a in range(A):
-                    if not (math.isfinite(theta[i, k, s, a]) and math.isfinite(w[i, k, s, a])
-                            and math.isfinite(tbar[i, k, s, a])):
+                    th = par[k, s, 0, a]
+                    tb = par[k, s, 1, a]
+                    ww = par[k, s, 2, a]
+                    theta[i, k, s, a] = th
+                    tbar[i, k, s, a] = tb
+                    w[i, k, s, a] = ww
+                    if not (math.isfinite(th) and math.isfinite(ww) and math.isfinite(tb)):
                         bad = True
         nonfinite[i] = bad
 
@@ -990,26 +984,25 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
         nmax = max(nmax, n_actions[k])
     pmax = members.shape[2]
     X = marg_start.shape[1]
-    need_bQ = estimate == 1  # paper-literal: all of b @ Q*; optimistic: see step 3
+    need_bQ = estimate != 2
     for job in prange(K * E):
         i = job // E
         e = job - i * E
         b = np.empty((1, n, S))
         marg = np.empty((1, n, n, X))
-        supp = np.empty((n, S), dtype=np.int64)
+        supp = np.empty((n, S), dtype=np.uint64)
         msupp = np.empty(n, dtype=np.int64)
-        u = np.empty((n, A))
+        acc = np.zeros((n, 4, A))  # (b @ theta, -, -, b @ Q*), as in learn_block
         p = np.empty((n, A))
         pi = np.empty((n, nmax))
         q = np.empty((n, nmax, pmax))
-        bQ = np.zeros((n, A))
         bQ1 = np.empty(A)
         sums = np.empty(nmax)
         cands = np.empty(A, dtype=np.int64)
         cw = np.empty(A)
         f = np.empty(S)
         pred = np.empty(S)
-        acc = np.empty(S)
+        tmp = np.empty(S)
         bj = np.empty(S)
         bnew = np.empty(S)
         local = np.empty((n, X))
@@ -1030,19 +1023,19 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
             for k in range(n):
                 n_own = n_actions[k]
                 for a in range(A):
-                    u[k, a] = 0.0
+                    acc[k, 0, a] = 0.0
                 if need_bQ:
                     for a in range(A):
-                        bQ[k, a] = 0.0
+                        acc[k, 3, a] = 0.0
                 for j in range(msupp[k]):
                     ss = supp[k, j]
                     bs = b[0, k, ss]
                     for a in range(A):
-                        u[k, a] += bs * theta[i, k, ss, a]
+                        acc[k, 0, a] += bs * theta[i, k, ss, a]
                     if need_bQ:
                         for a in range(A):
-                            bQ[k, a] += bs * Q[ss, a]
-                _softmax(u, k, members, n_own, A // n_own, q, pi, p, False)
+                            acc[k, 3, a] += bs * Q[ss, a]
+                _softmax(acc, k, 0, members, n_own, A // n_own, q, pi, p, False)
                 if greedy:
                     best = 0
                     for c in range(1, n_own):
@@ -1065,21 +1058,18 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
                     _track(k, b[0, k], marg[0, k], supp[k], msupp[k], acts[k], zk, r,
                            independent, True, estimate, act_table, n_actions, strides, Q,
                            env_T, env_O, O_k, reward, obs_table, n_local, local_T, state_table,
-                           exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, acc, bj,
+                           exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, tmp, bj,
                            margnew, bnew)
                 else:
-                    if estimate == 0:
-                        _completions(b, 0, k, supp, msupp[k], Q, members, acts[k],
-                                     A // n_actions[k], bQ)
-                    nc = _estimate_from(bQ, k, acts[k], members, A // n_actions[k], act_table,
+                    nc = _estimate_from(acc, k, acts[k], members, A // n_actions[k], act_table,
                                         n_actions, strides, estimate, sums, cands, cw)
                     if independent:
                         _independent_update(marg, 0, k, cands, cw, nc, zk, n_local, lstr,
                                             local_T, state_table, act_table, exc_states, exc_T,
-                                            O_kT, local, f, pred, acc, bj, margnew, bnew)
+                                            O_kT, local, f, pred, tmp, bj, margnew, bnew)
                     else:
                         _joint_update(b, 0, k, supp, msupp[k], cands, cw, nc, zk, env_T, O_kT,
-                                      f, pred, acc, bnew)
+                                      f, pred, tmp, bnew)
                 for ss in range(S):
                     b[0, k, ss] = bnew[ss]
                 if independent:
