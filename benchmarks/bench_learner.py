@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     # the row syncs of the lazy actor each touch m rows of A entries (about 2 flops each)
     sparse = 7 * m * A * 2
     belief = 12 * S  # local predicts, product, observation, normalise, project, product
-    exps = 2 * (A + n * 2)
+    exps = 2 * (A - 1)  # two policies; exp(0) = 1 (each subset's max, the top subset) is skipped
     ns = comp.seconds / (args.steps * args.trials * n) * 1e9
     cores = os.cpu_count()
 
@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"per agent-step: {ns:.0f} ns wall, {ns * cpu / comp.seconds:.0f} ns CPU; mean belief "
           f"support {m:.1f} of {S} states; about {sparse + belief:.0f} flops "
           f"({sparse:.0f} on the support's rows of theta, w, Q*, {belief} in the belief "
-          f"update) and {exps} exponentials")
+          f"update) and at most {exps} exponentials")
     target = 30.0 * args.trials * args.steps / (2000 * 10_000)
     verdict = "meets" if comp.seconds <= target else f"misses by {comp.seconds / target:.1f}x"
     print(f"issue target: {target:.1f} s for this size -> {verdict}")
