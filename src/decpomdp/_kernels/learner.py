@@ -435,7 +435,7 @@ def _support_row(x, supp, k):
 
 @njit(inline="always")
 def _softmax(u, k, r, members, n_own, per, q, pi, p, full):
-    """``_policy`` from the scores ``u[k, r]``: ``pi[k]``, and with ``full`` also ``q[k]``, ``p[k]``.
+    """``_policy`` from the scores ``u[k, r]``: ``pi[k]``; with ``full`` also ``q[k]``, ``p[k]``.
 
     The same operations as :func:`_policy`, except that ``exp(0.0) = 1.0`` is not
     called (the subset's max, and the top subset's ``exp(mc - top)``): glibc's
@@ -596,7 +596,9 @@ def _expand(rows, n, n_local, out):
 
 @njit(inline="always")
 def _project(p1, n, n_local, lstr, out_marg):
-    """``out_marg[j, x] = Σ_{y : y_j = x} p1[y]`` summed in increasing ``y`` (as ``_update_independent``).
+    """``out_marg[j, x] = Σ_{y : y_j = x} p1[y]``, summed in increasing ``y``.
+
+    The order is that of ``_update_independent``, so the two agree bitwise.
 
     ``lstr[j]`` is agent ``j``'s stride in the joint state index.
     """
