@@ -110,7 +110,7 @@ def add_config_options(
         if f.name in exclude or not f.init:
             continue
         hint = hints[f.name]
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc,operator]
         doc = f.metadata.get("doc", "")
         help_text = f"{doc} (default: {default})"
         origin = typing.get_origin(hint)

@@ -373,7 +373,7 @@ class AblationRow:
     note: str = ""
 
     def to_dict(self) -> dict:
-        out = {"label": self.label, "problem": self.problem, "overrides": self.overrides}
+        out: dict = {"label": self.label, "problem": self.problem, "overrides": self.overrides}
         out.update(self.summary.to_dict() if self.summary else {"mean": None})
         out["note"] = self.note
         return out

@@ -37,7 +37,7 @@ def freeze(array: np.ndarray | None, dtype: type = np.float64) -> np.ndarray | N
         and array.dtype == dtype
     ):
         return array
-    out = np.array(array, dtype=dtype, order="C", copy=True)
+    out: np.ndarray = np.array(array, dtype=dtype, order="C", copy=True)
     out.flags.writeable = False
     return out
 

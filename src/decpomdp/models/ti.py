@@ -68,8 +68,9 @@ class TIDecPOMDP:
     O: np.ndarray | None = None
     local_O: tuple[np.ndarray, ...] | None = None
     R_next: np.ndarray | None = None
-    exception_states: np.ndarray | None = None
-    exception_T: np.ndarray | None = None
+    # None means "no exceptions"; __post_init__ replaces it by empty arrays
+    exception_states: np.ndarray = None  # type: ignore[assignment]
+    exception_T: np.ndarray = None  # type: ignore[assignment]
     local_state_names: tuple[tuple[str, ...], ...] = ()
     action_names: tuple[tuple[str, ...], ...] = ()
     observation_names: tuple[tuple[str, ...], ...] = ()
@@ -160,6 +161,7 @@ class TIDecPOMDP:
         """The flat observation model ``(n_joint_actions, n_states, n_joint_observations)``."""
         if self.O is not None:
             return self.O
+        assert self.local_O is not None  # validated: exactly one of O and local_O
         table = component_table(self.n_actions)
         O = np.empty((self.n_joint_actions, self.n_states, self.n_joint_observations))
         for a, comps in enumerate(table):
@@ -219,7 +221,7 @@ class TIDecPOMDP:
     def content_hash(self) -> str:
         h = hashlib.sha256()
         h.update(repr(("TI", self.n_actions, self.n_observations, self.discount)).encode())
-        arrays = [*self.local_T, *(self.local_O or ())]
+        arrays: list[np.ndarray | None] = [*self.local_T, *(self.local_O or ())]
         arrays += [self.O, self.R, self.b0, self.R_next, self.exception_states, self.exception_T]
         for array in arrays:
             h.update(b"-" if array is None else np.ascontiguousarray(array).tobytes())
@@ -243,7 +245,7 @@ class TIDecPOMDP:
         if self.O is not None:
             check_shape("O", self.O, (A, S, Z))
             check_distributions("O", self.O, ("a", "y"))
-        else:
+        elif self.local_O is not None:
             for k, Ok in enumerate(self.local_O):
                 shape = (self.n_actions[k], self.n_local_states[k], self.n_observations[k])
                 check_shape(f"local_O[{k}]", Ok, shape)

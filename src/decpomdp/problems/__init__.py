@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 
@@ -18,7 +19,10 @@ SYNTAX_ONLY = frozenset({"example"})
 _SUFFIXES = (".dpomdp.gz", ".dpomdp", ".toi-dpomdp")
 #: Problems built in code. ``dectiger`` equals the bundled ``dectiger.dpomdp``
 #: entry by entry (tested), so either source gives the same model.
-_BUILT_IN = {"paper-grid": paper_grid, "dectiger": dec_tiger}
+_BUILT_IN: dict[str, Callable[[], DecPOMDP | TIDecPOMDP]] = {
+    "paper-grid": paper_grid,
+    "dectiger": dec_tiger,
+}
 
 
 def _data_dir() -> Path:

@@ -51,7 +51,9 @@ class GridMap:
         if not rows:
             raise ModelError("grid map: the map is empty")
         width = len(rows[0])
-        walls, starts, goals = set(), {}, {}
+        walls: set[tuple[int, int]] = set()
+        starts: dict[int, tuple[int, int]] = {}
+        goals: dict[int, tuple[int, int]] = {}
         for r, row in enumerate(rows):
             if len(row) != width:
                 raise ModelError(f"grid map: row {r} has {len(row)} cells, row 0 has {width}")
@@ -142,7 +144,7 @@ def grid_world(
     S = len(cells)
     goals = np.array([grid.cell(g) for g in grid.goals])
     start = joint_index([grid.cell(s) for s in grid.starts], local_sizes)
-    all_goal = joint_index(goals, local_sizes)
+    all_goal = joint_index(goals.tolist(), local_sizes)
 
     on_goal = cells == goals[None, :]  # (S, n)
     shared = np.zeros_like(on_goal)
