@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from decpomdp._atomic import atomic_write_text
 
 __all__ = [
     "JointPolicy",
@@ -158,19 +159,8 @@ class JointPolicy:
 
 
 def save_policy(path: str | os.PathLike, record: dict[str, Any]) -> None:
-    """Write ``record`` as JSON atomically: a temporary file beside it, then ``os.replace``."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=folder)
-    try:
-        with os.fdopen(fd, "w") as handle:
-            json.dump(record, handle, indent=1)
-            handle.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``record`` as JSON atomically (:mod:`decpomdp._atomic`)."""
+    atomic_write_text(path, json.dumps(record, indent=1) + "\n")
 
 
 def load_policy(path: str | os.PathLike) -> JointPolicy:
