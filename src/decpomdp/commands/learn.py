@@ -16,6 +16,7 @@ from decpomdp.commands._common import (
     use_progress,
 )
 from decpomdp.evaluation import evaluate
+from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning import LearnerConfig, learn
 from decpomdp.problems import load
 
@@ -48,10 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def summary(scores: np.ndarray) -> tuple[float, float | None]:
     """Mean and standard error of per-trial scores (no error bar for one trial)."""
-    mean = float(np.mean(scores))
-    if len(scores) < 2:
-        return mean, None
-    return mean, float(np.std(scores, ddof=1) / np.sqrt(len(scores)))
+    stats = Summary.of(scores)
+    return stats.mean, (stats.stderr if stats.n > 1 else None)
 
 
 def run(args: argparse.Namespace) -> int:
