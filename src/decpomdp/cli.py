@@ -2,7 +2,10 @@
 
 Every subcommand module defines ``register(subparsers)``, which adds its parser
 and sets ``func`` to a function ``(args) -> int``. Errors the library raises on
-bad input become one line on stderr and exit code 2.
+bad input (:class:`~decpomdp.errors.DecPOMDPError` and its subclasses) and
+``OSError`` from files become one line on stderr and exit code 2. Anything else
+is a bug in decpomdp: it is shown with its traceback and a request to report
+it, exit code 1.
 """
 
 from __future__ import annotations
@@ -11,11 +14,18 @@ import argparse
 import importlib
 import pkgutil
 import sys
+import traceback
 
 from decpomdp import __version__
 from decpomdp.errors import DecPOMDPError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "BUG_REPORT"]
+
+#: The line printed under the traceback of an unexpected error.
+BUG_REPORT = (
+    "this is a bug in decpomdp (an unexpected error, or bad input it failed to name): "
+    "please report it with the command line and the traceback above"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,12 +50,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (DecPOMDPError, ValueError, OSError) as error:
+    except (DecPOMDPError, OSError) as error:
         print(f"decpomdp {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"decpomdp {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception:
+        traceback.print_exc(file=sys.stderr)
+        print(f"decpomdp {args.command}: internal error: {BUG_REPORT}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-__all__ = ["DecPOMDPError", "ModelError", "ParseError", "ProblemNotFound", "ConfigError"]
+__all__ = [
+    "DecPOMDPError",
+    "ModelError",
+    "ParseError",
+    "ProblemNotFound",
+    "ConfigError",
+    "SweepCellError",
+]
 
 
 class DecPOMDPError(Exception):
@@ -19,6 +26,10 @@ class ConfigError(DecPOMDPError, ValueError):
 
 class ProblemNotFound(DecPOMDPError, LookupError):
     """A problem name is neither a bundled problem nor an existing file."""
+
+
+class SweepCellError(DecPOMDPError, RuntimeError):
+    """A sweep cell's task failed; the message names the cell. Finished cells are kept."""
 
 
 class ParseError(DecPOMDPError, ValueError):

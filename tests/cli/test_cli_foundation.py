@@ -54,3 +54,23 @@ def test_console_script_exit_code_on_bad_option():
     )
     assert proc.returncode == 2
     assert "invalid float value" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("error", [ValueError("a bug"), KeyError("a bug"), RuntimeError("a bug")])
+def test_other_errors_are_bugs_with_a_traceback_exit_1(capsys, monkeypatch, error):
+    """Only the library's own errors are user errors: anything else shows its traceback."""
+    import decpomdp.commands.info as info
+
+    def broken(args):
+        raise error
+
+    monkeypatch.setattr(info, "run", broken)
+    code, out, err = run_cli(capsys, "info", "paper-grid")
+    assert code == 1
+    assert "Traceback" in err and type(error).__name__ in err
+    assert err.rstrip().splitlines()[-1].startswith("decpomdp info: internal error: this is a bug")
+
+
+def test_config_errors_stay_one_line_exit_2(capsys):
+    code, _, err = run_cli(capsys, "plan", "dectiger", "--horizon", "2", "--method", "magic")
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err

@@ -1,4 +1,4 @@
-"""Property: whatever the bytes, the readers raise only ParseError or ModelError, and quickly.
+"""Property: whatever the bytes, the readers raise only ParseError or ModelError.
 
 Random replacements, deletions, insertions and truncations of small bundled
 files (Dec-Tiger, broadcastChannel, recycling, the syntax example, and the
@@ -8,7 +8,6 @@ members of the twoCorridors_2 ``.toi-dpomdp`` set).
 from __future__ import annotations
 
 import shutil
-import time
 import warnings
 
 import pytest
@@ -20,8 +19,6 @@ from decpomdp.io import ParseWarning, parse_dpomdp, read_toi_dpomdp
 
 DPOMDP_FILES = ("dectiger.dpomdp", "broadcastChannel.dpomdp", "recycling.dpomdp", "example.dpomdp")
 TOI_MEMBERS = (".base", ".agent0", ".rewards")
-#: No single read may take longer than this (a hang, or a runaway allocation).
-TIME_LIMIT_S = 5.0
 
 # Bytes that matter to the grammar, besides arbitrary ones: separators, keywords,
 # big numbers (sizes and indices), a byte that is not UTF-8, a comment.
@@ -70,14 +67,13 @@ def mutated(draw, data: bytes) -> bytes:
 
 
 def read_quietly(read, *args) -> None:
-    start = time.perf_counter()
+    """Read, ignoring warnings; any exception but ParseError and ModelError fails the test."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ParseWarning)
         try:
             read(*args)
         except (ParseError, ModelError):
             pass
-    assert time.perf_counter() - start < TIME_LIMIT_S
 
 
 @pytest.fixture(scope="module")

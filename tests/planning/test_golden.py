@@ -1,16 +1,25 @@
-"""The exact planner against the golden-value table (and brute force where it is feasible)."""
+"""The exact planner against the golden-value table (and brute force where it is feasible).
+
+Every row cites where its value comes from (the ``source`` column, see the CSV's header):
+published values (MADP's optimalValueDatabase), or an independent computation done here
+(brute force, or a closed form). No value comes from the planner under test.
+"""
 
 from __future__ import annotations
 
 import csv
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import decpomdp
-from decpomdp.planning import brute_force, evaluate_policy, gmaa_ice
+from decpomdp.planning import JointPolicy, brute_force, evaluate_policy, gmaa_ice, solve_mmdp_finite
+from decpomdp.planning.policy_tree import history_offsets
 
 GOLDEN = Path(__file__).with_name("golden_values.csv")
+#: The tags a row's ``source`` may carry (see the CSV's header).
+SOURCES = {"madp", "given", "bruteforce", "analytic"}
 
 
 def _rows() -> list[tuple[str, float, int, float, str]]:
@@ -35,6 +44,16 @@ def _id(row) -> str:
     return f"{row[0]}-g{row[1]:g}-h{row[2]}"
 
 
+def _sources(row) -> set[str]:
+    return set(row[4].split(";"))
+
+
+def test_every_row_cites_an_independent_source():
+    for row in ROWS:
+        tags = _sources(row)
+        assert tags and tags <= SOURCES, f"{_id(row)}: unknown source {row[4]!r}"
+
+
 def test_table_has_the_required_rows():
     keys = {(p, g, h): v for p, g, h, v, _ in ROWS}
     assert keys[("dectiger", 1.0, 2)] == -4.0
@@ -55,11 +74,35 @@ def test_exact_planner_matches_golden_value(row):
     )
 
 
-@pytest.mark.parametrize("row", [r for r in ROWS if r[4] == "bruteforce"], ids=_id)
+@pytest.mark.parametrize("row", [r for r in ROWS if "bruteforce" in _sources(r)], ids=_id)
 def test_brute_force_confirms_golden_value(row):
     problem, discount, horizon, value, _ = row
     result = brute_force(_model(problem), horizon, discount)
     assert result.value == pytest.approx(value, abs=1e-6)
+
+
+@pytest.mark.parametrize("row", [r for r in ROWS if "analytic" in _sources(r)], ids=_id)
+def test_analytic_value_is_an_mmdp_bound_met_by_staying_put(row):
+    """paper-grid, horizon < 4: no step can pay the goal reward, so every step pays at most -1.
+
+    Each robot is 4 moves from its goal, so within 3 steps the both-on-goal reward is out of
+    reach even for the centralized MMDP, whose optimum bounds every decentralized policy from
+    above; robot 1 pushing north and robot 2 pushing south (into the border: both stay put,
+    never collide) pays exactly -1 per step. The two meet: ``V* = -sum_{t<H} gamma^t``.
+    """
+    problem, discount, horizon, value, _ = row
+    assert problem == "paper-grid" and horizon < 4
+    model = _model(problem)
+    closed_form = -sum(discount**t for t in range(horizon))
+    assert value == pytest.approx(closed_form, abs=1e-12)
+    assert solve_mmdp_finite(model, horizon, discount).value == pytest.approx(value, abs=1e-12)
+    north, south = 0, 1  # actions N, S, E, W (SPEC 3)
+    tables = [
+        np.full(int(history_offsets(z, horizon)[-1]), action, dtype=np.int64)
+        for z, action in zip(model.n_observations, (north, south))
+    ]
+    stay = JointPolicy(tuple(tables), model.n_actions, model.n_observations, horizon)
+    assert evaluate_policy(model, stay, discount) == pytest.approx(value, abs=1e-12)
 
 
 @pytest.mark.parametrize("heuristic", ["qbg", "qpomdp", "qmdp"])

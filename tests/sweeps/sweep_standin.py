@@ -71,12 +71,3 @@ alpha_win = [0.001, 0.01]
 alpha_lose = [0.004, 0.02]
 """
 
-
-def learner_available() -> bool:
-    """Whether the real learner (issue 3) has landed: ``learn`` and ``evaluate`` import."""
-    try:
-        from decpomdp.evaluation import evaluate  # noqa: F401
-        from decpomdp.learning import LearnerConfig, learn  # noqa: F401
-    except ImportError:
-        return False
-    return True

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sweep_standin import STANDIN, learner_available
+from sweep_standin import STANDIN
 
 from decpomdp.errors import ConfigError
 from decpomdp.sweeps import RayBackend, cells_of, load_sweep, make_backend, parse_sweep, run_sweep
@@ -34,10 +34,6 @@ alpha_lose = 0.004
 [grid]
 beta = [0.02, 0.05]
 """
-
-needs_learner = pytest.mark.skipif(not learner_available(),
-                                   reason="the learner (decpomdp.learning.learn) has not landed")
-
 
 def cell_files(out: Path) -> dict[str, dict]:
     return {
@@ -83,7 +79,6 @@ def test_standin_identical_on_local_and_ray(tmp_path, ray_cluster):
     assert_identical(run_everywhere(spec, tmp_path, ray_cluster))
 
 
-@needs_learner
 def test_real_learner_identical_on_local_and_ray(tmp_path, ray_cluster):
     spec = parse_sweep(REAL, path="tiny.toml")
     outs = run_everywhere(spec, tmp_path, ray_cluster)
@@ -92,7 +87,6 @@ def test_real_learner_identical_on_local_and_ray(tmp_path, ray_cluster):
     assert all(np.isfinite(r["mean"]) and len(r["trial_scores"]) == 4 for r in records)
 
 
-@needs_learner
 def test_a_cell_is_learn_then_evaluate_with_its_seed(tmp_path):
     """The cell's scores are exactly those of ``learn(seed=cell seed)`` + ``evaluate``."""
     import decpomdp
@@ -123,8 +117,6 @@ def test_backend_choice_errors(monkeypatch):
 
 
 def test_shipped_sweep_files_are_valid():
-    if not learner_available():
-        pytest.skip("the shipped sweeps sweep LearnerConfig, which has not landed")
     root = Path(__file__).resolve().parents[2] / "sweeps"
     files = sorted(root.glob("*.toml"))
     assert {f.name for f in files} >= {"example.toml", "step_sizes.toml"}

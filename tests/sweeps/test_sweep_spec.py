@@ -111,6 +111,13 @@ def test_cli_reports_a_bad_file_in_one_line(tmp_path):
     assert "bad.toml: [sweep] trails: unknown key" in out.stderr
 
 
+def test_a_file_that_is_not_utf8_is_a_config_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b"\xff\xfe[sweep]\n")
+    with pytest.raises(ConfigError, match=r"bad\.toml: not a UTF-8 text file"):
+        load_sweep(bad)
+
+
 def test_problem_paths_resolve_against_the_file(tmp_path):
     model = tmp_path / "models" / "tiger.dpomdp"
     model.parent.mkdir()

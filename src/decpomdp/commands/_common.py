@@ -11,12 +11,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 import typing
 from typing import Any
 
-import numpy as np
+from decpomdp._json import to_jsonable
 
 __all__ = [
     "add_problem_argument",
@@ -68,23 +67,6 @@ def probability(text: str) -> float:
 def use_progress(quiet: bool) -> bool:
     """Show progress bars unless ``--quiet`` or stderr is not a terminal."""
     return not quiet and sys.stderr.isatty()
-
-
-def to_jsonable(value: Any) -> Any:
-    """Convert NumPy scalars/arrays, dataclasses, tuples and non-finite floats for JSON."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return to_jsonable(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def print_json(obj: Any) -> None:

@@ -6,6 +6,7 @@ import argparse
 import time
 
 from decpomdp.commands._common import add_problem_argument, print_json
+from decpomdp.errors import ConfigError
 from decpomdp.planning import solve_mmdp
 from decpomdp.problems import load
 
@@ -27,6 +28,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     model = load(args.problem)
+    discount = model.discount if args.discount is None else args.discount
+    if not 0.0 <= discount < 1.0:
+        # TODO(issue 14): drop once planning.mmdp raises ConfigError itself (same message)
+        raise ConfigError(
+            f"the MMDP value needs a discount in [0, 1), got {discount} "
+            "(pass discount=0.95, or --discount on the command line)"
+        )
     start = time.perf_counter()
     solution = solve_mmdp(model, discount=args.discount)
     seconds = time.perf_counter() - start

@@ -5,12 +5,13 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import platform
 from collections.abc import Sequence
 
 import numpy as np
 
-from decpomdp.commands._common import to_jsonable
+from decpomdp._json import to_jsonable
 from decpomdp.evaluation.protocol import AblationRow, Reproduction
 
 __all__ = ["table1_markdown", "table1_csv", "table1_json", "ablations_markdown", "ablations_csv"]
@@ -20,6 +21,12 @@ _NAMES = {"paper-grid": "Grid world", "dectiger": "Dec-Tiger"}
 
 def _fmt(x: float | None, digits: int = 3) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
+
+
+def _ci(interval: tuple[float, float], digits: int) -> str:
+    """``[low, high]``; ``n/a`` for one score, whose interval is NaN (decpomdp.statistics)."""
+    lo, hi = interval
+    return "n/a" if math.isnan(lo) else f"[{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def table1_markdown(rep: Reproduction) -> str:
@@ -36,10 +43,9 @@ def table1_markdown(rep: Reproduction) -> str:
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rep.rows:
-        lo, hi = r.learned.ci95
         lines.append(
             f"| {_NAMES.get(r.problem, r.problem)} | {_fmt(r.paper)} | {r.learned} | "
-            f"[{lo:.3f}, {hi:.3f}] | {r.init_only} | {r.random} | {r.mmdp_bound:.3f} | "
+            f"{_ci(r.learned.ci95, 3)} | {r.init_only} | {r.random} | {r.mmdp_bound:.3f} | "
             f"{_fmt(r.planner)} |"
         )
     lines += [
@@ -136,8 +142,7 @@ def ablations_markdown(rows: Sequence[AblationRow], problems: Sequence[str]) -> 
             if r is None or r.summary is None:
                 cells.append("n/a")
             else:
-                lo, hi = r.summary.ci95
-                cells.append(f"{r.summary} [{lo:.2f}, {hi:.2f}]")
+                cells.append(f"{r.summary} {_ci(r.summary.ci95, 2)}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

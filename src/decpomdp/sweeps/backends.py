@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
-from decpomdp.errors import ConfigError
+from decpomdp.errors import ConfigError, DecPOMDPError, SweepCellError
 
 __all__ = ["Backend", "LocalBackend", "RayBackend", "make_backend", "run_cell", "BACKENDS",
            "RAY_EXTRA"]
@@ -29,7 +29,6 @@ RAY_EXTRA = "pip install 'decpomdp[ray]'"
 
 def run_cell(task: Any, cell: Any) -> dict[str, Any]:
     """Run one cell in a worker: resolve ``task`` (a callable or ``"module:function"``), time it."""
-    from decpomdp.errors import DecPOMDPError
     from decpomdp.sweeps.tasks import resolve_task
 
     start = time.perf_counter()
@@ -37,8 +36,6 @@ def run_cell(task: Any, cell: Any) -> dict[str, Any]:
         out = dict(resolve_task(task)(cell))
     except Exception as error:
         # Name the cell: the error crosses a process boundary, which loses the traceback.
-        from decpomdp.sweeps.runner import SweepCellError
-
         kind = "" if isinstance(error, DecPOMDPError) else f"{type(error).__name__}: "
         raise SweepCellError(f"cell {cell.label}: {kind}{error}") from error
     out["seconds"] = time.perf_counter() - start

@@ -21,7 +21,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import os
 import time
 from collections.abc import Iterator
@@ -31,7 +30,8 @@ from typing import Any
 
 from decpomdp import __version__
 from decpomdp._atomic import atomic_write_text
-from decpomdp.errors import ConfigError, DecPOMDPError
+from decpomdp._json import to_jsonable
+from decpomdp.errors import ConfigError, DecPOMDPError, SweepCellError
 from decpomdp.sweeps.backends import Backend, make_backend, run_cell
 from decpomdp.sweeps.cells import Cell, cells_of
 from decpomdp.sweeps.spec import DEFAULT_TASK, SweepSpec
@@ -42,10 +42,6 @@ __all__ = ["run_sweep", "SweepOutcome", "SweepCellError", "default_out", "read_f
 
 #: Format version of the cell files.
 CELL_FORMAT = 1
-
-
-class SweepCellError(DecPOMDPError, RuntimeError):
-    """A cell's task failed; the message names the cell. Finished cells are kept."""
 
 
 @dataclass(frozen=True)
@@ -165,23 +161,8 @@ def _record(spec: SweepSpec, cell: Cell, result: dict[str, Any]) -> dict[str, An
     }
 
 
-def _jsonable(value: Any) -> Any:
-    """Plain JSON types; NaN and infinities become ``None`` (strict JSON has neither)."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if hasattr(value, "tolist"):  # NumPy arrays and scalars
-        return _jsonable(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
-
 def _dump(record: dict[str, Any]) -> str:
-    return json.dumps(_jsonable(record), indent=1, allow_nan=False) + "\n"
+    return json.dumps(to_jsonable(record), indent=1, allow_nan=False) + "\n"
 
 
 def run_sweep(

@@ -163,7 +163,11 @@ def load_sweep(path: str | os.PathLike, config_cls: type | None = None) -> Sweep
     the file's ``config_class``, else :class:`decpomdp.learning.LearnerConfig`).
     """
     path = Path(path)
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{path}: not a UTF-8 text file ({error.reason} at byte "
+                          f"{error.start})") from None
     return parse_sweep(text, path=str(path), base=path.parent, default_name=path.stem,
                        config_cls=config_cls)
 

@@ -1,10 +1,11 @@
 """A sweep's statistics, summary table (CSV and Markdown) and sensitivity figure.
 
 Each cell's score is the mean over its trials of each trial's test score
-(the mean over its test episodes); ``stderr = std(ddof=1) / sqrt(trials)``;
-the 95% confidence interval is ``mean ± t_{0.975, trials-1} * stderr``
-(Student's t, since sweeps use few trials per cell; with many trials it is
-the normal ``1.96`` of Table 1).
+(the mean over its test episodes), summarised by :class:`decpomdp.statistics.Summary`:
+``stderr = std(ddof=1) / sqrt(trials)``; the 95% confidence interval is
+``mean ± t_{0.975, trials-1} * stderr`` (``Summary.ci95_t``: Student's t, since
+sweeps use few trials per cell; with many trials it is the normal ``1.96`` of
+Table 1). One trial has no standard error: ``NaN`` (``null`` in the cell's JSON).
 """
 
 from __future__ import annotations
@@ -19,51 +20,29 @@ from typing import Any
 import numpy as np
 
 from decpomdp._atomic import atomic_open, atomic_write_text
+from decpomdp.statistics import Summary, t_quantile_975
 
 __all__ = ["cell_statistics", "t_quantile_975", "table_rows", "write_tables", "write_figure"]
 
-# t_{0.975} for 1..30 degrees of freedom.
-_T975 = (
-    12.706204736, 4.302652730, 3.182446305, 2.776445105, 2.570581836, 2.446911851,
-    2.364624252, 2.306004135, 2.262157163, 2.228138852, 2.200985160, 2.178812830,
-    2.160368656, 2.144786688, 2.131449546, 2.119905299, 2.109815578, 2.100922040,
-    2.093024054, 2.085963447, 2.079613845, 2.073873068, 2.068657610, 2.063898562,
-    2.059538553, 2.055529439, 2.051830516, 2.048407142, 2.045229642, 2.042272456,
-)
-_Z975 = 1.959963984540054
-
-
-def t_quantile_975(df: int) -> float:
-    """The 0.975 quantile of Student's t with ``df`` degrees of freedom.
-
-    A table up to 30, then the Cornish-Fisher expansion in ``1/df`` (error
-    below 1e-6 there).
-    """
-    if df < 1:
-        return math.nan
-    if df <= len(_T975):
-        return _T975[df - 1]
-    z = _Z975
-    g1 = (z**3 + z) / 4
-    g2 = (5 * z**5 + 16 * z**3 + 3 * z) / 96
-    g3 = (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / 384
-    g4 = (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / 92160
-    return z + g1 / df + g2 / df**2 + g3 / df**3 + g4 / df**4
-
 
 def cell_statistics(scores: Any) -> dict[str, Any]:
-    """Trial scores, mean, stderr and ci95 of ``(trials,)`` or ``(trials, episodes)`` scores."""
+    """Trial scores, mean, stderr and ci95 of ``(trials,)`` or ``(trials, episodes)`` scores.
+
+    The statistics are :class:`decpomdp.statistics.Summary`'s over the per-trial
+    means, with its Student-t interval ``ci95_t`` (``NaN`` stderr and interval for
+    one trial; all ``NaN`` for none).
+    """
     arr = np.asarray(scores, dtype=np.float64)
     per_trial = arr.reshape(arr.shape[0], -1).mean(axis=1) if arr.ndim > 1 else arr.ravel()
-    n = per_trial.size
-    mean = float(per_trial.mean()) if n else math.nan
-    stderr = float(per_trial.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan
-    half = t_quantile_975(n - 1) * stderr
+    if per_trial.size == 0:  # the runner reports the missing trials by name
+        return {"trial_scores": [], "mean": math.nan, "stderr": math.nan,
+                "ci95": [math.nan, math.nan]}
+    stats = Summary.of(per_trial)
     return {
         "trial_scores": per_trial.tolist(),
-        "mean": mean,
-        "stderr": stderr,
-        "ci95": [mean - half, mean + half],
+        "mean": stats.mean,
+        "stderr": stats.stderr,
+        "ci95": list(stats.ci95_t),
     }
 
 
