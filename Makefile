@@ -1,17 +1,22 @@
-# Two entry points, each doing its own set-up in .venv:
-#   make reproduce   the paper's reproduction at its default settings (ARGS=... passes options)
-#   make test        the whole test suite (what CI runs)
+# Two entry points, each doing its own set-up in .venv with the pinned versions:
+#   make reproduce     the paper's reproduction at its default settings (ARGS=... passes options)
+#   make test          the whole test suite (what CI runs)
+# Also:
+#   make test-latest   the suite on the newest versions pyproject.toml allows (in .venv-latest)
+#   make lock          rerun test-latest and, if it passes, write those versions to constraints.txt
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+EXTRAS := .[test,envs,ray,dev]
+LATEST := .venv-latest
 
-.PHONY: reproduce test setup lint bench clean
+.PHONY: reproduce test test-latest lock setup lint bench clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,envs,ray,dev]'
+	$(BIN)/pip install --quiet -c constraints.txt pip
+	PIP_CONSTRAINT=constraints.txt $(BIN)/pip install --quiet -c constraints.txt -e '$(EXTRAS)'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -22,6 +27,20 @@ reproduce: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q
 
+test-latest:
+	rm -rf $(LATEST)
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/pip install --quiet --upgrade pip setuptools wheel
+	$(LATEST)/bin/pip install --quiet --upgrade -e '$(EXTRAS)'
+	$(LATEST)/bin/pip freeze --exclude-editable > $(LATEST)/versions.txt
+	$(LATEST)/bin/python -m pytest -n 2 -q
+
+lock: test-latest
+	{ echo "# Exact versions the test suite passed with; make lock regenerates this file."; \
+	  echo "# setuptools and wheel are the build's (PIP_CONSTRAINT pins the build environment)."; \
+	  $(LATEST)/bin/pip freeze --all --exclude-editable; } > constraints.txt.tmp
+	mv constraints.txt.tmp constraints.txt
+
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 
@@ -29,4 +48,4 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) build dist src/*.egg-info
+	rm -rf $(VENV) $(LATEST) build dist src/*.egg-info

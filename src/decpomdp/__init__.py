@@ -5,11 +5,10 @@ evaluate and compare. ``decpomdp.load("paper-grid")`` and ``decpomdp.load("decti
 give the paper's two problems; see ``decpomdp.problems.available()`` for the rest.
 """
 
+from decpomdp._version import __version__
 from decpomdp.errors import ConfigError, DecPOMDPError, ModelError, ParseError, ProblemNotFound
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.problems import available, load
-
-__version__ = "0.1.0"
 
 __all__ = [
     "DecPOMDP",

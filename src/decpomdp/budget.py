@@ -102,7 +102,9 @@ def parse_memory(text: str | int | float) -> int:
         try:
             value = float(num) * _UNITS[unit]
         except ValueError:
-            raise ValueError(f"memory size {text!r} is not a number with a unit (4G, 512M)") from None
+            raise ValueError(
+                f"memory size {text!r} is not a number with a unit (4G, 512M)"
+            ) from None
     if not value > 0:
         raise ValueError(f"memory size must be positive, got {text!r}")
     return int(value)

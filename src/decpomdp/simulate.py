@@ -22,7 +22,7 @@ __all__ = ["sample_index", "sample_start", "step", "realized_reward_table"]
 
 
 def sample_index(p: np.ndarray, u: float) -> int:
-    """Inverse CDF of ``p`` at ``u``: first ``i`` with ``u < cumsum(p)[i]``, else the last ``p > 0``."""
+    """Inverse CDF of ``p`` at ``u``: first ``i`` with ``u < cumsum(p)[i]``, else the last p > 0."""
     i = int(np.searchsorted(np.cumsum(p), u, side="right"))
     if i >= len(p):
         i = int(np.flatnonzero(p > 0.0)[-1])

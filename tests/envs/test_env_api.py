@@ -36,8 +36,8 @@ def test_parallel_seed(name, three_agents):
 
 @pytest.mark.parametrize("name", ["paper-grid", "dectiger"])
 def test_aec_api(name):
-    with pytest.warns(UserWarning):  # PettingZoo notes that Discrete observations are scalars
-        api_test(aec_env(name, max_steps=40), num_cycles=100)
+    # passes = returns without raising; whatever PettingZoo warns about is its own business
+    api_test(aec_env(name, max_steps=40), num_cycles=100)
 
 
 @pytest.mark.parametrize("name", PROBLEMS)

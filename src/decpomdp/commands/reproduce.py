@@ -45,6 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--ablations", action="store_true", help="also run the ablation table on the same seeds"
     )
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="recompute the reference rows instead of reading them from the user's cache "
+        "(kept per model and settings under $DECPOMDP_CACHE_DIR or ~/.cache/decpomdp)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
@@ -72,12 +78,16 @@ def run(args: argparse.Namespace) -> int:
         f"seed {protocol.seed}, gamma {protocol.discount}"
     )
 
+    from decpomdp._cache import ResultCache
+
     rep = reproduce(
         protocol,
         learner,
         problems=args.problems,
         progress=progress,
         on_row=lambda r: say(f"  {r.problem}: {r.learned} ({r.seconds:.1f} s)"),
+        cache=ResultCache(enabled=not args.no_cache),
+        say=lambda msg: say(f"  computing reference rows, {msg} (cached for later runs)"),
     )
     ablations = None
     if args.ablations:

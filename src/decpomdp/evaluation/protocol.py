@@ -25,6 +25,7 @@ from typing import Literal
 
 import numpy as np
 
+from decpomdp._cache import ResultCache
 from decpomdp._rng import resolve_rng
 from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning import LearnerConfig, LearnResult, learn
@@ -40,6 +41,7 @@ __all__ = [
     "AblationRow",
     "ABLATIONS",
     "run_problem",
+    "reference_rows",
     "reproduce",
     "run_ablations",
     "simulate_mmdp",
@@ -239,13 +241,116 @@ def _evaluate(model: Model, result: LearnResult, config: ProtocolConfig) -> np.n
     ).ravel()
 
 
+def _reference_key(model: Model, config: ProtocolConfig, **extra) -> dict:
+    """What a reference row depends on: the model's content, and the settings named."""
+    return {"model": model.name, "content_hash": model.content_hash(), **extra}
+
+
+def reference_rows(
+    model: Model,
+    config: ProtocolConfig,
+    learner: LearnerConfig,
+    cache: ResultCache | None = None,
+    say: Callable[[str], None] | None = None,
+) -> dict:
+    """Table 1's reference rows for ``model``, each computed once per model and settings.
+
+    Returns a dict with ``init_only``, ``random`` and ``mmdp_simulated``
+    (:class:`Summary`), ``mmdp_bound`` (float), ``planner`` and ``planner_detail``.
+    Each depends only on the model (its content hash), the discount, the
+    protocol's seed, trials and test settings and, for the learner's untrained
+    rows, the learner's settings; ``cache`` (default: the user's cache folder,
+    :mod:`decpomdp._cache`) keeps them, so a second run pays only for learning.
+    """
+    cache = cache if cache is not None else ResultCache()
+    say = say or (lambda msg: None)
+    learn_trials = 1 if config.reading == "one-policy" else config.trials
+    test = {
+        "trials": config.trials,
+        "seed": config.seed,
+        "test_steps": config.test_steps,
+        "discount": config.discount,
+        "greedy": config.greedy,
+        "reading": config.reading,
+    }
+
+    def untrained() -> dict:
+        say(f"{model.name}: untrained and uniform random policies")
+        # on the learner's seeds: 0 learning steps (theta = Q*/tau), and theta = 0
+        init = learn(model, config=learner, steps=0, trials=learn_trials, seed=config.seed)
+        uniform = learn(
+            model,
+            config=dataclasses.replace(learner, init="zero"),
+            steps=0,
+            trials=learn_trials,
+            seed=config.seed,
+        )
+        return {
+            "init_only": Summary.of(_evaluate(model, init, config)).to_dict(),
+            "random": Summary.of(_evaluate(model, uniform, config)).to_dict(),
+        }
+
+    def mmdp() -> dict:
+        say(f"{model.name}: MMDP bound")
+        bound = solve_mmdp_finite(model, config.test_steps, config.discount).value
+        mmdp_rng = np.random.SeedSequence([config.seed, 0x6D6D6470])  # "mmdp": its own stream
+        scores = simulate_mmdp(model, config.test_steps, config.discount, config.trials, mmdp_rng)
+        return {"mmdp_bound": bound, "mmdp_simulated": Summary.of(scores).to_dict()}
+
+    def planner() -> dict:
+        if config.sizes():
+            say(f"{model.name}: controller search (sizes {config.planner_sizes})")
+        score, detail = _planner_row(model, config)
+        return {"planner": score, "planner_detail": detail}
+
+    learner_key = dataclasses.asdict(learner)
+    rows = cache.get_or_compute(
+        "untrained", _reference_key(model, config, learner=learner_key, **test), untrained
+    )
+    rows |= cache.get_or_compute(
+        "mmdp",
+        _reference_key(
+            model,
+            config,
+            trials=config.trials,
+            seed=config.seed,
+            test_steps=config.test_steps,
+            discount=config.discount,
+        ),
+        mmdp,
+    )
+    rows |= cache.get_or_compute(
+        "controllers",
+        _reference_key(
+            model,
+            config,
+            seed=config.seed,
+            test_steps=config.test_steps,
+            discount=config.discount,
+            sizes=list(config.sizes()),
+            time_limit=config.planner_time_limit,
+        ),
+        planner,
+    )
+    for name in ("init_only", "random", "mmdp_simulated"):
+        rows[name] = Summary(**{k: rows[name][k] for k in ("mean", "stderr", "n")})
+    return rows
+
+
 def run_problem(
     problem: str | Model,
     config: ProtocolConfig = ProtocolConfig(),
     learner: LearnerConfig | None = None,
     progress: bool = False,
+    cache: ResultCache | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> ProblemRow:
-    """Run the SPEC 6 protocol on one problem: the learned row and every reference row."""
+    """Run the SPEC 6 protocol on one problem: the learned row and every reference row.
+
+    ``cache``: where the reference rows are kept (default: the user's cache
+    folder; ``ResultCache(enabled=False)`` recomputes them). ``say``: called with
+    a line naming each reference row as it is computed.
+    """
     start = time.perf_counter()
     model = load(problem, discount=config.discount) if isinstance(problem, str) else problem
     model = model.with_discount(config.discount)
@@ -261,30 +366,18 @@ def run_problem(
         progress=progress,
     )
     scores = _evaluate(model, result, config)
-    # reference rows on the same seeds: 0 learning steps (theta = Q*/tau), and theta = 0
-    init = learn(model, config=learner, steps=0, trials=learn_trials, seed=config.seed)
-    uniform = learn(
-        model,
-        config=dataclasses.replace(learner, init="zero"),
-        steps=0,
-        trials=learn_trials,
-        seed=config.seed,
-    )
-    bound = solve_mmdp_finite(model, config.test_steps, config.discount).value
-    mmdp_rng = np.random.SeedSequence([config.seed, 0x6D6D6470])  # "mmdp": its own stream
-    mmdp_scores = simulate_mmdp(model, config.test_steps, config.discount, config.trials, mmdp_rng)
-    planner, planner_detail = _planner_row(model, config)
+    refs = reference_rows(model, config, learner, cache, say)
     name = problem if isinstance(problem, str) else model.name
     return ProblemRow(
         problem=name,
         paper=PAPER_VALUES.get(name),
         learned=Summary.of(scores),
-        init_only=Summary.of(_evaluate(model, init, config)),
-        random=Summary.of(_evaluate(model, uniform, config)),
-        mmdp_bound=bound,
-        mmdp_simulated=Summary.of(mmdp_scores),
-        planner=planner,
-        planner_detail=planner_detail,
+        init_only=refs["init_only"],
+        random=refs["random"],
+        mmdp_bound=refs["mmdp_bound"],
+        mmdp_simulated=refs["mmdp_simulated"],
+        planner=refs["planner"],
+        planner_detail=refs["planner_detail"],
         scores=scores,
         curve=result.rewards,
         sample_run=sample_run(model, result, config),
@@ -333,13 +426,15 @@ def reproduce(
     problems: Sequence[str] = ("paper-grid", "dectiger"),
     progress: bool = False,
     on_row: Callable[[ProblemRow], None] | None = None,
+    cache: ResultCache | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> Reproduction:
-    """Table 1 of the paper (SPEC 6) for ``problems``."""
+    """Table 1 of the paper (SPEC 6) for ``problems``; ``cache``, ``say``: as in run_problem."""
     start = time.perf_counter()
     learner = learner or LearnerConfig()
     rows = []
     for name in problems:
-        row = run_problem(name, config, learner, progress)
+        row = run_problem(name, config, learner, progress, cache, say)
         rows.append(row)
         if on_row is not None:
             on_row(row)

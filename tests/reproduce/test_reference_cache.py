@@ -1,0 +1,90 @@
+"""Reference rows are computed once per model and settings (decpomdp._cache)."""
+
+import json
+
+import pytest
+
+from decpomdp._cache import ResultCache, cache_dir
+from decpomdp.evaluation.protocol import ProtocolConfig, reference_rows
+from decpomdp.learning import LearnerConfig
+from decpomdp.problems import load
+
+SMALL = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_time_limit=1.0)
+
+
+@pytest.fixture()
+def tiger():
+    return load("dectiger", discount=SMALL.discount)
+
+
+def _plain(rows: dict) -> dict:
+    return {k: (v.to_dict() if hasattr(v, "to_dict") else v) for k, v in rows.items()}
+
+
+def test_second_call_reads_every_row_from_the_cache(tiger, tmp_path):
+    learner = LearnerConfig(discount=SMALL.discount)
+    cache = ResultCache(folder=tmp_path)
+    first = reference_rows(tiger, SMALL, learner, cache)
+    assert (cache.hits, cache.misses) == (0, 3)
+    seen = []
+    again = ResultCache(folder=tmp_path)
+    second = reference_rows(tiger, SMALL, learner, again, say=seen.append)
+    assert (again.hits, again.misses) == (3, 0)
+    assert seen == []  # nothing recomputed, so nothing announced
+    assert _plain(second) == _plain(first)
+    # the controller search is time-limited: only the cache makes its row repeatable, and
+    # its stored score is the one the first run found
+    assert second["planner"] == first["planner"]
+
+
+def test_disabled_cache_recomputes_and_stores_nothing(tiger, tmp_path):
+    learner = LearnerConfig(discount=SMALL.discount)
+    config = ProtocolConfig(trials=8, steps=0, planner_sizes="")
+    off = ResultCache(enabled=False, folder=tmp_path)
+    said = []
+    rows = reference_rows(tiger, config, learner, off, say=said.append)
+    assert (off.hits, off.misses) == (0, 3)
+    assert not any(tmp_path.iterdir())
+    assert len(said) == 2  # untrained/random and MMDP named as they are computed
+    on = ResultCache(folder=tmp_path)
+    assert _plain(reference_rows(tiger, config, learner, on)) == _plain(rows)
+
+
+def test_key_covers_model_and_settings(tiger, tmp_path):
+    config = ProtocolConfig(trials=8, steps=0, planner_sizes="")
+    learner = LearnerConfig(discount=config.discount)
+    cache = ResultCache(folder=tmp_path)
+    reference_rows(tiger, config, learner, cache)
+    # another learner setting changes only the untrained rows
+    cache2 = ResultCache(folder=tmp_path)
+    reference_rows(tiger, config, LearnerConfig(discount=config.discount, tau=3.0), cache2)
+    assert (cache2.hits, cache2.misses) == (2, 1)
+    # another model (same name, other content) misses everything
+    other = load("dectiger", discount=0.9)
+    config9 = ProtocolConfig(trials=8, steps=0, planner_sizes="", discount=0.9)
+    cache3 = ResultCache(folder=tmp_path)
+    reference_rows(other, config9, LearnerConfig(discount=0.9), cache3)
+    assert cache3.hits == 0
+
+
+def test_damaged_or_foreign_entries_are_recomputed(tmp_path):
+    cache = ResultCache(folder=tmp_path)
+    calls = []
+    key = {"model": "m", "content_hash": "abc"}
+    assert cache.get_or_compute("kind", key, lambda: calls.append(1) or {"x": 1.5}) == {"x": 1.5}
+    (entry,) = (tmp_path / "kind").iterdir()
+    entry.write_text("{not json")
+    assert cache.get_or_compute("kind", key, lambda: calls.append(2) or {"x": 2.5}) == {"x": 2.5}
+    record = json.loads(entry.read_text())
+    record["key"]["content_hash"] = "other"  # a file whose stored key differs is not trusted
+    entry.write_text(json.dumps(record))
+    assert cache.get_or_compute("kind", key, lambda: calls.append(3) or {"x": 3.5}) == {"x": 3.5}
+    assert calls == [1, 2, 3]
+
+
+def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("DECPOMDP_CACHE_DIR", str(tmp_path / "here"))
+    assert cache_dir() == tmp_path / "here"
+    monkeypatch.delenv("DECPOMDP_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "decpomdp"
