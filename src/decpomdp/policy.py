@@ -4,7 +4,9 @@ A decentralized joint policy is driven one episode at a time (POMDPs.jl's
 vocabulary: a policy *acts*, it is told what it *observes*):
 
 - :meth:`Policy.reset` starts an episode: every agent's internal state (its
-  observation history, controller node or belief) returns to its start;
+  observation history, controller node or belief) returns to its start; a
+  policy whose internal transitions are random (a stochastic finite-state
+  controller) draws them from the Generator ``rng`` it is given there;
 - :meth:`Policy.act` returns each agent's action, ``(n_agents,)`` int64, each
   chosen from that agent's own internal state only; ``u`` holds one uniform
   in ``[0, 1)`` per agent for stochastic policies (inverse-CDF draws, as in
@@ -37,8 +39,11 @@ class Policy(Protocol):
         """Number of agents."""
         ...
 
-    def reset(self) -> None:
-        """Start an episode: every agent back to its initial internal state."""
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Start an episode: every agent back to its initial internal state.
+
+        ``rng`` serves policies with random internal transitions; others ignore it.
+        """
         ...
 
     def act(self, u: np.ndarray) -> np.ndarray:

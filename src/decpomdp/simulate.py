@@ -16,9 +16,24 @@ so that a seeded environment replays a learning trial.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-__all__ = ["sample_index", "sample_start", "step", "realized_reward_table"]
+from decpomdp._rng import RngLike, resolve_rng
+from decpomdp.errors import ConfigError
+from decpomdp.models.joint import component_table, n_joint
+from decpomdp.policy import Policy
+
+__all__ = [
+    "sample_index",
+    "sample_rows",
+    "sample_start",
+    "step",
+    "realized_reward_table",
+    "run_episodes",
+    "test_draws",
+]
 
 
 def sample_index(p: np.ndarray, u: float) -> int:
@@ -27,6 +42,21 @@ def sample_index(p: np.ndarray, u: float) -> int:
     if i >= len(p):
         i = int(np.flatnonzero(p > 0.0)[-1])
     return i
+
+
+def sample_rows(P: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """:func:`sample_index` of each row ``P[r]`` at ``u[r]``: ``(R, n)``, ``(R,)`` -> ``(R,)``."""
+    c = np.cumsum(P, axis=1)
+    i = (u[:, None] >= c).sum(axis=1)  # first i with u < c[i] (the cumsum is non-decreasing)
+    over = np.flatnonzero(i >= P.shape[1])
+    for r in over:  # rounding left the sum below u: the last outcome of positive probability
+        i[r] = np.flatnonzero(P[r] > 0.0)[-1]
+    return i.astype(np.int64)
+
+
+def test_draws(test_steps: int, n_agents: int) -> int:
+    """Uniforms per test run: the start state, then ``n + 2`` per step."""
+    return 1 + test_steps * (n_agents + 2)
 
 
 def sample_start(b0: np.ndarray, u: float) -> int:
@@ -65,3 +95,57 @@ def step(
     z = sample_index(O[a, y], u_z)
     r = float(reward[a, s, y, z if reward.shape[3] > 1 else 0])
     return y, z, r
+
+
+def run_episodes(
+    model: Any,
+    policy: Policy,
+    *,
+    test_steps: int,
+    episodes: int,
+    discount: float,
+    rng: RngLike,
+) -> np.ndarray:
+    """Scores ``(episodes,)`` of ``policy`` in ``episodes`` runs of ``test_steps`` steps.
+
+    Each run draws ``1 + test_steps (n + 2)`` uniforms (:func:`test_draws`): the
+    start state ``s ~ b0``, then per step one per agent (handed to
+    :meth:`Policy.act`), the next state and the joint observation, through the
+    one simulator :func:`decpomdp.simulate.step`. The draws of all runs come as
+    one ``(episodes, draws)`` block of ``rng``, as a learned trial's testing
+    stream gives them, so a learned trial wrapped as
+    :class:`~decpomdp.evaluation.LearnedPolicy` scores exactly what
+    :func:`~decpomdp.evaluation.evaluate_learned` gives it. Policies with random
+    internal transitions draw them from a second Generator spawned from ``rng``.
+    """
+    for name, value, low in (("test_steps", test_steps, 0), ("episodes", episodes, 1)):
+        if not isinstance(value, int | np.integer) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    flat = model.flatten()
+    if policy.n_agents != flat.n_agents:
+        raise ConfigError(
+            f"policy has {policy.n_agents} agents, model {model.name!r} has {flat.n_agents}"
+        )
+    rng = resolve_rng(rng)
+    n = flat.n_agents
+    T, O = flat.T, flat.O
+    reward = realized_reward_table(flat)
+    strides = np.array([n_joint(flat.n_actions[k + 1 :]) for k in range(n)], dtype=np.int64)
+    obs_table = component_table(flat.n_observations)
+    U = rng.random((episodes, test_draws(test_steps, n)))
+    internal = rng.spawn(1)[0]
+    scores = np.zeros(episodes)
+    for e in range(episodes):
+        policy.reset(internal)
+        s = sample_start(flat.b0, U[e, 0])
+        score, disc = 0.0, 1.0
+        for t in range(test_steps):
+            row = U[e, 1 + t * (n + 2) : 1 + (t + 1) * (n + 2)]
+            acts = np.asarray(policy.act(row[:n]), dtype=np.int64)
+            y, z, r = step(T, O, reward, s, int(acts @ strides), row[n], row[n + 1])
+            score += disc * r
+            disc *= discount
+            policy.observe(acts, obs_table[z], r)
+            s = y
+        scores[e] = score
+    return scores

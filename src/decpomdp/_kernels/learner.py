@@ -10,6 +10,15 @@ Work is skipped where the belief is zero: every ``b @ M`` runs over the
 support of ``b`` (``supp[:m]``), in state order, exactly as the reference
 engine's :func:`~decpomdp.beliefs.belief_combination` does.
 
+Inputs are typed records (:mod:`decpomdp._kernels.inputs`): the model's
+arrays (``ModelArrays``), the config's scalars (``LearnerParams``, discrete
+options as IntEnum codes) and the trials' state (``TrialArrays``). Every
+helper is inlined into the two kernels (``inline="always"``) and indexes the
+full arrays with scalar indices instead of taking views: a view of a shared
+array, or an array passed to a function that is not inlined, costs an atomic
+reference-count increment and decrement (NRT) that two threads then fight over.
+The environment step is the one simulator's twin (:mod:`decpomdp._kernels.simulate`).
+
 Status array ``status[trial] = (step, agent, code)``; ``step = -1`` while
 healthy; code 1 ``theta`` (scores), 2 ``v`` (TD error), 3 ``w`` (phi . w).
 A trial that fails stops; the caller raises.
@@ -22,320 +31,15 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from decpomdp._kernels.inputs import Actor, Estimate, StepRule
+from decpomdp._kernels.simulate import env_step, sample_row
+
 __all__ = ["learn_block", "finish_lazy", "evaluate_block", "CODES"]
 
 #: Status codes of non-finite quantities.
 CODES = {1: "theta", 2: "v", 3: "w"}
 
 _TOL = 1e-9  # == decpomdp.beliefs.REWARD_TOL
-
-
-@njit(cache=True)
-def _sample(p, n, u):
-    """Inverse CDF: first ``i`` with ``u < p[0] + .. + p[i]``, else the last positive entry."""
-    c = 0.0
-    for i in range(n):
-        c += p[i]
-        if u < c:
-            return i
-    for i in range(n - 1, -1, -1):
-        if p[i] > 0.0:
-            return i
-    return n - 1
-
-
-@njit(cache=True)
-def _support(b, supp):
-    m = 0
-    for s in range(b.shape[0]):
-        if b[s] != 0.0:
-            supp[m] = s
-            m += 1
-    return m
-
-
-@njit(cache=True)
-def _combine(b, supp, m, M, out):
-    """``out = b @ M`` over ``b``'s support, in state order."""
-    A = M.shape[1]
-    for a in range(A):
-        out[a] = 0.0
-    for j in range(m):
-        s = supp[j]
-        bs = b[s]
-        for a in range(A):
-            out[a] += bs * M[s, a]
-
-
-@njit(cache=True)
-def _policy(b, supp, m, theta, members, n_own, u, p, pi, q):
-    """Scores ``u``, ``p = softmax(u)``, ``pi_k`` and the subset softmaxes ``q``.
-
-    ``members[c, :]`` lists the joint actions whose own component is ``c``;
-    ``q[c, j]`` is the softmax of ``u`` over them, taken with the subset's own
-    max (SPEC 4.4). With ``q`` in hand ``p[a] = pi_c q[c, j]`` costs no more
-    exponentials (and ``pi`` is computed the same way for ``theta`` and
-    ``theta_bar``, so equal parameters give bitwise equal policies).
-    Returns False if the scores are not finite.
-    """
-    A = theta.shape[1]
-    per = A // n_own
-    _combine(b, supp, m, theta, u)
-    top = u[0]
-    for a in range(1, A):
-        if u[a] > top:
-            top = u[a]
-    if not math.isfinite(top):
-        return False
-    Z = 0.0
-    for c in range(n_own):
-        mc = -np.inf
-        for j in range(per):
-            if u[members[c, j]] > mc:
-                mc = u[members[c, j]]
-        sc = 0.0
-        for j in range(per):
-            q[c, j] = math.exp(u[members[c, j]] - mc)
-            sc += q[c, j]
-        for j in range(per):
-            q[c, j] /= sc
-        pi[c] = sc * math.exp(mc - top)
-        Z += pi[c]
-    for c in range(n_own):
-        pi[c] /= Z
-        for j in range(per):
-            p[members[c, j]] = pi[c] * q[c, j]
-    return True
-
-
-@njit(cache=True)
-def _estimate(b, supp, m, agent, own, Q, act_table, n_actions, strides, estimate,
-              bQ, sums, cands, cw):
-    """Candidate joint actions and weights of SPEC 5; returns how many."""
-    A = act_table.shape[0]
-    n = act_table.shape[1]
-    if estimate == 2:
-        count = 0
-        for a in range(A):
-            if act_table[a, agent] == own:
-                cands[count] = a
-                count += 1
-        for i in range(count):
-            cw[i] = 1.0 / count
-        return count
-    if estimate == 0:  # only the completions of a^k are compared
-        best = -1
-        bestv = 0.0
-        for a in range(A):
-            if act_table[a, agent] == own:
-                v = 0.0
-                for j in range(m):
-                    v += b[supp[j]] * Q[supp[j], a]
-                if best < 0 or v > bestv:
-                    best = a
-                    bestv = v
-        cands[0] = best
-    else:
-        _combine(b, supp, m, Q, bQ)
-        joint = 0
-        for j in range(n):
-            if j == agent:
-                joint += own * strides[j]
-                continue
-            for c in range(n_actions[j]):
-                sums[c] = 0.0
-            for a in range(A):
-                sums[act_table[a, j]] += bQ[a]
-            bestc = 0
-            for c in range(1, n_actions[j]):
-                if sums[c] > sums[bestc]:
-                    bestc = c
-            joint += bestc * strides[j]
-        cands[0] = joint
-    cw[0] = 1.0
-    return 1
-
-
-@njit(cache=True)
-def _likelihood_reward(a, s, y, zk, r, agent, O_k, env_O, reward, obs_table):
-    """``L_a(s, y)`` with reward conditioning (see :mod:`decpomdp.beliefs`)."""
-    if reward.shape[3] == 1:
-        if abs(reward[a, s, y, 0] - r) <= _TOL:
-            return O_k[agent, a, y, zk]
-        return 0.0
-    total = 0.0
-    for z in range(env_O.shape[2]):
-        if obs_table[z, agent] == zk and abs(reward[a, s, y, z] - r) <= _TOL:
-            total += env_O[a, y, z]
-    return total
-
-
-@njit(cache=True)
-def _finish(f, pred, out):
-    """``out = f / Σf``; if ``Σf = 0`` the normalised prediction. Returns True if impossible.
-
-    (A division, not ``f * (1 / Σf)``: ``Σf`` can be subnormal, and ``1 / Σf`` then overflows.)
-    """
-    S = f.shape[0]
-    total = 0.0
-    for y in range(S):
-        total += f[y]
-    if total > 0.0:
-        for y in range(S):
-            out[y] = f[y] / total
-        return False
-    total = 0.0
-    for y in range(S):
-        total += pred[y]
-    for y in range(S):
-        out[y] = pred[y] / total
-    return True
-
-
-@njit(cache=True)
-def _update_joint(b, supp, m, cands, cw, nc, agent, zk, r, reward_beliefs,
-                  env_T, env_O, O_k, reward, obs_table, f, pred, acc, out):
-    """Joint tracking (twin of :func:`decpomdp.beliefs.update_joint`). Returns impossible."""
-    S = b.shape[0]
-    for y in range(S):
-        f[y] = 0.0
-        pred[y] = 0.0
-    for i in range(nc):
-        a = cands[i]
-        wa = cw[i]
-        if reward_beliefs:
-            for j in range(m):
-                s = supp[j]
-                for y in range(S):
-                    t = env_T[a, s, y]
-                    if t != 0.0:
-                        pj = b[s] * t
-                        pred[y] += wa * pj
-                        f[y] += wa * pj * _likelihood_reward(
-                            a, s, y, zk, r, agent, O_k, env_O, reward, obs_table)
-        else:
-            for y in range(S):
-                acc[y] = 0.0
-            for j in range(m):  # predict: Σ_s b[s] T[a, s, y]
-                s = supp[j]
-                bs = b[s]
-                for y in range(S):
-                    acc[y] += bs * env_T[a, s, y]
-            for y in range(S):  # correct with O_k[a, y, z^k]
-                pred[y] += wa * acc[y]
-                f[y] += wa * acc[y] * O_k[agent, a, y, zk]
-    return _finish(f, pred, out)
-
-
-@njit(cache=True)
-def _product(marg, state_table, n, out):
-    S = state_table.shape[0]
-    for y in range(S):
-        v = 1.0
-        for j in range(n):
-            v *= marg[j, state_table[y, j]]
-        out[y] = v
-
-
-@njit(cache=True)
-def _update_independent(marg, cands, cw, nc, agent, zk, n_local, local_T, state_table,
-                        act_table, exc_states, exc_T, O_k, local, f, pred, p1, out_marg, out_b):
-    """Independent tracking without reward conditioning (twin of ``update_independent``)."""
-    S = state_table.shape[0]
-    n = state_table.shape[1]
-    for y in range(S):
-        f[y] = 0.0
-        pred[y] = 0.0
-    for i in range(nc):
-        a = cands[i]
-        wa = cw[i]
-        # local predicts b^j @ P^j[a^j], over the marginal's support
-        for j in range(n):
-            P = local_T[j, act_table[a, j]]
-            X = n_local[j]
-            mj = marg[j]
-            lj = local[j]
-            for y in range(X):
-                lj[y] = 0.0
-            for x in range(X):
-                bx = mj[x]
-                if bx != 0.0:
-                    for y in range(X):
-                        lj[y] += bx * P[x, y]
-        _product(local, state_table, n, p1)
-        for e in range(exc_states.shape[0]):
-            xe = exc_states[e]
-            mass = 1.0
-            for j in range(n):
-                mass *= marg[j, state_table[xe, j]]
-            if mass > 0.0:
-                # the product's row for x_e, replaced by the exception row
-                for j in range(n):
-                    P = local_T[j, act_table[a, j]]
-                    xj = state_table[xe, j]
-                    for y in range(n_local[j]):
-                        local[j, y] = P[xj, y]
-                row = out_b  # scratch
-                _product(local, state_table, n, row)
-                ex = exc_T[e, a]
-                for y in range(S):
-                    p1[y] -= mass * row[y]
-                for y in range(S):
-                    p1[y] += mass * ex[y]
-        Ok = O_k[agent, a]
-        for y in range(S):
-            v = p1[y]
-            if v < 0.0:
-                v = 0.0
-            pred[y] += wa * v
-            f[y] += wa * v * Ok[y, zk]
-    impossible = _finish(f, pred, p1)
-    for j in range(n):
-        for x in range(out_marg.shape[1]):
-            out_marg[j, x] = 0.0
-    for y in range(S):
-        v = p1[y]
-        for j in range(n):
-            out_marg[j, state_table[y, j]] += v
-    _product(out_marg, state_table, n, out_b)
-    return impossible
-
-
-@njit(cache=True)
-def _track(k, bk, margk, supp_k, m_k, own, zk, r, independent, reward_beliefs, estimate,
-           act_table, n_actions, strides, Q, env_T, env_O, O_k, reward, obs_table,
-           n_local, local_T, state_table, exc_states, exc_T,
-           bQ, sums, cands, cw, local, f, pred, acc, bj, out_marg, out_b):
-    """Estimate the others' actions, then update (SPEC 5). Returns True if impossible."""
-    nc = _estimate(bk, supp_k, m_k, k, own, Q, act_table, n_actions, strides, estimate,
-                   bQ, sums, cands, cw)
-    if not independent:
-        return _update_joint(bk, supp_k, m_k, cands, cw, nc, k, zk, r, reward_beliefs,
-                             env_T, env_O, O_k, reward, obs_table, f, pred, acc, out_b)
-    if not reward_beliefs:
-        return _update_independent(margk, cands, cw, nc, k, zk, n_local, local_T, state_table,
-                                   act_table, exc_states, exc_T, O_k, local, f, pred, acc,
-                                   out_marg, out_b)
-    imp = _update_joint(bk, supp_k, m_k, cands, cw, nc, k, zk, r, True,
-                        env_T, env_O, O_k, reward, obs_table, f, pred, acc, bj)
-    n = state_table.shape[1]
-    for j in range(n):
-        for x in range(out_marg.shape[1]):
-            out_marg[j, x] = 0.0
-    for y in range(bj.shape[0]):
-        for j in range(n):
-            out_marg[j, state_table[y, j]] += bj[y]
-    _product(out_marg, state_table, n, out_b)
-    return imp
-
-
-@njit(cache=True)
-def _environment(a, s, u_y, u_z, env_T, env_O, reward):
-    S = env_T.shape[2]
-    y = _sample(env_T[a, s], S, u_y)
-    z = _sample(env_O[a, y], env_O.shape[2], u_z)
-    r = reward[a, s, y, z if reward.shape[3] > 1 else 0]
-    return y, z, r
 
 
 @njit(cache=True)
@@ -384,45 +88,6 @@ def finish_lazy(t, theta, tbar, w, last, cl, dl, cacc, dacc, natural):
                 _sync(s, t, theta[i, k], tbar[i, k], w[i, k], last[i, k], cl[i, k], dl[i, k],
                       cacc[i, k], dacc[i, k], natural)
 
-# ---------------------------------------------------------------------------------------------
-# The per-step kernels. The helpers below are inlined into ``learn_block`` and
-# ``evaluate_block`` (``inline="always"``) and index the full arrays with scalar
-# indices instead of taking views: a view of a shared array, or an array passed
-# to a function that is not inlined, costs an atomic reference-count increment
-# and decrement (NRT) on the array's memory info, which two threads then fight
-# over; that was more than half of an agent-step's time. They do exactly the
-# arithmetic of the helpers above (the twins of the reference engine), in the
-# same order, so every result is bitwise the same.
-
-
-@njit(inline="always")
-def _pick(P, k, n, u):
-    """``_sample(P[k, :n], n, u)`` without a view."""
-    c = 0.0
-    for x in range(n):
-        c += P[k, x]
-        if u < c:
-            return x
-    for x in range(n - 1, -1, -1):
-        if P[k, x] > 0.0:
-            return x
-    return n - 1
-
-
-@njit(inline="always")
-def _pick3(P, a, s, n, u):
-    """``_sample(P[a, s, :n], n, u)`` without a view."""
-    c = 0.0
-    for x in range(n):
-        c += P[a, s, x]
-        if u < c:
-            return x
-    for x in range(n - 1, -1, -1):
-        if P[a, s, x] > 0.0:
-            return x
-    return n - 1
-
-
 @njit(inline="always")
 def _support_row(x, supp, k):
     """``supp[k, :m]`` = the non-zero entries of ``x`` in order; returns ``m`` (no branches)."""
@@ -435,11 +100,14 @@ def _support_row(x, supp, k):
 
 @njit(inline="always")
 def _softmax(u, k, r, members, n_own, per, q, pi, p, full):
-    """``_policy`` from the scores ``u[k, r]``: ``pi[k]``; with ``full`` also ``q[k]``, ``p[k]``.
+    """Agent ``k``'s policy from the scores ``u[k, r]`` (eq. 6): ``pi[k]``; ``full``: ``q``, ``p``.
 
-    The same operations as :func:`_policy`, except that ``exp(0.0) = 1.0`` is not
-    called (the subset's max, and the top subset's ``exp(mc - top)``): glibc's
-    ``exp`` returns exactly 1 there, so the results are bitwise equal. Without
+    Twin of :func:`decpomdp.learning.reference.policy`: ``q[k, c, j]`` is the
+    softmax of the scores over ``members[k, c]`` (the joint actions whose own
+    component is ``c``), taken with the subset's own max (SPEC 4.4);
+    ``pi[k, c] = Σ_j exp(u_j - top)`` over the subset and ``p[a] = pi_c q[c, j]``,
+    so no further exponentials are needed. ``exp(0.0) = 1.0`` is not called
+    (glibc's ``exp`` returns exactly 1 there). Without
     ``full`` (the policy of ``theta_bar``, of which only ``pi`` is used) ``q``
     holds the subset's unnormalised exponentials and ``p`` is not written.
     Returns False if the scores are not finite.
@@ -483,16 +151,20 @@ def _softmax(u, k, r, members, n_own, per, q, pi, p, full):
 @njit(inline="always")
 def _estimate_from(sums4, k, own, members, per, act_table, n_actions, strides, estimate,
                    sums, cands, cw):
-    """``_estimate`` given ``sums4[k, 3] = b @ Q*`` (summed over the support in state order)."""
+    """Candidate joint actions and weights of SPEC 5; returns how many.
+
+    Twin of :func:`decpomdp.beliefs.estimate_actions`, given ``sums4[k, 3] = b @ Q*``
+    (summed over the support in state order).
+    """
     A = act_table.shape[0]
     n = act_table.shape[1]
-    if estimate == 2:
+    if estimate == Estimate.UNIFORM:
         for j in range(per):
             cands[j] = members[k, own, j]
         for j in range(per):
             cw[j] = 1.0 / per
         return per
-    if estimate == 0:  # only the completions of a^k are compared, in increasing order
+    if estimate == Estimate.OPTIMISTIC:  # only a^k's completions compared, in increasing order
         best = -1
         bestv = 0.0
         for j in range(per):
@@ -524,7 +196,10 @@ def _estimate_from(sums4, k, own, members, per, act_table, n_actions, strides, e
 
 @njit(inline="always")
 def _finish_into(f, pred, out):
-    """:func:`_finish`, inlined."""
+    """``out = f / Σf``; if ``Σf = 0`` the normalised prediction. Returns True if impossible.
+
+    (A division, not ``f * (1 / Σf)``: ``Σf`` can be subnormal, and ``1 / Σf`` then overflows.)
+    """
     S = f.shape[0]
     total = 0.0
     for y in range(S):
@@ -543,7 +218,7 @@ def _finish_into(f, pred, out):
 
 @njit(inline="always")
 def _joint_update(b, i, k, supp, m, cands, cw, nc, zk, env_T, O_kT, f, pred, acc, out):
-    """:func:`_update_joint` without reward conditioning, on ``b[i, k]``.
+    """Joint tracking of ``b[i, k]`` (twin of :func:`decpomdp.beliefs.update_joint`).
 
     ``O_kT[k, a, z, y] = O_k[k, a, y, z]`` (contiguous in ``y``).
     """
@@ -569,7 +244,7 @@ def _joint_update(b, i, k, supp, m, cands, cw, nc, zk, env_T, O_kT, f, pred, acc
 
 @njit(inline="always")
 def _expand(rows, n, n_local, out):
-    """``out[y] = (((1 * rows[0, y_0]) * rows[1, y_1]) * ..)``: :func:`_product` without the table.
+    """``out[y] = (((1 * rows[0, y_0]) * rows[1, y_1]) * ..)``: the product of the marginals.
 
     Joint states are numbered last agent fastest (``models.joint``), so the
     product is built in place, one agent at a time, with the same rounding.
@@ -598,7 +273,7 @@ def _expand(rows, n, n_local, out):
 def _project(p1, n, n_local, lstr, out_marg):
     """``out_marg[j, x] = Σ_{y : y_j = x} p1[y]``, summed in increasing ``y``.
 
-    The order is that of ``_update_independent``, so the two agree bitwise.
+    The order is that of :func:`decpomdp.beliefs.marginals_of`, so the two agree bitwise.
 
     ``lstr[j]`` is agent ``j``'s stride in the joint state index.
     """
@@ -627,7 +302,10 @@ def _project(p1, n, n_local, lstr, out_marg):
 def _independent_update(marg, i, k, cands, cw, nc, zk, n_local, lstr, local_T, state_table,
                         act_table, exc_states, exc_T, O_kT, local, f, pred, p1, row,
                         out_marg, out_b):
-    """:func:`_update_independent` on the marginals ``marg[i, k]`` (same rounding)."""
+    """Independent tracking of ``marg[i, k]`` (twin of :func:`decpomdp.beliefs.update_independent`).
+
+    Returns True if the observation is impossible under the estimate.
+    """
     S = p1.shape[0]
     n = n_local.shape[0]
     for y in range(S):
@@ -673,25 +351,95 @@ def _independent_update(marg, i, k, cands, cw, nc, zk, n_local, lstr, local_T, s
     return impossible
 
 
+@njit(inline="always")
+def _likelihood(a, s, y, zk, r, k, O_k, env_O, reward, obs_table):
+    """``L_a(s, y)`` with reward conditioning: ``O_k[a, y, z^k]`` where ``r(a, s, y) = r``.
+
+    Twin of the reward-conditioned likelihood of :mod:`decpomdp.beliefs`; with
+    observation-dependent rewards, the mass of the joint observations that give
+    agent ``k`` its ``z^k`` and the reward ``r``.
+    """
+    if reward.shape[3] == 1:
+        if abs(reward[a, s, y, 0] - r) <= _TOL:
+            return O_k[k, a, y, zk]
+        return 0.0
+    total = 0.0
+    for z in range(env_O.shape[2]):
+        if obs_table[z, k] == zk and abs(reward[a, s, y, z] - r) <= _TOL:
+            total += env_O[a, y, z]
+    return total
+
+
+@njit(inline="always")
+def _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, env_T, env_O, O_k, reward,
+                   obs_table, f, pred, out):
+    """Joint tracking of ``b[i, k]`` conditioned on the shared reward too (SPEC 5, option).
+
+    Twin of :func:`decpomdp.beliefs.update_joint` with ``reward_beliefs``.
+    Returns True if the observation and reward are impossible under the estimate.
+    """
+    S = f.shape[0]
+    for y in range(S):
+        f[y] = 0.0
+        pred[y] = 0.0
+    for ci in range(nc):
+        a = cands[ci]
+        wa = cw[ci]
+        for j in range(m):
+            s = supp[k, j]
+            for y in range(S):
+                t = env_T[a, s, y]
+                if t != 0.0:
+                    pj = b[i, k, s] * t
+                    pred[y] += wa * pj
+                    f[y] += wa * pj * _likelihood(a, s, y, zk, r, k, O_k, env_O, reward,
+                                                  obs_table)
+    return _finish_into(f, pred, out)
+
+
+@njit(inline="always")
+def _update_belief(b, marg, i, k, supp, m, own, zk, r, acc, model, params, sums, cands, cw,
+                   local, f, pred, tmp, bj, margnew, bnew):
+    """Agent ``k``'s belief update (SPEC 5) into ``bnew`` (and ``margnew``); True if impossible.
+
+    The estimate of the others' actions comes from ``acc[k, 3] = b @ Q*``; then
+    joint or independent tracking, each optionally conditioned on the reward
+    (independent tracking then updates the product and projects it back).
+    """
+    per = model.act_table.shape[0] // model.n_actions[k]
+    nc = _estimate_from(acc, k, own, model.members, per, model.act_table, model.n_actions,
+                        model.strides, params.estimate, sums, cands, cw)
+    if params.reward_beliefs:
+        if not params.independent:
+            return _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.env_T,
+                                  model.env_O, model.O_k, model.reward, model.obs_table, f, pred,
+                                  bnew)
+        imp = _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.env_T, model.env_O,
+                             model.O_k, model.reward, model.obs_table, f, pred, bj)
+        n = model.n_local.shape[0]
+        _project(bj, n, model.n_local, model.lstr, margnew)
+        _expand(margnew, n, model.n_local, bnew)
+        return imp
+    if params.independent:
+        return _independent_update(marg, i, k, cands, cw, nc, zk, model.n_local, model.lstr,
+                                   model.local_T, model.state_table, model.act_table,
+                                   model.exc_states, model.exc_T, model.O_kT, local, f, pred,
+                                   tmp, bj, margnew, bnew)
+    return _joint_update(b, i, k, supp, m, cands, cw, nc, zk, model.env_T, model.O_kT, f, pred,
+                         tmp, bnew)
+
+
 @njit(parallel=True, cache=True, error_model="numpy")
-def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, marg, wins,
-                losses, impossible, rewards, status, nonfinite,
-                act_table, members, obs_table, n_actions, strides, Q, env_T, env_O, reward,
-                O_k,
-                n_local, local_T, state_table, exc_states, exc_T, O_kT, lstr,
-                gamma, independent, estimate, reward_beliefs, actor, step_rule, decaying,
-                const_feature, beta0, alpha_win, alpha_lose, schedule_scale, schedule_power):
+def learn_block(t0, U, trial, rewards, model, params):
     """Run steps ``t0 .. t0 + B - 1`` of every trial (twin of ``reference.learning_step``).
 
     Parameters
     ----------
-    U : (K, B, n + 2) uniforms. state : (K,) int64 environment states.
-    theta, tbar, w : (K, n, S, A) (``tbar``: theta_bar); v : (K, n, F); b : (K, n, S);
-    last, cl, dl : (K, n, S) and cacc, dacc : (K, n): the lazy actor (see :func:`_sync`);
-    marg : (K, n, n, Xmax); wins, losses, impossible : (K, n) int64;
-    rewards : (K, B) float64 out; status : (K, 3) int64 in/out;
-    nonfinite : (K,) bool out: a non-finite entry in ``theta``, ``w`` or ``tbar`` at the end.
-    The rest: :class:`~decpomdp.learning.arrays.LearnerArrays` fields and config scalars.
+    t0 : the first step's index. U : (K, B, n + 2) uniforms.
+    trial : :class:`~decpomdp._kernels.inputs.TrialArrays`, updated in place.
+    rewards : (K, B) float64 out: the shared reward of each step.
+    model : :class:`~decpomdp._kernels.inputs.ModelArrays`.
+    params : :class:`~decpomdp._kernels.inputs.LearnerParams`.
 
     A trial's ``theta``, ``theta_bar`` and ``w`` are copied for the block into one
     local array ``par[k, s] = (theta[s], theta_bar[s], w[s])``, and the sums over
@@ -701,6 +449,19 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
     up to date (:func:`_sync`) and forms the four sums (each in state order, as
     the reference does); a second pass updates ``w``.
     """
+    state, theta, tbar, last = trial.state, trial.theta, trial.tbar, trial.last
+    cl, dl, cacc, dacc = trial.cl, trial.dl, trial.cacc, trial.dacc
+    v, w, b, marg = trial.v, trial.w, trial.b, trial.marg
+    wins, losses, impossible = trial.wins, trial.losses, trial.impossible
+    status, nonfinite = trial.status, trial.nonfinite
+    act_table, members, obs_table = model.act_table, model.members, model.obs_table
+    n_actions, strides, Q = model.n_actions, model.strides, model.Q
+    env_T, env_O, reward = model.env_T, model.env_O, model.reward
+    gamma, beta0, decaying = params.gamma, params.beta, params.decaying
+    const_feature, step_rule = params.const_feature, params.step_rule
+    alpha_win, alpha_lose = params.alpha_win, params.alpha_lose
+    schedule_scale, schedule_power = params.schedule_scale, params.schedule_power
+    independent = params.independent
     K, B = U.shape[0], U.shape[1]
     n = act_table.shape[1]
     A = act_table.shape[0]
@@ -710,8 +471,8 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
         nmax = max(nmax, n_actions[k])
     pmax = members.shape[2]
     X = marg.shape[3]
-    natural = actor == 0
-    need_bQ = estimate != 2
+    natural = params.actor == Actor.NATURAL
+    need_bQ = params.estimate != Estimate.UNIFORM
     for i in prange(K):
         if status[i, 0] >= 0:
             continue
@@ -739,7 +500,6 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
         tmp = np.empty(S)
         bj = np.empty(S)
         bnew = np.empty(S)
-        bQ1 = np.empty(A)
         local = np.empty((n, X))
         margnew = np.empty((n, X))
         d = np.empty(A)
@@ -810,17 +570,15 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                     break
                 # theta_bar's policy (step 6); not finite: pibar keeps its last value
                 _softmax(acc, k, 1, members, n_own, per, qbar, pibar, p, False)
-                acts[k] = _pick(pi, k, n_own, U[i, t, k])
+                acts[k] = sample_row(pi, k, n_own, U[i, t, k])
             if failed:
                 break
             a_joint = 0
             for k in range(n):
                 a_joint += acts[k] * strides[k]
-            # 2. environment
-            s_now = state[i]
-            y = _pick3(env_T, a_joint, s_now, S, U[i, t, n])
-            z = _pick3(env_O, a_joint, y, env_O.shape[2], U[i, t, n + 1])
-            r = reward[a_joint, s_now, y, z if reward.shape[3] > 1 else 0]
+            # 2. environment (the one simulator's twin)
+            y, z, r = env_step(env_T, env_O, reward, state[i], a_joint, U[i, t, n],
+                               U[i, t, n + 1])
             rewards[i, t] = r
             for k in range(n):
                 c = acts[k]
@@ -829,23 +587,8 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                 zk = obs_table[z, k]
                 m = msupp[k]
                 # 3. belief update (SPEC 5)
-                if reward_beliefs:
-                    imp = _track(k, b[i, k], marg[i, k], supp[k], m, c, zk, r, independent,
-                                 True, estimate, act_table, n_actions, strides, Q, env_T,
-                                 env_O, O_k, reward, obs_table, n_local, local_T, state_table,
-                                 exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, tmp,
-                                 bj, margnew, bnew)
-                else:
-                    nc = _estimate_from(acc, k, c, members, per, act_table, n_actions, strides,
-                                        estimate, sums, cands, cw)
-                    if independent:
-                        imp = _independent_update(marg, i, k, cands, cw, nc, zk, n_local, lstr,
-                                                  local_T, state_table, act_table, exc_states,
-                                                  exc_T, O_kT, local, f, pred, tmp, bj, margnew,
-                                                  bnew)
-                    else:
-                        imp = _joint_update(b, i, k, supp, m, cands, cw, nc, zk, env_T, O_kT,
-                                            f, pred, tmp, bnew)
+                imp = _update_belief(b, marg, i, k, supp, m, c, zk, r, acc, model, params, sums,
+                                     cands, cw, local, f, pred, tmp, bj, margnew, bnew)
                 if imp:
                     impossible[i, k] += 1
                 m2 = _support_row(bnew, supp2, 0)
@@ -914,9 +657,9 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
                     wins[i, k] += 1
                 else:
                     losses[i, k] += 1
-                if step_rule == 0:
+                if step_rule == StepRule.WOLF:
                     alpha = alpha_win if win else alpha_lose
-                elif step_rule == 1:
+                elif step_rule == StepRule.WIN:
                     alpha = alpha_win
                 else:
                     alpha = alpha_lose
@@ -963,18 +706,21 @@ def learn_block(t0, U, state, theta, tbar, last, cl, dl, cacc, dacc, v, w, b, ma
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
-                   act_table, members, obs_table, n_actions, strides, Q, env_T, env_O, reward, O_k,
-                   n_local, local_T, state_table, exc_states, exc_T, O_kT, lstr,
-                   independent, estimate, reward_beliefs):
+def evaluate_block(U, theta, b_start, marg_start, b0, greedy, scores, model, params):
     """Test runs of frozen policies (SPEC 6); twin of ``evaluation.policies.evaluate_reference``.
 
     Parameters
     ----------
     U : (K, E, 1 + steps * (n + 2)) uniforms: the start state, then one row per step.
     theta : (K, n, S, A). b_start : (S,), marg_start : (n, Xmax): the restarted beliefs.
+    b0 : (S,) start distribution. greedy : act on ``argmax pi`` instead of sampling.
     scores : (K, E) out: ``Σ_t gamma^t r_t``.
+    model, params : :class:`~decpomdp._kernels.inputs.ModelArrays`, ``LearnerParams``.
     """
+    act_table, members, obs_table = model.act_table, model.members, model.obs_table
+    n_actions, strides, Q = model.n_actions, model.strides, model.Q
+    env_T, env_O, reward = model.env_T, model.env_O, model.reward
+    gamma, independent = params.gamma, params.independent
     K, E = U.shape[0], U.shape[1]
     n = act_table.shape[1]
     A = act_table.shape[0]
@@ -986,7 +732,7 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
         nmax = max(nmax, n_actions[k])
     pmax = members.shape[2]
     X = marg_start.shape[1]
-    need_bQ = estimate != 2
+    need_bQ = params.estimate != Estimate.UNIFORM
     for job in prange(K * E):
         i = job // E
         e = job - i * E
@@ -998,7 +744,6 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
         p = np.empty((n, A))
         pi = np.empty((n, nmax))
         q = np.empty((n, nmax, pmax))
-        bQ1 = np.empty(A)
         sums = np.empty(nmax)
         cands = np.empty(A, dtype=np.int64)
         cw = np.empty(A)
@@ -1017,7 +762,7 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
                 for x in range(X):
                     marg[0, k, j, x] = marg_start[j, x]
             msupp[k] = _support_row(b_start, supp, k)
-        s = _sample(b0, S, U[i, e, 0])
+        s = sample_row(b0.reshape((1, S)), 0, S, U[i, e, 0])
         score = 0.0
         disc = 1.0
         for t in range(steps):
@@ -1045,33 +790,18 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, gamma, scores,
                             best = c
                     acts[k] = best
                 else:
-                    acts[k] = _pick(pi, k, n_own, U[i, e, base + k])
+                    acts[k] = sample_row(pi, k, n_own, U[i, e, base + k])
             a_joint = 0
             for k in range(n):
                 a_joint += acts[k] * strides[k]
-            y = _pick3(env_T, a_joint, s, S, U[i, e, base + n])
-            z = _pick3(env_O, a_joint, y, env_O.shape[2], U[i, e, base + n + 1])
-            r = reward[a_joint, s, y, z if reward.shape[3] > 1 else 0]
+            y, z, r = env_step(env_T, env_O, reward, s, a_joint, U[i, e, base + n],
+                               U[i, e, base + n + 1])
             score += disc * r
             disc *= gamma
             for k in range(n):
                 zk = obs_table[z, k]
-                if reward_beliefs:
-                    _track(k, b[0, k], marg[0, k], supp[k], msupp[k], acts[k], zk, r,
-                           independent, True, estimate, act_table, n_actions, strides, Q,
-                           env_T, env_O, O_k, reward, obs_table, n_local, local_T, state_table,
-                           exc_states, exc_T, bQ1, sums, cands, cw, local, f, pred, tmp, bj,
-                           margnew, bnew)
-                else:
-                    nc = _estimate_from(acc, k, acts[k], members, A // n_actions[k], act_table,
-                                        n_actions, strides, estimate, sums, cands, cw)
-                    if independent:
-                        _independent_update(marg, 0, k, cands, cw, nc, zk, n_local, lstr,
-                                            local_T, state_table, act_table, exc_states, exc_T,
-                                            O_kT, local, f, pred, tmp, bj, margnew, bnew)
-                    else:
-                        _joint_update(b, 0, k, supp, msupp[k], cands, cw, nc, zk, env_T, O_kT,
-                                      f, pred, tmp, bnew)
+                _update_belief(b, marg, 0, k, supp, msupp[k], acts[k], zk, r, acc, model, params,
+                               sums, cands, cw, local, f, pred, tmp, bj, margnew, bnew)
                 for ss in range(S):
                     b[0, k, ss] = bnew[ss]
                 if independent:

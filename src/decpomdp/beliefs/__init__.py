@@ -20,12 +20,9 @@ prediction ``Σ_a w_a Σ_s b[s] T[a, s, y]`` is kept and the event counted.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-if TYPE_CHECKING:  # the arrays come from decpomdp.learning.arrays.prepare
-    from decpomdp.learning.arrays import LearnerArrays
+from decpomdp._kernels.inputs import Estimate, LearnerArrays
 
 #: Two rewards are "the same observed reward" within this tolerance (reward-conditioned beliefs).
 REWARD_TOL = 1e-9
@@ -69,11 +66,11 @@ def estimate_actions(
     weights : (m,) float64 summing to 1.
     """
     mine = arr.act_table[:, agent] == own_action
-    if arr.estimate == 2:  # uniform: every completion of a^k, equally likely
+    if arr.estimate == Estimate.UNIFORM:  # every completion of a^k, equally likely
         actions = np.flatnonzero(mine)
         return actions, np.full(len(actions), 1.0 / len(actions))
     bQ = belief_combination(b, arr.Q)  # (A,) Σ_s b[s] Q*[s, a]
-    if arr.estimate == 0:  # optimistic: the others complete a^k optimally under b
+    if arr.estimate == Estimate.OPTIMISTIC:  # the others complete a^k optimally under b
         best = np.flatnonzero(mine)[np.argmax(bQ[mine])]
         return np.array([best], dtype=np.int64), np.ones(1)
     # paper-literal: a_hat^j = argmax_c Σ_{a : a_j = c} Σ_s b[s] Q*[s, a]

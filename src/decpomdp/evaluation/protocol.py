@@ -25,6 +25,7 @@ from typing import Literal
 
 import numpy as np
 
+from decpomdp import simulate
 from decpomdp._cache import ResultCache
 from decpomdp._rng import resolve_rng
 from decpomdp.evaluation.statistics import Summary
@@ -177,16 +178,12 @@ def simulate_mmdp(model: Model, horizon: int, discount: float, runs: int, rng) -
     rng = resolve_rng(rng)
     flat = model.flatten()
     policy = solve_mmdp_finite(model, horizon, discount).policy
-    cdf_T = np.cumsum(flat.T, axis=2)
     reward = flat.realized_reward()
-    s = np.minimum(
-        np.searchsorted(np.cumsum(flat.b0), rng.random(runs), side="right"), flat.n_states - 1
-    )
+    s = simulate.sample_rows(np.broadcast_to(flat.b0, (runs, flat.n_states)), rng.random(runs))
     total = np.zeros(runs)
     for t in range(horizon):
         a = policy[t, s]
-        y = (rng.random(runs)[:, None] >= cdf_T[a, s]).sum(axis=1)
-        y = np.minimum(y, flat.n_states - 1)
+        y = simulate.sample_rows(flat.T[a, s], rng.random(runs))  # the one simulator's draw
         total += discount**t * reward[a, s, y]
         s = y
     return total
@@ -365,8 +362,12 @@ def run_problem(
         record_rewards=config.record_curves,
         progress=progress,
     )
+    tick = time.perf_counter()
     scores = _evaluate(model, result, config)
+    evaluate_seconds = time.perf_counter() - tick
+    tick = time.perf_counter()
     refs = reference_rows(model, config, learner, cache, say)
+    reference_seconds = time.perf_counter() - tick
     name = problem if isinstance(problem, str) else model.name
     return ProblemRow(
         problem=name,
@@ -386,6 +387,8 @@ def run_problem(
             "wolf_losses": int(np.sum(result.losses)),
             "impossible_observations": int(np.sum(result.impossible)),
             "learn_seconds": float(result.seconds),
+            "evaluate_seconds": evaluate_seconds,
+            "reference_seconds": reference_seconds,
         },
         seconds=time.perf_counter() - start,
     )

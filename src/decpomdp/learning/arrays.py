@@ -1,16 +1,17 @@
 """The arrays both engines read: a model and a config turned into plain NumPy (SPEC 4-5).
 
-Everything here is computed once per :func:`~decpomdp.learning.learn` call
+:class:`~decpomdp._kernels.inputs.LearnerArrays` (re-exported here) is defined
+below the belief trackers, which read it too. Everything here is computed once
+per :func:`~decpomdp.learning.learn` call
 (``Q*`` included) and handed unchanged to the reference engine and the Numba
 kernels, so the two engines cannot disagree about the model.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from decpomdp._kernels.inputs import Actor, Estimate, LearnerArrays, StepRule
 from decpomdp.errors import ConfigError
 from decpomdp.learning.config import LearnerConfig
 from decpomdp.models import DecPOMDP, TIDecPOMDP
@@ -19,111 +20,13 @@ from decpomdp.planning.mmdp import solve_mmdp
 
 __all__ = ["LearnerArrays", "prepare", "resolve_discount"]
 
-_ESTIMATES = {"optimistic": 0, "paper-literal": 1, "uniform": 2}
-_ACTORS = {"natural": 0, "vanilla": 1}
-_RULES = {"wolf": 0, "win": 1, "lose": 2}
-
-
-@dataclass(frozen=True, eq=False)
-class LearnerArrays:
-    """A model and a config as arrays (``n`` agents, ``S`` joint states, ``A`` joint actions).
-
-    Attributes
-    ----------
-    n_actions, n_observations : (n,) int64
-    strides : (n,) int64
-        ``joint_index(a^1..a^n) = strides @ (a^1..a^n)`` (from :mod:`decpomdp.models.joint`).
-    act_table : (A, n) int64
-        Components of every joint action.
-    members : (n, max_k |A^k|, A / |A^k|) int64
-        ``members[k, c, :A // |A^k|]``: the joint actions whose component ``k`` is
-        ``c``, in order (zero padded where agents have different action counts).
-    obs_table : (Z, n) int64
-        Components of every joint observation.
-    gamma : float
-        The discount the learner uses.
-    Q : (S, A) float64
-        ``Q*`` of the underlying MMDP at ``gamma``.
-    theta0 : (S, A) float64
-        Initial ``theta``: ``Q*/tau`` (optimistic) or zeros.
-    b0 : (S,) float64
-    env_T : (A, S, S) float64
-        Flat transition model (the environment and joint tracking).
-    env_O : (A, S, Z) float64
-        Flat joint observation model.
-    reward : (A, S, S, Zr) float64
-        Realized reward of ``(a, s, y, z)``; ``Zr = 1`` (index 0) when it does not
-        depend on the observation.
-    O_k : (n, A, S, Zmax) float64
-        Agent ``k``'s marginal of the joint observation model, zero padded.
-    independent : bool
-        Independent ("vector of beliefs") tracking, else joint tracking.
-    n_local : (n,) int64, local_T : (n, Amax, Xmax, Xmax) float64
-        Local models (independent tracking; zero padded).
-    state_table : (S, n) int64
-        Components of every joint state (independent tracking).
-    b0_marginals : (n, Xmax) float64
-    exc_states : (E,) int64, exc_T : (E, A, S) float64
-        Transition rows that replace the product (the grid's reset).
-    estimate, actor, step_rule : int
-        Codes of ``action_estimate`` (optimistic 0, paper-literal 1, uniform 2),
-        ``actor`` (natural 0, vanilla 1), ``step_rule`` (wolf 0, win 1, lose 2).
-    reward_beliefs, decaying, const_feature : bool
-    beta, alpha_win, alpha_lose, schedule_scale, schedule_power : float
-    n_features : int
-        ``F = S`` or ``S + 1`` (value features).
-    """
-
-    n_actions: np.ndarray
-    n_observations: np.ndarray
-    strides: np.ndarray
-    act_table: np.ndarray
-    members: np.ndarray
-    obs_table: np.ndarray
-    gamma: float
-    Q: np.ndarray
-    theta0: np.ndarray
-    b0: np.ndarray
-    env_T: np.ndarray
-    env_O: np.ndarray
-    reward: np.ndarray
-    O_k: np.ndarray
-    independent: bool
-    n_local: np.ndarray
-    local_T: np.ndarray
-    state_table: np.ndarray
-    b0_marginals: np.ndarray
-    exc_states: np.ndarray
-    exc_T: np.ndarray
-    estimate: int
-    actor: int
-    step_rule: int
-    reward_beliefs: bool
-    decaying: bool
-    const_feature: bool
-    beta: float
-    alpha_win: float
-    alpha_lose: float
-    schedule_scale: float
-    schedule_power: float
-    n_features: int
-
-    @property
-    def n_agents(self) -> int:
-        return int(len(self.n_actions))
-
-    @property
-    def n_states(self) -> int:
-        return int(self.Q.shape[0])
-
-    @property
-    def n_joint_actions(self) -> int:
-        return int(self.Q.shape[1])
-
-    @property
-    def draws_per_step(self) -> int:
-        """Uniforms per step: one per agent (its action), one for ``s'``, one for ``z``."""
-        return self.n_agents + 2
+_ESTIMATES = {
+    "optimistic": Estimate.OPTIMISTIC,
+    "paper-literal": Estimate.PAPER_LITERAL,
+    "uniform": Estimate.UNIFORM,
+}
+_ACTORS = {"natural": Actor.NATURAL, "vanilla": Actor.VANILLA}
+_RULES = {"wolf": StepRule.WOLF, "win": StepRule.WIN, "lose": StepRule.LOSE}
 
 
 def resolve_discount(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> float:

@@ -36,17 +36,16 @@ from typing import Literal
 
 import numpy as np
 
-from decpomdp import __version__
 from decpomdp._rng import resolve_rng, spawn_seeds
+from decpomdp._version import __version__
 from decpomdp.errors import ConfigError
 from decpomdp.learning import reference
-from decpomdp.learning.arrays import LearnerArrays, prepare
+from decpomdp.learning.arrays import prepare
 from decpomdp.learning.config import LearnerConfig
 from decpomdp.learning.result import LearnResult, NonFiniteError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
-from decpomdp.models.joint import component_table, n_joint
 
-__all__ = ["learn", "trial_streams", "block_steps", "model_args", "kernel_args", "ENGINES"]
+__all__ = ["learn", "trial_streams", "block_steps", "ENGINES"]
 
 ENGINES = ("compiled", "reference")
 #: Uniforms drawn per block (all trials together), about 16 MB.
@@ -67,31 +66,6 @@ def trial_streams(
 def block_steps(trials: int, draws_per_step: int, cap: int = 1000) -> int:
     """Steps per block so that one block of uniforms for all trials stays near 16 MB."""
     return int(max(1, min(cap, _BLOCK_DRAWS // max(1, trials * draws_per_step))))
-
-
-def model_args(arr: LearnerArrays) -> tuple:
-    """The model arrays in the order the kernels take them."""
-    return (
-        arr.act_table, arr.members, arr.obs_table, arr.n_actions, arr.strides, arr.Q, arr.env_T,
-        arr.env_O, arr.reward, arr.O_k, arr.n_local, arr.local_T, arr.state_table,
-        arr.exc_states, arr.exc_T,
-    )
-
-
-def kernel_args(arr: LearnerArrays) -> tuple:
-    """:func:`model_args` plus what only the compiled kernels read.
-
-    ``O_kT[k, a, z, y] = O_k[k, a, y, z]`` (contiguous over next states) and
-    ``lstr[j]``, agent ``j``'s stride in the joint state index (the kernels form
-    products and marginals of independent beliefs from it; joint states are
-    numbered last agent fastest, as ``state_table`` says).
-    """
-    O_kT = np.ascontiguousarray(arr.O_k.transpose(0, 1, 3, 2))
-    n_local = arr.n_local
-    lstr = np.array([n_joint(n_local[j + 1 :]) for j in range(len(n_local))], dtype=np.int64)
-    if arr.independent:
-        assert np.array_equal(arr.state_table, component_table(n_local)), "joint state order"
-    return (*model_args(arr), O_kT, lstr)
 
 
 def _check_arguments(steps: int, trials: int, seed: int, first_trial: int, engine: str) -> None:
@@ -182,55 +156,57 @@ def learn(
         theta, theta_bar, v, w = get("theta"), get("theta_bar"), get("v"), get("w")
         wins, losses, impossible = get("wins"), get("losses"), get("impossible")
     else:
+        from decpomdp._kernels.inputs import Actor, TrialArrays
         from decpomdp._kernels.learner import CODES, finish_lazy, learn_block
 
-        theta = np.broadcast_to(arr.theta0, (trials, n, S, A)).copy()
-        theta_bar = theta.copy()
-        last = np.zeros((trials, n, S), dtype=np.int64)
-        cl = np.zeros((trials, n, S))
-        dl = np.zeros((trials, n, S))
-        cacc = np.zeros((trials, n))
-        dacc = np.zeros((trials, n))
-        w = np.zeros((trials, n, S, A))
-        v = np.zeros((trials, n, F))
         b_start, marg_start = reference.start_belief(arr)
-        b = np.broadcast_to(b_start, (trials, n, S)).copy()
         if marg_start is None:
             marg_start = np.zeros((n, 1))
-        marg = np.broadcast_to(marg_start, (trials, n, *marg_start.shape)).copy()
-        state = np.array([reference.sample_index(arr.b0, u) for u in u_start], dtype=np.int64)
-        wins = np.zeros((trials, n), dtype=np.int64)
-        losses = np.zeros_like(wins)
-        impossible = np.zeros_like(wins)
-        status = np.full((trials, 3), -1, dtype=np.int64)
-        nonfinite = np.zeros(trials, dtype=np.bool_)
+        theta = np.broadcast_to(arr.theta0, (trials, n, S, A)).copy()
+        trial = TrialArrays(
+            state=np.array([reference.sample_index(arr.b0, u) for u in u_start], dtype=np.int64),
+            theta=theta,
+            tbar=theta.copy(),
+            last=np.zeros((trials, n, S), dtype=np.int64),
+            cl=np.zeros((trials, n, S)),
+            dl=np.zeros((trials, n, S)),
+            cacc=np.zeros((trials, n)),
+            dacc=np.zeros((trials, n)),
+            v=np.zeros((trials, n, F)),
+            w=np.zeros((trials, n, S, A)),
+            b=np.broadcast_to(b_start, (trials, n, S)).copy(),
+            marg=np.broadcast_to(marg_start, (trials, n, *marg_start.shape)).copy(),
+            wins=np.zeros((trials, n), dtype=np.int64),
+            losses=np.zeros((trials, n), dtype=np.int64),
+            impossible=np.zeros((trials, n), dtype=np.int64),
+            status=np.full((trials, 3), -1, dtype=np.int64),
+            nonfinite=np.zeros(trials, dtype=np.bool_),
+        )
+        model_arrays, params = arr.model_arrays(), arr.params()
         U = np.empty((trials, B, m))
         buf = np.empty((trials, B))
-        scalars = (
-            arr.gamma, arr.independent, arr.estimate, arr.reward_beliefs, arr.actor,
-            arr.step_rule, arr.decaying, arr.const_feature, arr.beta, arr.alpha_win,
-            arr.alpha_lose, arr.schedule_scale, arr.schedule_power,
-        )
-        margs = kernel_args(arr)
         for t0 in range(0, steps, B):
             Bc = min(B, steps - t0)
             if Bc != U.shape[1]:
                 U = np.empty((trials, Bc, m))
             for i, g in enumerate(gens):
                 g.random(out=U[i])
-            learn_block(t0, U, state, theta, theta_bar, last, cl, dl, cacc, dacc, v, w, b, marg,
-                        wins, losses, impossible, buf, status, nonfinite, *margs, *scalars)
-            failed = np.flatnonzero(status[:, 0] >= 0)
+            learn_block(t0, U, trial, buf, model_arrays, params)
+            failed = np.flatnonzero(trial.status[:, 0] >= 0)
             if len(failed):
                 i = int(failed[0])
-                step, agent, code = (int(x) for x in status[i])
+                step, agent, code = (int(x) for x in trial.status[i])
                 raise NonFiniteError(CODES[code], step, agent, first_trial + i)
-            if nonfinite.any():  # the kernel checked every trial's theta, w, theta_bar
-                _check_finite(first_trial, t0 + Bc - 1, theta=theta, w=w, theta_bar=theta_bar)
+            if trial.nonfinite.any():  # the kernel checked every trial's theta, w, theta_bar
+                _check_finite(first_trial, t0 + Bc - 1, theta=trial.theta, w=trial.w,
+                              theta_bar=trial.tbar)
             if rewards is not None:
                 rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
             bar.update(Bc * trials)
-        finish_lazy(steps, theta, theta_bar, w, last, cl, dl, cacc, dacc, arr.actor == 0)
+        finish_lazy(steps, trial.theta, trial.tbar, trial.w, trial.last, trial.cl, trial.dl,
+                    trial.cacc, trial.dacc, arr.actor == Actor.NATURAL)
+        theta, theta_bar, v, w = trial.theta, trial.tbar, trial.v, trial.w
+        wins, losses, impossible = trial.wins, trial.losses, trial.impossible
     seconds = time.perf_counter() - start
     bar.close()
     _check_finite(first_trial, max(steps - 1, 0), theta=theta, theta_bar=theta_bar, v=v, w=w)

@@ -7,7 +7,7 @@ equation (paper) or item (SPEC) it implements. The compiled engine
 Randomness (shared with the compiled engine, see :mod:`decpomdp.learning.learner`):
 each step consumes one row ``U[t] = (u_1, ..., u_n, u_y, u_z)`` of uniforms:
 ``u_k`` samples agent ``k``'s action, ``u_y`` the next state, ``u_z`` the joint
-observation. Every draw is an inverse-CDF lookup (:func:`sample_index`).
+observation, through the one simulator :mod:`decpomdp.simulate`.
 
 Sums whose exact rounding decides a discrete choice (the scores ``u = b @ theta``
 behind sampling and the ``argmax`` of the optimistic estimate) are accumulated
@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from decpomdp import simulate
+from decpomdp._kernels.inputs import Actor, LearnerArrays, StepRule
 from decpomdp.beliefs import (
     belief_combination,
     estimate_actions,
@@ -28,8 +30,8 @@ from decpomdp.beliefs import (
     update_independent,
     update_joint,
 )
-from decpomdp.learning.arrays import LearnerArrays
 from decpomdp.learning.result import NonFiniteError
+from decpomdp.simulate import sample_index
 
 __all__ = [
     "Policy",
@@ -45,14 +47,6 @@ __all__ = [
     "environment_step",
     "learning_step",
 ]
-
-
-def sample_index(p: np.ndarray, u: float) -> int:
-    """Inverse CDF: the first ``i`` with ``u < p[0] + ... + p[i]`` (else the last positive one)."""
-    i = int(np.searchsorted(np.cumsum(p), u, side="right"))
-    if i >= len(p):
-        i = int(np.flatnonzero(p > 0.0)[-1])
-    return i
 
 
 @dataclass
@@ -178,11 +172,11 @@ def new_trial(arr: LearnerArrays, u_start: float) -> TrialState:
 def environment_step(
     arr: LearnerArrays, s: int, a: int, u_y: float, u_z: float
 ) -> tuple[int, int, float]:
-    """Sample ``s' ~ T[a, s, .]``, ``z ~ O[a, s', .]``; the realized shared reward (SPEC 4.2)."""
-    y = sample_index(arr.env_T[a, s], u_y)
-    z = sample_index(arr.env_O[a, y], u_z)
-    r = float(arr.reward[a, s, y, z if arr.reward.shape[3] > 1 else 0])
-    return y, z, r
+    """Sample ``s' ~ T[a, s, .]``, ``z ~ O[a, s', .]``; the realized shared reward (SPEC 4.2).
+
+    The one simulator, :func:`decpomdp.simulate.step`, on the learner's arrays.
+    """
+    return simulate.step(arr.env_T, arr.env_O, arr.reward, s, a, u_y, u_z)
 
 
 def track(
@@ -244,14 +238,14 @@ def learning_step(arr: LearnerArrays, trial: TrialState, U: np.ndarray) -> StepI
         win = float(np.sum((pol.pi - pol_bar.pi) * A_hat)) > 0.0
         st.wins += int(win)
         st.losses += int(not win)
-        if arr.step_rule == 0:
+        if arr.step_rule == StepRule.WOLF:
             alpha = arr.alpha_win if win else arr.alpha_lose
         else:
-            alpha = arr.alpha_win if arr.step_rule == 1 else arr.alpha_lose
+            alpha = arr.alpha_win if arr.step_rule == StepRule.WIN else arr.alpha_lose
         alpha *= g
 
         # 7. actor: natural gradient theta += alpha w (Peters et al.), or vanilla alpha delta phi
-        if arr.actor == 0:
+        if arr.actor == Actor.NATURAL:
             st.theta = st.theta + alpha * st.w
         else:
             st.theta = st.theta + alpha * delta * phi
