@@ -127,3 +127,15 @@ def test_policy_file_for_another_model_is_refused(tiger, tmp_path):
 def test_evaluate_rejects_what_is_not_a_policy(tiger):
     with pytest.raises(ConfigError, match="implement decpomdp.policy.Policy"):
         evaluate(tiger, object())
+
+
+def test_mbdp_policy_file_round_trip_and_exact_value(tiger, tmp_path):
+    from decpomdp.planning.mbdp import evaluate_mbdp, mbdp
+
+    result = mbdp(tiger, 5, 0.95, max_trees=2, rng=0)
+    path = tmp_path / "mbdp.json"
+    save_policy_file(path, result.policy, tiger)
+    again = load_policy_file(path, tiger)
+    assert evaluate_mbdp(tiger, again, 0.95) == pytest.approx(result.value, abs=1e-12)
+    scores = evaluate(tiger, again, test_steps=5, episodes=3000, seed=3, discount=0.95)
+    assert _within(Summary.of(scores[0]), result.value)

@@ -274,6 +274,20 @@ register_kind(
 )
 
 
+def _register_mbdp() -> None:
+    from decpomdp.planning.mbdp import MBDPPolicy
+
+    register_kind(
+        "mbdp",
+        MBDPPolicy,
+        lambda p: {"policy": p.to_dict()},
+        lambda rec, model: MBDPPolicy.from_dict(rec.get("policy", rec)),
+    )
+
+
+_register_mbdp()
+
+
 def policy_record(policy: Any, model: Any | None = None) -> dict[str, Any]:
     """The JSON record of ``policy`` (``kind`` first), with the model's name and content hash."""
     writer = _WRITERS.get(type(policy))

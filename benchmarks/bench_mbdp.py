@@ -1,0 +1,88 @@
+"""MBDP / IMBDP: exact value and wall time per problem, horizon, discount and ``max_trees``.
+
+Run: ``.venv/bin/python benchmarks/bench_mbdp.py`` (the issue's targets: ``dectiger`` and
+``paper-grid`` at horizon 50, gamma 0.95, for a few ``max_trees``), or choose the cases:
+``--problems dectiger GridSmall --horizons 10 50 --discounts 1 0.95 --max-trees 3 5
+[--imbdp-observations 2] [--passes 3] [--improve-rounds 4] [--time-limit 120] [--seed 0]``.
+
+Prints one row per case: problem, horizon, discount, max_trees, IMBDP's M (``-``: all),
+passes, best-response rounds run (``BR``), the exact value of the returned policy
+(:func:`decpomdp.planning.mbdp.evaluate_mbdp`), the budget that cut it short (``-``: none)
+and the wall-clock seconds. With ``--monte-carlo N`` it also simulates each policy N times
+(mean ± standard error).
+"""
+
+from __future__ import annotations
+
+import os
+
+# OpenBLAS threads spin on a shared machine and slow the small matrix products
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import decpomdp  # noqa: E402
+from decpomdp.planning.mbdp import mbdp, monte_carlo_mbdp  # noqa: E402
+
+#: The issue's targets (gamma 0.95, horizon 50): the counting controllers' 10.874 on
+#: Dec-Tiger, the hand-written belief-threshold policy's 28 on the grid.
+TARGETS = {"dectiger": 10.874, "paper-grid": 28.0}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--problems", nargs="+", default=["dectiger", "paper-grid"])
+    parser.add_argument("--horizons", nargs="+", type=int, default=[50])
+    parser.add_argument("--discounts", nargs="+", type=float, default=[0.95])
+    parser.add_argument("--max-trees", nargs="+", type=int, default=[3, 5, 8])
+    parser.add_argument("--imbdp-observations", type=int, default=None)
+    parser.add_argument("--passes", type=int, default=None)
+    parser.add_argument("--improve-rounds", type=int, default=None)
+    parser.add_argument("--time-limit", type=float, default=120.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--monte-carlo", type=int, default=0, metavar="N")
+    args = parser.parse_args()
+
+    head = (
+        f"{'problem':<18}{'H':>4}{'discount':>9}{'max_trees':>10}{'M':>4}{'passes':>7}{'BR':>4}"
+        f"{'value':>12}{'target':>9}{'budget':>8}{'seconds':>9}"
+    )
+    print(head)
+    for name in args.problems:
+        model = decpomdp.load(name)
+        for gamma in args.discounts:
+            for horizon in args.horizons:
+                for K in args.max_trees:
+                    kwargs = {} if args.passes is None else {"passes": args.passes}
+                    if args.improve_rounds is not None:
+                        kwargs["improve_rounds"] = args.improve_rounds
+                    started = time.perf_counter()
+                    result = mbdp(
+                        model,
+                        horizon,
+                        gamma,
+                        K,
+                        max_observations=args.imbdp_observations,
+                        rng=args.seed,
+                        time_limit=args.time_limit,
+                        **kwargs,
+                    )
+                    seconds = time.perf_counter() - started
+                    target = TARGETS.get(name) if (horizon, gamma) == (50, 0.95) else None
+                    M = "-" if args.imbdp_observations is None else args.imbdp_observations
+                    row = (
+                        f"{name:<18}{horizon:>4}{gamma:>9g}{K:>10}{M:>4}"
+                        f"{len(result.stats['pass_values']):>7}{result.stats['improve_rounds']:>4}"
+                        f"{result.value:>12.4f}"
+                        f"{'-' if target is None else f'{target:g}':>9}"
+                        f"{result.budget or '-':>8}{seconds:>9.2f}"
+                    )
+                    if args.monte_carlo:
+                        mc = monte_carlo_mbdp(model, result.policy, args.monte_carlo, gamma, 1)
+                        row += f"   MC {mc}"
+                    print(row, flush=True)
+
+
+if __name__ == "__main__":
+    main()
