@@ -4,7 +4,8 @@ import json
 
 from decpomdp.cli import main
 
-TINY = ["--trials", "4", "--steps", "200", "--planner-sizes", "0", "--quiet"]
+TINY = ["--trials", "4", "--steps", "200", "--planner-sizes", "0", "--bound-time-limit", "2",
+        "--mbdp-max-trees", "1", "--quiet"]
 
 
 def test_reproduce_writes_tables_and_figures(tmp_path, capsys):

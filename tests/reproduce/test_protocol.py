@@ -18,7 +18,10 @@ from decpomdp.learning import learn
 from decpomdp.planning import solve_mmdp_finite
 from decpomdp.problems import load
 
-SMALL = ProtocolConfig(trials=32, steps=2000, planner_sizes="", record_curves=False)
+SMALL = ProtocolConfig(
+    trials=32, steps=2000, planner_sizes="", bound_time_limit=5.0, mbdp_max_trees=2,
+    record_curves=False,
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +40,10 @@ def test_rows_respect_the_upper_bound(small_run):
     for row in small_run.rows:
         # the MMDP optimum bounds every decentralized score, and every reference row
         assert max(row.learned.mean, row.init_only.mean, row.random.mean) < row.mmdp_bound
+        # the centralized POMDP bracket sits below the MMDP and above every decentralized value
+        assert row.pomdp_lower <= row.pomdp_upper <= row.mmdp_bound + 1e-9
+        assert row.planner <= row.pomdp_upper + 1e-9
+        assert row.learned.ci95[0] < row.pomdp_upper
 
 
 def test_same_seed_gives_identical_tables(small_run):
@@ -50,14 +57,16 @@ def test_same_seed_gives_identical_tables(small_run):
 def test_other_seed_gives_other_scores(small_run):
     other = run_problem(
         "dectiger",
-        ProtocolConfig(trials=32, steps=2000, seed=1, planner_sizes="", record_curves=False),
+        ProtocolConfig(trials=32, steps=2000, seed=1, planner_sizes="", bound_time_limit=5.0,
+                       mbdp_max_trees=2, record_curves=False),
     )
     assert not np.array_equal(other.scores, small_run.rows[1].scores)
 
 
 def test_sample_run_adds_up_to_the_trials_score():
     model = load("dectiger", discount=0.95)
-    cfg = ProtocolConfig(trials=3, steps=500, planner_sizes="")
+    cfg = ProtocolConfig(trials=3, steps=500, planner_sizes="", bound_time_limit=5.0,
+                         mbdp_max_trees=2)
     from decpomdp.evaluation import evaluate
     from decpomdp.learning import LearnerConfig
 
@@ -98,7 +107,8 @@ def test_one_policy_reading_tests_one_learner_many_times():
     row = run_problem(
         "dectiger",
         ProtocolConfig(
-            trials=16, steps=300, planner_sizes="", reading="one-policy", record_curves=False
+            trials=16, steps=300, planner_sizes="", bound_time_limit=5.0, mbdp_max_trees=2,
+            reading="one-policy", record_curves=False,
         ),
     )
     assert (
@@ -109,11 +119,13 @@ def test_one_policy_reading_tests_one_learner_many_times():
 
 def test_planner_row_is_a_decentralized_value_below_the_bound():
     cfg = ProtocolConfig(
-        trials=8, steps=100, planner_sizes="2,5", planner_time_limit=5, record_curves=False
+        trials=8, steps=100, planner_sizes="2,5", planner_time_limit=5, bound_time_limit=5.0,
+        record_curves=False,
     )
     row = run_problem("dectiger", cfg)
-    tried = {t["n_nodes"]: t["score"] for t in row.planner_detail["tried"]}
-    assert set(tried) == {2, 5} and row.planner == max(tried.values())
+    tried = {t.get("n_nodes", "mbdp"): t["score"] for t in row.planner_detail["tried"]}
+    assert set(tried) == {"mbdp", 2, 5} and row.planner == max(tried.values())
+    assert row.to_dict()["planner_method"] == row.planner_detail["method"]
     # at least as good as both agents listening forever, and below the centralized optimum
     assert -2 * (1 - 0.95**50) / 0.05 - 1e-6 <= row.planner < row.mmdp_bound
 

@@ -9,7 +9,8 @@ from decpomdp.evaluation.protocol import ProtocolConfig, reference_rows
 from decpomdp.learning import LearnerConfig
 from decpomdp.problems import load
 
-SMALL = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_time_limit=1.0)
+SMALL = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_time_limit=1.0,
+                       bound_time_limit=2.0, mbdp_max_trees=1)
 
 
 @pytest.fixture()
@@ -25,11 +26,11 @@ def test_second_call_reads_every_row_from_the_cache(tiger, tmp_path):
     learner = LearnerConfig(discount=SMALL.discount)
     cache = ResultCache(folder=tmp_path)
     first = reference_rows(tiger, SMALL, learner, cache)
-    assert (cache.hits, cache.misses) == (0, 3)
+    assert (cache.hits, cache.misses) == (0, 4)
     seen = []
     again = ResultCache(folder=tmp_path)
     second = reference_rows(tiger, SMALL, learner, again, say=seen.append)
-    assert (again.hits, again.misses) == (3, 0)
+    assert (again.hits, again.misses) == (4, 0)
     assert seen == []  # nothing recomputed, so nothing announced
     assert _plain(second) == _plain(first)
     # the controller search is time-limited: only the cache makes its row repeatable, and
@@ -39,11 +40,13 @@ def test_second_call_reads_every_row_from_the_cache(tiger, tmp_path):
 
 def test_disabled_cache_recomputes_and_stores_nothing(tiger, tmp_path):
     learner = LearnerConfig(discount=SMALL.discount)
-    config = ProtocolConfig(trials=8, steps=0, planner_sizes="")
+    config = ProtocolConfig(
+        trials=8, steps=0, planner_sizes="", bound_time_limit=0, mbdp_max_trees=0
+    )
     off = ResultCache(enabled=False, folder=tmp_path)
     said = []
     rows = reference_rows(tiger, config, learner, off, say=said.append)
-    assert (off.hits, off.misses) == (0, 3)
+    assert (off.hits, off.misses) == (0, 4)
     assert not any(tmp_path.iterdir())
     assert len(said) == 2  # untrained/random and MMDP named as they are computed
     on = ResultCache(folder=tmp_path)
@@ -51,17 +54,20 @@ def test_disabled_cache_recomputes_and_stores_nothing(tiger, tmp_path):
 
 
 def test_key_covers_model_and_settings(tiger, tmp_path):
-    config = ProtocolConfig(trials=8, steps=0, planner_sizes="")
+    config = ProtocolConfig(
+        trials=8, steps=0, planner_sizes="", bound_time_limit=0, mbdp_max_trees=0
+    )
     learner = LearnerConfig(discount=config.discount)
     cache = ResultCache(folder=tmp_path)
     reference_rows(tiger, config, learner, cache)
     # another learner setting changes only the untrained rows
     cache2 = ResultCache(folder=tmp_path)
     reference_rows(tiger, config, LearnerConfig(discount=config.discount, tau=3.0), cache2)
-    assert (cache2.hits, cache2.misses) == (2, 1)
+    assert (cache2.hits, cache2.misses) == (3, 1)
     # another model (same name, other content) misses everything
     other = load("dectiger", discount=0.9)
-    config9 = ProtocolConfig(trials=8, steps=0, planner_sizes="", discount=0.9)
+    config9 = ProtocolConfig(trials=8, steps=0, planner_sizes="", discount=0.9, bound_time_limit=0,
+                             mbdp_max_trees=0)
     cache3 = ResultCache(folder=tmp_path)
     reference_rows(other, config9, LearnerConfig(discount=0.9), cache3)
     assert cache3.hits == 0

@@ -11,8 +11,11 @@ on the same score with the same number of test runs and the same seeds:
 - ``random``: uniform random policies (``theta = 0``);
 - ``mmdp_bound``: the fully observable, centralized optimum of the 50-step
   score (exact, by backward induction; an upper bound), also simulated;
-- ``planner``: the 50-step score of the best stochastic finite-state
-  controllers the library's planner finds (decentralized).
+- ``pomdp_lower``, ``pomdp_upper``: the centralized POMDP bound (all agents share
+  their observations: an upper bound on every decentralized policy, tighter than
+  the MMDP), bracketed by point-based lower and upper bounds;
+- ``planner``: the 50-step score of the best decentralized policy the library's
+  planners find (MBDP, finite-state controllers), exact for that policy.
 """
 
 from __future__ import annotations
@@ -83,6 +86,20 @@ class ProtocolConfig:
     planner_time_limit: float = field(
         default=20.0, metadata={"doc": "seconds of controller search per size and problem"}
     )
+    bound_time_limit: float = field(
+        default=240.0,
+        metadata={
+            "doc": "seconds for the centralized POMDP bound per problem (0: skip the row); "
+            "it stops earlier once upper - lower <= 1% of |upper|"
+        },
+    )
+    mbdp_max_trees: int = field(
+        default=5,
+        metadata={
+            "doc": "trees per agent and stage of the MBDP planner in the planner row "
+            "(0: no MBDP)"
+        },
+    )
     record_curves: bool = field(
         default=True, metadata={"doc": "record the reward of every learning step (learning curves)"}
     )
@@ -105,6 +122,10 @@ class ProtocolConfig:
             ) from None
         if any(n < 1 for n in sizes):
             raise ConfigError(f"planner_sizes must be >= 1, got {self.planner_sizes!r}")
+        if self.bound_time_limit < 0:
+            raise ConfigError(f"bound_time_limit must be >= 0, got {self.bound_time_limit}")
+        if self.mbdp_max_trees < 0:
+            raise ConfigError(f"mbdp_max_trees must be >= 0, got {self.mbdp_max_trees}")
         if self.reading not in ("trials", "one-policy"):
             raise ConfigError(f"reading must be 'trials' or 'one-policy', got {self.reading!r}")
 
@@ -134,6 +155,9 @@ class ProblemRow:
     sample_run: np.ndarray  # (test_steps,) rewards of one test run of trial 0's policy
     diagnostics: dict
     seconds: float
+    pomdp_lower: float | None = None
+    pomdp_upper: float | None = None
+    pomdp_detail: dict | None = None
 
     def to_dict(self) -> dict:
         """The JSON record of this row (keys of ``decpomdp reproduce --json``)."""
@@ -152,7 +176,11 @@ class ProblemRow:
             "mmdp_simulated": self.mmdp_simulated.mean,
             "mmdp_simulated_stderr": self.mmdp_simulated.stderr,
             "planner": self.planner,
+            "planner_method": (self.planner_detail or {}).get("method"),
             "planner_detail": self.planner_detail,
+            "pomdp_lower": self.pomdp_lower,
+            "pomdp_upper": self.pomdp_upper,
+            "pomdp_detail": self.pomdp_detail,
             "diagnostics": self.diagnostics,
             "seconds": self.seconds,
         }
@@ -190,41 +218,59 @@ def simulate_mmdp(model: Model, horizon: int, discount: float, runs: int, rng) -
 
 
 def _planner_row(model: Model, config: ProtocolConfig) -> tuple[float | None, dict | None]:
-    """The best 50-step score of stochastic controllers of each size in ``planner_sizes``.
+    """The best decentralized policy the planners find for the ``test_steps``-step score.
 
-    Each size gets ``planner_time_limit`` seconds of search (random restarts,
-    seeded by the run's seed); the score is computed exactly, so the row is an
-    achievable decentralized value (a lower bound on the best one).
+    Tried: MBDP at horizon ``test_steps`` with ``mbdp_max_trees`` trees (exact value of
+    the policy it returns), and stochastic finite-state controllers of each size in
+    ``planner_sizes`` (``planner_time_limit`` seconds each, random restarts seeded by the
+    run's seed; their exact ``test_steps``-step score). Every value is exact for the
+    policy found, so the row is an achievable decentralized value: a lower bound on the
+    best one. (JESP is not tried: its policy trees at horizon 50 would need
+    ``|Z^k|^49`` entries per agent.)
     """
-    if not config.sizes():
-        return None, None
-    from decpomdp.planning import optimize_controllers
-
-    flat = model.flatten()
     tried = []
-    for n_nodes in config.sizes():
-        result = optimize_controllers(
-            flat,
-            n_nodes,
-            discount=config.discount,
-            seed=config.seed,
-            time_limit=config.planner_time_limit,
-        )
+    flat = model.flatten()
+    if config.mbdp_max_trees > 0:
+        from decpomdp.planning.mbdp import mbdp
+
+        result = mbdp(flat, config.test_steps, config.discount,
+                      max_trees=config.mbdp_max_trees, rng=config.seed)
         tried.append(
             {
-                "n_nodes": n_nodes,
-                "score": float(result.score(horizon=config.test_steps)),
-                "infinite_horizon_value": float(result.value),
-                "restarts": int(result.restarts),
+                "method": "mbdp",
+                "max_trees": int(config.mbdp_max_trees),
+                "score": float(result.value),
                 "seconds": float(result.seconds),
+                "budget": result.budget,
             }
         )
+    if config.sizes() and flat.n_agents == 2:
+        from decpomdp.planning import optimize_controllers
+
+        for n_nodes in config.sizes():
+            ctrl = optimize_controllers(
+                flat,
+                n_nodes,
+                discount=config.discount,
+                seed=config.seed,
+                time_limit=config.planner_time_limit,
+            )
+            tried.append(
+                {
+                    "method": "controllers",
+                    "n_nodes": n_nodes,
+                    "score": float(ctrl.score(horizon=config.test_steps)),
+                    "infinite_horizon_value": float(ctrl.value),
+                    "restarts": int(ctrl.restarts),
+                    "seconds": float(ctrl.seconds),
+                }
+            )
+    if not tried:
+        return None, None
     best = max(tried, key=lambda r: r["score"])
-    return best["score"], {
-        "method": "stochastic finite-state controllers",
-        "best": best,
-        "tried": tried,
-    }
+    names = {"mbdp": f"MBDP ({best.get('max_trees')} trees)",
+             "controllers": f"stochastic finite-state controllers ({best.get('n_nodes')} nodes)"}
+    return best["score"], {"method": names[best["method"]], "best": best, "tried": tried}
 
 
 def _evaluate(model: Model, result: LearnResult, config: ProtocolConfig) -> np.ndarray:
@@ -253,7 +299,9 @@ def reference_rows(
     """Table 1's reference rows for ``model``, each computed once per model and settings.
 
     Returns a dict with ``init_only``, ``random`` and ``mmdp_simulated``
-    (:class:`Summary`), ``mmdp_bound`` (float), ``planner`` and ``planner_detail``.
+    (:class:`Summary`), ``mmdp_bound`` (float), ``pomdp_lower``, ``pomdp_upper`` and
+    ``pomdp_detail`` (the centralized POMDP bound, :func:`~decpomdp.planning.pomdp.pomdp_bound`),
+    ``planner`` and ``planner_detail``.
     Each depends only on the model (its content hash), the discount, the
     protocol's seed, trials and test settings and, for the learner's untrained
     rows, the learner's settings; ``cache`` (default: the user's cache folder,
@@ -294,9 +342,22 @@ def reference_rows(
         scores = simulate_mmdp(model, config.test_steps, config.discount, config.trials, mmdp_rng)
         return {"mmdp_bound": bound, "mmdp_simulated": Summary.of(scores).to_dict()}
 
+    def pomdp() -> dict:
+        if config.bound_time_limit <= 0:
+            return {"pomdp_lower": None, "pomdp_upper": None, "pomdp_detail": None}
+        from decpomdp.planning.pomdp import pomdp_bound
+
+        say(f"{model.name}: centralized POMDP bound (at most {config.bound_time_limit:g} s)")
+        bound = pomdp_bound(model.flatten(), config.test_steps, config.discount,
+                            time_limit=config.bound_time_limit, seed=config.seed)
+        detail = bound.to_dict()
+        return {"pomdp_lower": bound.lower, "pomdp_upper": bound.upper,
+                "pomdp_detail": {k: detail[k] for k in detail if k not in ("lower", "upper")}}
+
     def planner() -> dict:
-        if config.sizes():
-            say(f"{model.name}: controller search (sizes {config.planner_sizes})")
+        if config.mbdp_max_trees or config.sizes():
+            say(f"{model.name}: decentralized planners (MBDP with {config.mbdp_max_trees} trees, "
+                f"controllers of sizes {config.planner_sizes or 'none'})")
         score, detail = _planner_row(model, config)
         return {"planner": score, "planner_detail": detail}
 
@@ -317,7 +378,19 @@ def reference_rows(
         mmdp,
     )
     rows |= cache.get_or_compute(
-        "controllers",
+        "pomdp-bound",
+        _reference_key(
+            model,
+            config,
+            test_steps=config.test_steps,
+            discount=config.discount,
+            seed=config.seed,
+            time_limit=config.bound_time_limit,
+        ),
+        pomdp,
+    )
+    rows |= cache.get_or_compute(
+        "planners",
         _reference_key(
             model,
             config,
@@ -326,6 +399,7 @@ def reference_rows(
             discount=config.discount,
             sizes=list(config.sizes()),
             time_limit=config.planner_time_limit,
+            mbdp_max_trees=config.mbdp_max_trees,
         ),
         planner,
     )
@@ -379,6 +453,9 @@ def run_problem(
         mmdp_simulated=refs["mmdp_simulated"],
         planner=refs["planner"],
         planner_detail=refs["planner_detail"],
+        pomdp_lower=refs["pomdp_lower"],
+        pomdp_upper=refs["pomdp_upper"],
+        pomdp_detail=refs["pomdp_detail"],
         scores=scores,
         curve=result.rewards,
         sample_run=sample_run(model, result, config),

@@ -39,14 +39,19 @@ def table1_markdown(rep: Reproduction) -> str:
         f"of {c.steps} learning steps (seed {c.seed}).",
         "",
         "| Problem | Paper | This library (mean ± s.e.) | 95% CI | Untrained init | "
-        "Uniform random | MMDP optimum (upper bound) | Best decentralized planner |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "Uniform random | MMDP optimum (upper bound) | Centralized POMDP bound "
+        "[lower, upper] | Best decentralized planner |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rep.rows:
+        pomdp = (
+            "—" if r.pomdp_upper is None
+            else f"[{r.pomdp_lower:.3f}, {r.pomdp_upper:.3f}]"
+        )
         lines.append(
             f"| {_NAMES.get(r.problem, r.problem)} | {_fmt(r.paper)} | {r.learned} | "
             f"{_ci(r.learned.ci95, 3)} | {r.init_only} | {r.random} | {r.mmdp_bound:.3f} | "
-            f"{_fmt(r.planner)} |"
+            f"{pomdp} | {_fmt(r.planner)} |"
         )
     lines += [
         "",
@@ -54,19 +59,19 @@ def table1_markdown(rep: Reproduction) -> str:
         "MMDP optimum: exact backward induction on the fully observable, centralized model "
         f"(simulated over {c.trials} runs: "
         + ", ".join(f"{_NAMES.get(r.problem, r.problem)} {r.mmdp_simulated}" for r in rep.rows)
-        + "). Planner: exact 50-step score of the best stochastic finite-state controllers "
-        + (
-            "found ("
-            + "; ".join(
-                f"{_NAMES.get(r.problem, r.problem)}: {r.planner_detail['best']['n_nodes']} "
-                "nodes per agent"
-                for r in rep.rows
-                if r.planner_detail
-            )
-            + f"; sizes {c.planner_sizes} tried, {c.planner_time_limit:g} s each)."
-            if c.sizes()
-            else "(not run)."
-        ),
+        + "). Centralized POMDP bound: the optimum of the team that shares every "
+        "observation (an upper bound on every decentralized policy), bracketed by "
+        "point-based lower and upper bounds (decpomdp.planning.pomdp). Planner: exact "
+        f"{c.test_steps}-step score of the best decentralized policy found ("
+        + "; ".join(
+            f"{_NAMES.get(r.problem, r.problem)}: {r.planner_detail['method']}"
+            for r in rep.rows
+            if r.planner_detail
+        )
+        + f"; tried: MBDP with {c.mbdp_max_trees} trees per agent and stage"
+        + (f", controllers of sizes {c.planner_sizes}, {c.planner_time_limit:g} s each"
+           if c.sizes() else "")
+        + ").",
     ]
     return "\n".join(lines) + "\n"
 
@@ -90,6 +95,9 @@ def table1_csv(rep: Reproduction) -> str:
         "mmdp_simulated",
         "mmdp_simulated_stderr",
         "planner",
+        "planner_method",
+        "pomdp_lower",
+        "pomdp_upper",
     ]
     writer = csv.DictWriter(out, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
