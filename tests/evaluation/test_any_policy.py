@@ -139,3 +139,20 @@ def test_mbdp_policy_file_round_trip_and_exact_value(tiger, tmp_path):
     assert evaluate_mbdp(tiger, again, 0.95) == pytest.approx(result.value, abs=1e-12)
     scores = evaluate(tiger, again, test_steps=5, episodes=3000, seed=3, discount=0.95)
     assert _within(Summary.of(scores[0]), result.value)
+
+
+def test_cli_evaluates_a_policy_file(tiger, tmp_path, capsys):
+    import json
+
+    from decpomdp.cli import main
+
+    path = tmp_path / "counting.json"
+    save_policy_file(path, CountingPolicy(tiger, margin=3), tiger)
+    assert main(["evaluate", str(path), "--episodes", "1500", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["kind"] == "counting" and out["episodes"] == 1500 and out["discount"] == 0.95
+    assert abs(out["mean"] - 10.874) <= 4 * out["stderr"]
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"a": 1}')
+    assert main(["evaluate", str(bad)]) == 2
+    assert "not a policy file" in capsys.readouterr().err

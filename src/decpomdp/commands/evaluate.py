@@ -34,8 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=positive_int, default=None,
                    help="test runs per trial (default 1; JSON policy files: 2000 runs)")
     p.add_argument("--discount", type=float, default=None,
-                   help="discount of the score (default: the learner's; JSON policies: the "
-                   "model's)")
+                   help="discount of the score (default: the learner's; JSON policies: the one "
+                   "they were planned for, else the model's)")
     p.add_argument("--test-steps", type=non_negative_int, default=50, help="steps per test run")
     p.add_argument("--greedy", action="store_true", help="test with argmax actions")
     p.add_argument("--seed", type=non_negative_int, default=None,
@@ -111,7 +111,8 @@ def _run_policy_file(args: argparse.Namespace) -> int:
     policy = policy_from_record(record, model)
     episodes = 2000 if args.episodes is None else args.episodes
     seed = 0 if args.seed is None else args.seed
-    gamma = model.discount if args.discount is None else args.discount
+    # the discount the policy was planned for (plan --save records it), else the model's
+    gamma = args.discount if args.discount is not None else record.get("discount", model.discount)
     scores = evaluate(model, policy, test_steps=args.test_steps, episodes=episodes, seed=seed,
                       discount=gamma)[0]
     stats = Summary.of(scores)

@@ -289,7 +289,8 @@ _register_mbdp()
 
 
 def policy_record(policy: Any, model: Any | None = None) -> dict[str, Any]:
-    """The JSON record of ``policy`` (``kind`` first), with the model's name and content hash."""
+    """The JSON record of ``policy`` (``kind`` first), with the model's name, content hash and
+    discount (the discount it is evaluated at by default)."""
     writer = _WRITERS.get(type(policy))
     if writer is None:
         raise ConfigError(
@@ -300,6 +301,7 @@ def policy_record(policy: Any, model: Any | None = None) -> dict[str, Any]:
     if model is not None:
         record["model"] = model.name
         record["model_hash"] = model.content_hash()
+        record.setdefault("discount", float(model.discount))
     return record
 
 
