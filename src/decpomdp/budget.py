@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from decpomdp.errors import DecPOMDPError
+from decpomdp.errors import ConfigError, DecPOMDPError
 
 __all__ = [
     "Budget",
@@ -98,15 +98,15 @@ def parse_memory(text: str | int | float) -> int:
         num = s.rstrip("bkmg")
         unit = s[len(num) :]
         if unit not in _UNITS:
-            raise ValueError(f"memory size {text!r}: unit must be one of K, M, G")
+            raise ConfigError(f"memory size {text!r}: unit must be one of K, M, G")
         try:
             value = float(num) * _UNITS[unit]
         except ValueError:
-            raise ValueError(
+            raise ConfigError(
                 f"memory size {text!r} is not a number with a unit (4G, 512M)"
             ) from None
     if not value > 0:
-        raise ValueError(f"memory size must be positive, got {text!r}")
+        raise ConfigError(f"memory size must be positive, got {text!r}")
     return int(value)
 
 
@@ -128,11 +128,11 @@ class Budget:
 
     def __post_init__(self) -> None:
         if self.time_limit is not None and not self.time_limit > 0:
-            raise ValueError(f"time_limit must be positive, got {self.time_limit}")
+            raise ConfigError(f"time_limit must be positive, got {self.time_limit}")
         if self.memory_limit is None:
             self.memory_limit = default_memory_limit()
         elif not self.memory_limit > 0:
-            raise ValueError(f"memory_limit must be positive, got {self.memory_limit}")
+            raise ConfigError(f"memory_limit must be positive, got {self.memory_limit}")
 
     def elapsed(self) -> float:
         """Seconds since ``start``."""

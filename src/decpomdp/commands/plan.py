@@ -13,9 +13,10 @@ import math
 from typing import Any
 
 from decpomdp.commands._common import add_problem_argument, print_json, use_progress
+from decpomdp.errors import ConfigError
 from decpomdp.problems import load
 
-METHODS = ("exact", "jesp", "bruteforce")
+METHODS = ("exact", "jesp", "bruteforce", "mbdp")
 HEURISTICS = ("auto", "qbg", "qpomdp", "qmdp")
 
 
@@ -61,6 +62,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="SECONDS",
         help="stop the search after this long with the best policy and bound found",
     )
+    p.add_argument(
+        "--memory-limit",
+        default=None,
+        metavar="SIZE",
+        help="memory budget such as 4G or 512M (default: half of this machine's memory); "
+        "when reached, stop with the best policy and bound found",
+    )
+    p.add_argument(
+        "--max-trees",
+        type=int,
+        default=5,
+        metavar="K",
+        help="mbdp: policy trees kept per agent per stage (default 5)",
+    )
+    p.add_argument(
+        "--imbdp-observations",
+        type=int,
+        default=None,
+        metavar="M",
+        help="mbdp: search only the M most likely observations per agent (IMBDP; default all)",
+    )
     p.add_argument("--save", default=None, metavar="FILE", help="write the policy as JSON")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -70,29 +92,41 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _check_args(args: argparse.Namespace) -> None:
     """Semantic checks, each failing with one line (exit code 2)."""
     if (args.horizon is None) == (args.controller_size is None):
-        raise ValueError("give exactly one of --horizon H or --controller-size N")
+        raise ConfigError("give exactly one of --horizon H or --controller-size N")
     if args.horizon is not None and args.horizon < 1:
-        raise ValueError(f"--horizon must be >= 1, got {args.horizon}")
+        raise ConfigError(f"--horizon must be >= 1, got {args.horizon}")
     if args.controller_size is not None and args.controller_size < 1:
-        raise ValueError(f"--controller-size must be >= 1, got {args.controller_size}")
+        raise ConfigError(f"--controller-size must be >= 1, got {args.controller_size}")
     if args.method not in METHODS:
-        raise ValueError(f"--method must be one of {', '.join(METHODS)}, got {args.method!r}")
+        raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {args.method!r}")
     if args.heuristic not in HEURISTICS:
-        raise ValueError(
+        raise ConfigError(
             f"--heuristic must be one of {', '.join(HEURISTICS)}, got {args.heuristic!r}"
         )
     if args.discount is not None and not (0.0 <= args.discount <= 1.0):
-        raise ValueError(f"--discount must lie in [0, 1], got {args.discount}")
+        raise ConfigError(f"--discount must lie in [0, 1], got {args.discount}")
     if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
     for name in ("restarts", "iterations"):
         value = getattr(args, name)
         if value is not None and value < 1:
-            raise ValueError(f"--{name} must be >= 1, got {value}")
+            raise ConfigError(f"--{name} must be >= 1, got {value}")
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
-        raise ValueError(
+        raise ConfigError(
             f"--time-limit must be a positive number of seconds, got {args.time_limit}"
         )
+    if args.max_trees < 1:
+        raise ConfigError(f"--max-trees must be >= 1, got {args.max_trees}")
+    if args.imbdp_observations is not None and args.imbdp_observations < 1:
+        raise ConfigError(f"--imbdp-observations must be >= 1, got {args.imbdp_observations}")
+    args.memory_limit_bytes = None
+    if args.memory_limit is not None:
+        from decpomdp.budget import parse_memory
+
+        try:
+            args.memory_limit_bytes = parse_memory(args.memory_limit)
+        except ValueError as error:
+            raise ConfigError(f"--memory-limit: {error}") from None
 
 
 class _Progress:
@@ -146,6 +180,7 @@ def _run_horizon(args: argparse.Namespace, model, progress: _Progress) -> int:
             args.discount,
             heuristic=args.heuristic,
             time_limit=args.time_limit,
+            memory_limit=args.memory_limit_bytes,
             progress=progress.update,
         )
     elif args.method == "jesp":
@@ -156,9 +191,30 @@ def _run_horizon(args: argparse.Namespace, model, progress: _Progress) -> int:
             restarts=args.restarts or 10,
             rng=args.seed,
             time_limit=args.time_limit,
+            memory_limit=args.memory_limit_bytes,
+        )
+    elif args.method == "mbdp":
+        from decpomdp.planning.mbdp import mbdp
+
+        result = mbdp(
+            model,
+            args.horizon,
+            args.discount,
+            args.max_trees,
+            max_observations=args.imbdp_observations,
+            rng=args.seed,
+            time_limit=args.time_limit,
+            memory_limit=args.memory_limit_bytes,
+            progress=progress.update,
         )
     else:
-        result = brute_force(model, args.horizon, args.discount)
+        result = brute_force(
+            model,
+            args.horizon,
+            args.discount,
+            time_limit=args.time_limit,
+            memory_limit=args.memory_limit_bytes,
+        )
     record: dict[str, Any] = {
         "problem": model.name,
         "method": result.method,
@@ -168,9 +224,14 @@ def _run_horizon(args: argparse.Namespace, model, progress: _Progress) -> int:
         "optimal": result.optimal,
         "upper_bound": result.upper_bound,
         "seconds": result.seconds,
+        "budget": result.budget,
     }
     if result.method == "jesp":
         record["restarts"] = result.stats["restarts"]
+        record["seed"] = args.seed
+    if result.method == "mbdp":
+        record["max_trees"] = result.max_trees
+        record["max_observations"] = result.max_observations
         record["seed"] = args.seed
     if args.save:
         from decpomdp.planning import save_policy
@@ -179,6 +240,7 @@ def _run_horizon(args: argparse.Namespace, model, progress: _Progress) -> int:
             args.save,
             {**record, "model_hash": model.content_hash(), "policy": result.policy.to_dict()},
         )
+    _report_budget(result.budget, record.get("upper_bound"))
     if args.json:
         print_json(record)
         return 0
@@ -188,13 +250,16 @@ def _run_horizon(args: argparse.Namespace, model, progress: _Progress) -> int:
     )
     if result.method == "jesp":
         line += f", best of {result.stats['restarts']} restarts, not proven optimal)"
+    elif result.method == "mbdp" and result.budget is None:
+        line += f", {result.max_trees} trees per agent per stage, not proven optimal)"
     elif result.optimal:
         line += ", optimal)"
     else:
         line += (
-            f"); the time limit stopped the search: NOT proven optimal, the optimum is "
-            f"at most {result.upper_bound:.6f}"
+            f"); the {result.budget or 'time'} limit stopped the search: NOT proven optimal"
         )
+        if math.isfinite(result.upper_bound):
+            line += f", the optimum is at most {result.upper_bound:.6f}"
     print(line)
     if args.save:
         print(f"policy written to {args.save}")
@@ -204,10 +269,22 @@ def _run_horizon(args: argparse.Namespace, model, progress: _Progress) -> int:
 def _run_controllers(args: argparse.Namespace, model, progress: _Progress) -> int:
     from decpomdp.planning import optimize_controllers
 
+    # TODO(issue 14): drop once planning.controllers raises ConfigError itself (same messages)
+    gamma = model.discount if args.discount is None else args.discount
+    if not 0.0 <= gamma < 1.0:
+        raise ConfigError(
+            f"controllers need a discount in [0, 1), got {gamma} (pass --discount 0.95)"
+        )
+    if model.n_agents != 2:
+        raise ConfigError(
+            f"finite-state controllers are implemented for two agents; {model.name!r} has "
+            f"{model.n_agents}"
+        )
     kwargs: dict[str, Any] = {
         "discount": args.discount,
         "seed": args.seed,
         "time_limit": args.time_limit,
+        "memory_limit": args.memory_limit_bytes,
     }
     if args.restarts is not None:
         kwargs["restarts"] = args.restarts
@@ -224,6 +301,7 @@ def _run_controllers(args: argparse.Namespace, model, progress: _Progress) -> in
         "restarts": result.restarts,
         "seed": args.seed,
         "seconds": result.seconds,
+        "budget": result.budget,
     }
     if args.save:
         from decpomdp.planning import save_policy
@@ -232,6 +310,7 @@ def _run_controllers(args: argparse.Namespace, model, progress: _Progress) -> in
             args.save,
             {**record, "model_hash": model.content_hash(), "controllers": result.to_dict()},
         )
+    _report_budget(result.budget, None)
     if args.json:
         print_json(record)
         return 0
@@ -244,3 +323,19 @@ def _run_controllers(args: argparse.Namespace, model, progress: _Progress) -> in
     if args.save:
         print(f"controllers written to {args.save}")
     return 0
+
+
+def _report_budget(budget: str | None, upper_bound: float | None) -> None:
+    """The one stderr line that says a budget ended the run (the result is still printed)."""
+    if budget is None:
+        return
+    import sys
+
+    bound = ""
+    if upper_bound is not None and math.isfinite(upper_bound):
+        bound = f"; the optimum is at most {upper_bound:.6g}"
+    print(
+        f"decpomdp plan: the {budget} budget ran out; reporting the best policy found so far "
+        f"(not proven optimal{bound})",
+        file=sys.stderr,
+    )

@@ -22,6 +22,7 @@ import itertools
 import numpy as np
 
 from decpomdp.models.joint import component_table
+from decpomdp.planning._budgeting import Meter
 
 __all__ = ["BGEnumerator"]
 
@@ -38,6 +39,8 @@ class BGEnumerator:
     action_sizes : number of actions of each agent.
     type_weights : optional ``(n_joint_types,)`` probabilities, used to order the
         individual types (most probable first); default: ``max_a |u|``.
+    meter : optional budget meter, ticked per partial assignment expanded (raises
+        ``BudgetExceeded`` when a time or memory budget runs out).
     """
 
     def __init__(
@@ -46,7 +49,9 @@ class BGEnumerator:
         type_sizes: tuple[int, ...],
         action_sizes: tuple[int, ...],
         type_weights: np.ndarray | None = None,
+        meter: Meter | None = None,
     ):
+        self.meter = meter if meter is not None else Meter(None)
         self.u = np.asarray(u, dtype=float)
         self.type_sizes = tuple(int(n) for n in type_sizes)
         self.action_sizes = tuple(int(n) for n in action_sizes)
@@ -62,6 +67,7 @@ class BGEnumerator:
             marg = np.bincount(self.tcomp[:, k], weights=weights, minlength=self.type_sizes[k])
             pairs += [(-float(marg[tau]), k, tau) for tau in range(self.type_sizes[k])]
         pairs.sort()
+        self._pairs = pairs
         self.order = [(k, tau) for _, k, tau in pairs]
         self.rows = [np.nonzero(self.tcomp[:, k] == tau)[0] for k, tau in self.order]
         self.offsets = np.concatenate([[0], np.cumsum(self.type_sizes)]).astype(np.int64)
@@ -125,6 +131,7 @@ class BGEnumerator:
         self, bound: float, depth: int, x: np.ndarray, threshold: float
     ) -> list[tuple[float, np.ndarray]]:
         """The assignments one type deeper, with their bounds above ``threshold``, best first."""
+        self.meter.tick("solving a Bayesian game")
         self.expanded += 1
         k, tau = self.order[depth]
         rows = self.rows[depth]
@@ -152,6 +159,11 @@ class BGEnumerator:
             # no incumbent to prune with yet: start from a local optimum
             best_x = self._alternating()
             best_score = self.score(best_x)
+        if self.n == 2:
+            best_x = self._best_two(best_score, best_x)
+            if best_x is None:
+                return None
+            return self.score(best_x), self.split(best_x)
         root = np.full(self.n_slots, -1, dtype=np.int16)
         stack = [(self.root_bound, 0, root)]
         n_order = len(self.order)
@@ -170,6 +182,55 @@ class BGEnumerator:
             return None
         return self.score(best_x), self.split(best_x)
 
+    def _best_two(self, best_score: float, best_x: np.ndarray | None) -> np.ndarray | None:
+        """Two agents: branch and bound over agent 1's types, agent 2 best-responding.
+
+        With agent 1's types ``tau_1`` assigned (most probable first) and the rest free,
+        ``C[tau_2, a_2] = sum_{assigned tau_1} u(tau_1, tau_2, beta^1(tau_1), a_2)
+        + sum_{free tau_1} max_{a_1} u(tau_1, tau_2, a_1, a_2)`` and the bound
+        ``sum_{tau_2} max_{a_2} C[tau_2, a_2]`` is exact once all of agent 1 is assigned
+        (agent 2's best response); much tighter than the per-joint-type bound, as
+        agent 2 must take one action per type. Returns the best assignment found with a
+        score above ``best_score`` (``best_x`` if none).
+        """
+        T1, T2 = self.type_sizes
+        A1, A2 = self.action_sizes
+        U = self.u.reshape(T1, T2, A1, A2)
+        M = U.max(axis=2)  # (T1, T2, A2)
+        Ut = U.transpose(0, 2, 1, 3) - M[:, None]  # (T1, A1, T2, A2): gain of fixing a_1
+        order = [tau for _w, k, tau in self._pairs if k == 0]
+        C0 = M.sum(axis=0)  # (T2, A2)
+        root_bound = float(C0.max(axis=1).sum())
+        assign0 = np.full(T1, -1, dtype=np.int64)
+        stack = [(root_bound, 0, C0, assign0)]
+        found: np.ndarray | None = None
+        tol = 1e-12 * max(1.0, abs(best_score)) if np.isfinite(best_score) else 0.0
+        while stack:
+            bound, depth, C, assign = stack.pop()
+            if bound <= best_score + tol:
+                continue
+            if depth == T1:
+                best_score, found = bound, assign
+                tol = 1e-12 * max(1.0, abs(best_score))
+                continue
+            self.meter.tick("solving a Bayesian game")
+            tau = order[depth]
+            Cs = C[None] + Ut[tau]  # (A1, T2, A2)
+            bounds = Cs.max(axis=2).sum(axis=1)
+            for c in np.argsort(bounds, kind="stable"):  # worst pushed first, best on top
+                if bounds[c] <= best_score + tol:
+                    continue
+                child = assign.copy()
+                child[tau] = c
+                stack.append((float(bounds[c]), depth + 1, Cs[c], child))
+        if found is None:
+            return best_x
+        C = M.sum(axis=0) + sum(Ut[tau, found[tau]] for tau in range(T1))
+        x = np.empty(self.n_slots, dtype=np.int16)
+        x[: self.offsets[1]] = found
+        x[self.offsets[1] :] = C.argmax(axis=1)
+        return x
+
     def _alternating(self, rounds: int = 20) -> np.ndarray:
         """A BG policy from alternating best responses, started at each type's greedy action."""
         best_joint = self.u.argmax(axis=1)
@@ -185,6 +246,7 @@ class BGEnumerator:
             improved = False
             for k in range(self.n):
                 for tau in range(self.type_sizes[k]):
+                    self.meter.tick("solving a Bayesian game")
                     slot = self.offsets[k] + tau
                     keep = x[slot]
                     for c in range(self.action_sizes[k]):

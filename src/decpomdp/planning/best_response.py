@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from decpomdp.budget import Budget
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
+from decpomdp.planning._budgeting import Meter
 from decpomdp.planning.evaluate import joint_action_table
 from decpomdp.planning.policy_tree import JointPolicy, extend_history, history_offsets
 
@@ -28,6 +30,8 @@ def best_response(
     policy: JointPolicy,
     agent: int,
     discount: float | None = None,
+    *,
+    budget: Budget | None = None,
 ) -> tuple[JointPolicy, float]:
     """Agent ``agent``'s optimal policy tree against the others' trees in ``policy``.
 
@@ -37,6 +41,8 @@ def best_response(
     policy : joint policy of horizon ``H``; agent ``agent``'s own table is ignored.
     agent : index of the responding agent.
     discount : ``gamma`` (default: the model's).
+    budget : optional time / memory budget, checked at every node of the recursion
+        (raises :class:`~decpomdp.budget.BudgetExceeded`).
 
     Returns
     -------
@@ -54,9 +60,11 @@ def best_response(
     offsets = [history_offsets(z, H) for z in model.n_observations]
     z_of = [np.nonzero(zc[:, i] == z)[0] for z in range(Zi)]  # joint obs with own part z
     memo: dict[bytes, tuple[float, list[np.ndarray]]] = {}
+    meter = Meter(budget)
 
     def recurse(t: int, hist: np.ndarray, D: np.ndarray) -> tuple[float, list[np.ndarray]]:
         """Best value of the subtree below a node at stage ``t`` and its actions by depth."""
+        meter.tick("computing a best response")
         mass = float(D.sum())
         Dn = D / mass
         key = np.int64(t).tobytes() + hist.tobytes() + np.round(Dn, 12).tobytes()

@@ -33,9 +33,11 @@ from typing import Any
 import numpy as np
 
 from decpomdp._rng import RngLike, resolve_rng
+from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
 from decpomdp.planning._blas import blas_single_threaded
+from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.evaluate import (
     MonteCarloResult,
     joint_action_table,
@@ -134,6 +136,9 @@ class ControllerResult:
     restart_values : list of float
         Final value of each start.
     seconds : float
+    budget : str or None
+        ``"time"`` or ``"memory"`` when that budget stopped the search early (the
+        controllers are then the best found before it), ``None`` otherwise.
     """
 
     value: float
@@ -146,6 +151,7 @@ class ControllerResult:
     restart_values: list[float]
     seconds: float
     _model: DecPOMDP = field(repr=False)
+    budget: str | None = None
 
     @blas_single_threaded
     def score(self, horizon: int = 50) -> float:
@@ -319,6 +325,8 @@ def optimize_controllers(
     learning_rate: float = 0.2,
     local_search: int | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    memory_limit: int | None = None,
+    budget: Budget | None = None,
 ) -> ControllerResult:
     """Best ``n_nodes``-node stochastic controllers per agent, from random restarts.
 
@@ -344,6 +352,11 @@ def optimize_controllers(
     iterations : Adam steps per start (0: deterministic controllers only).
     seed : non-negative integer seed.
     time_limit : seconds; stops the current start early and starts no new one after it.
+    memory_limit : bytes of resident memory (default: half of the machine's), checked
+        before the linear systems are first built and during the gradient steps; or
+        ``budget``, a ready :class:`~decpomdp.budget.Budget` (instead of both limits).
+        When a budget ends the search, the best controllers so far are returned and
+        ``budget`` names it (``BudgetExceeded`` only if not one was evaluated).
     learning_rate : Adam step size on the logits.
     local_search : evaluations allowed to the hill climbing of each restart (default:
         2000, 1000, 300 or 100 for systems of order ``N^2 |S|`` up to 128, 400, 800, or more).
@@ -365,17 +378,73 @@ def optimize_controllers(
             2000 if size <= 128 else 1000 if size <= 400 else 300 if size <= 800 else 100
         )
     gen = resolve_rng(int(seed))
+    budget = resolve_budget(budget, time_limit, memory_limit)
     start_time = time.perf_counter()
-    deadline = None if time_limit is None else start_time + float(time_limit)
+    deadline = None if budget.time_limit is None else budget.start + float(budget.time_limit)
+    order = N * N * model.n_states
+    # the chain's matrix, I - gamma M, the solves' LU copies and the gradient's products
+    budget.reserve(
+        6 * array_bytes((order, order)) + 4 * array_bytes(_to_shape(model)),
+        f"the {N}-node controllers' linear system (order {order})",
+    )
+    meter = Meter(budget, every=16)
+    ended: str | None = None
+    state: dict[str, Any] = {"best": (-np.inf, None), "run": (-np.inf, None), "values": []}
+    try:
+        with guarded("optimising controllers"):
+            _restarts(
+                model, N, restarts, iterations, gamma, gen, deadline, local_search,
+                learning_rate, progress, meter, state,
+            )
+    except BudgetExceeded as error:
+        ended = error.budget
+        if state["run"][0] > state["best"][0]:  # the interrupted restart's best so far
+            state["best"] = state["run"]
+        if state["best"][1] is None:
+            raise
+    if ended is None and deadline is not None and time.perf_counter() > deadline:
+        ended = "time"
+    best, values = state["best"], state["values"]
+    probs = best[1]
+    psi, eta, iota = (probs[0], probs[1]), (probs[2], probs[3]), (probs[4], probs[5])
+    value, _ = _evaluate(model, psi, eta, iota, gamma, grad=False)
+    return ControllerResult(
+        value=float(value),
+        n_nodes=N,
+        psi=psi,
+        eta=eta,
+        iota=iota,
+        discount=gamma,
+        restarts=len(values),
+        restart_values=values,
+        seconds=time.perf_counter() - start_time,
+        _model=model,
+        budget=ended,
+    )
+
+
+def _to_shape(model: DecPOMDP) -> tuple[int, ...]:
+    """Shape of ``TO[a, s, z, s']`` (:func:`_to`)."""
+    S = model.n_states
+    return (model.n_joint_actions, S, model.n_joint_observations, S)
+
+
+def _restarts(
+    model, N, restarts, iterations, gamma, gen, deadline, local_search, learning_rate,
+    progress, meter, state,
+):
+    """The restarts of :func:`optimize_controllers`, keeping ``state["best"]`` (value, probs),
+    the current restart's best ``state["run"]`` and ``state["values"]`` up to date, so that a
+    budget that ends a restart leaves the best so far behind."""
+    values = state["values"]
     A1, A2 = model.n_actions
     Z1, Z2 = model.n_observations
     symmetric = (A1, Z1) == (A2, Z2)
     shapes = [(N, A1), (N, A2), (N, Z1, N), (N, Z2, N), (N,), (N,)]
-    best: tuple[float, Any] = (-np.inf, None)
-    values: list[float] = []
     for restart in range(int(restarts)):
         if deadline is not None and values and time.perf_counter() > deadline:
             break
+        best = state["best"]
         cheap = N * N * model.n_states <= 128
         if not cheap and restart % 3 != 0:
             # a stochastic start, gradient ascent only: logits from N(0, 1), or from
@@ -397,6 +466,7 @@ def optimize_controllers(
         J0 = _evaluate(model, (probs0[0], probs0[1]), (probs0[2], probs0[3]),
                        (probs0[4], probs0[5]), gamma, False)[0]
         run_best: tuple[float, Any] = (J0, probs0)
+        state["run"] = run_best
         m1 = [np.zeros(sh) for sh in shapes]
         m2 = [np.zeros(sh) for sh in shapes]
         b1, b2, eps = 0.9, 0.999, 1e-8
@@ -406,8 +476,10 @@ def optimize_controllers(
             probs = [_softmax(x) for x in logits]
             psi, eta, iota = (probs[0], probs[1]), (probs[2], probs[3]), (probs[4], probs[5])
             J, grads = _evaluate(model, psi, eta, iota, gamma, grad=True)
+            meter.tick("optimising controllers")
             if J > run_best[0]:
                 run_best = (J, [p.copy() for p in probs])
+                state["run"] = run_best
             flat = [grads[0][0], grads[0][1], grads[1][0], grads[1][1], grads[2][0], grads[2][1]]
             for j in range(6):
                 g = _softmax_grad(probs[j], flat[j])
@@ -417,24 +489,10 @@ def optimize_controllers(
                 logits[j] = logits[j] + learning_rate * step  # ascent
         values.append(float(run_best[0]))
         if run_best[0] > best[0]:
-            best = run_best
+            state["best"] = best = run_best
+        state["run"] = (-np.inf, None)
         if progress is not None:
             progress({"done": restart + 1, "best": best[0]})
-    probs = best[1]
-    psi, eta, iota = (probs[0], probs[1]), (probs[2], probs[3]), (probs[4], probs[5])
-    value, _ = _evaluate(model, psi, eta, iota, gamma, grad=False)
-    return ControllerResult(
-        value=float(value),
-        n_nodes=N,
-        psi=psi,
-        eta=eta,
-        iota=iota,
-        discount=gamma,
-        restarts=len(values),
-        restart_values=values,
-        seconds=time.perf_counter() - start_time,
-        _model=model,
-    )
 
 
 @blas_single_threaded

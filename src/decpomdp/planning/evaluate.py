@@ -2,9 +2,11 @@
 
 The value of joint policy ``pi`` from ``b0`` is ``V(pi) = E[sum_{t<H} gamma^t R(a_t, s_t)]``
 (Oliehoek, Spaan and Vlassis, JAIR 2008, eq. 2.6). The exact evaluator propagates the
-joint distribution ``P(s_t, h^1_t, ..., h^n_t)`` over states and the agents'
-observation histories forward, keeping only the joint histories of positive
-probability, so it costs what the policy actually reaches rather than ``prod_k |Z^k|^t``.
+joint distribution ``P(s_t, q^1_t, ..., q^n_t)`` over states and the agents' nodes of the
+policy graph (:class:`~decpomdp.planning.policy_tree.PolicyGraph`: observation histories
+with equal subtrees merged, the clustered types of a fixed policy) forward, keeping only
+the joint nodes of positive probability, so it costs what the policy actually
+distinguishes rather than ``prod_k |Z^k|^t`` joint histories.
 """
 
 from __future__ import annotations
@@ -14,9 +16,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from decpomdp._rng import RngLike, resolve_rng
+from decpomdp.budget import Budget, array_bytes
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
-from decpomdp.planning.policy_tree import JointPolicy, extend_history, history_offsets
+from decpomdp.planning._budgeting import Meter
+from decpomdp.planning.policy_tree import (
+    JointPolicy,
+    PolicyGraph,
+    extend_history,
+    history_offsets,
+)
 
 __all__ = [
     "evaluate_policy",
@@ -43,7 +52,7 @@ def _discount(model: DecPOMDP, discount: float | None) -> float:
     return gamma
 
 
-def _check(model: DecPOMDP, policy: JointPolicy) -> None:
+def _check(model: DecPOMDP, policy: JointPolicy | PolicyGraph) -> None:
     if policy.n_actions != model.n_actions or policy.n_observations != model.n_observations:
         raise ValueError(
             f"policy for actions {policy.n_actions} / observations {policy.n_observations} "
@@ -51,22 +60,87 @@ def _check(model: DecPOMDP, policy: JointPolicy) -> None:
         )
 
 
-def evaluate_policy(model: DecPOMDP, policy: JointPolicy, discount: float | None = None) -> float:
+def evaluate_policy(
+    model: DecPOMDP,
+    policy: JointPolicy | PolicyGraph,
+    discount: float | None = None,
+    *,
+    budget: Budget | None = None,
+) -> float:
     """Exact value ``sum_{t<H} gamma^t E[R(a_t, s_t)]`` of ``policy`` from ``b0``.
 
     Parameters
     ----------
     model : flat Dec-POMDP (``T (A,S,S)``, ``O (A,S,Z)``, ``R (A,S)``, ``b0 (S,)``).
-    policy : deterministic joint policy of horizon ``H``.
+    policy : deterministic joint policy of horizon ``H`` (action tables or a graph).
     discount : ``gamma`` (default: the model's); 1 gives the undiscounted value.
+    budget : optional time / memory budget (:class:`~decpomdp.budget.BudgetExceeded`).
+
+    Computed by :func:`stage_rewards`, forward over (state, joint node).
     """
     gamma = _discount(model, discount)
-    rewards = stage_rewards(model, policy)
+    rewards = stage_rewards(model, policy, budget=budget)
     return float(np.sum(rewards * gamma ** np.arange(policy.horizon)))
 
 
-def stage_rewards(model: DecPOMDP, policy: JointPolicy) -> np.ndarray:
-    """Expected reward ``E[R(a_t, s_t)]`` of each stage ``t < H``, undiscounted: ``(H,)``."""
+def stage_rewards(
+    model: DecPOMDP, policy: JointPolicy | PolicyGraph, *, budget: Budget | None = None
+) -> np.ndarray:
+    """Expected reward ``E[R(a_t, s_t)]`` of each stage ``t < H``, undiscounted: ``(H,)``.
+
+    Propagates ``P(s_t, q^1_t, ..., q^n_t)`` forward, ``q^k_t`` agent ``k``'s node of
+    the policy graph (:class:`PolicyGraph`: its histories with equal subtrees merged),
+    keeping the joint nodes of positive probability and summing the mass of joint
+    histories that reach the same joint node. Two histories in one node act alike
+    from then on, so merging them is exact, and the cost is the number of reachable
+    joint nodes, not of joint histories (on broadcastChannel's optimal policies, a
+    handful per stage instead of ``4^t``). The recursion is eq. 2.6 of Oliehoek,
+    Spaan and Vlassis (JAIR 2008) over the nodes instead of the histories.
+    """
+    model = model.flatten()
+    _check(model, policy)
+    graph = PolicyGraph.from_policy(policy)
+    n, S = model.n_agents, model.n_states
+    Z = model.n_joint_observations
+    ja = joint_action_table(model.n_actions)
+    zc = component_table(model.n_observations)  # (Z, n)
+    nodes = np.zeros((1, n), dtype=np.int64)
+    P = model.b0[None, :].astype(float)
+    stage_reward = np.zeros(graph.horizon)
+    meter = Meter(budget, every=1)
+    for t in range(graph.horizon):
+        acts = np.stack([graph.actions[k][t][nodes[:, k]] for k in range(n)], axis=1)
+        a = ja[tuple(acts.T)]
+        stage_reward[t] = float(np.einsum("ks,ks->", P, model.R[a]))
+        if t == graph.horizon - 1:
+            break
+        meter.tick("evaluating a policy")
+        if budget is not None:
+            budget.reserve(3 * array_bytes((P.shape[0], S, Z)), "the policy evaluation")
+        nxt = np.empty((P.shape[0], S, Z))
+        for action in np.unique(a):
+            rows = a == action
+            # P(s', z | q) = sum_s P(s, q) T[a, s, s'] O[a, s', z], grouped by joint action
+            nxt[rows] = (P[rows] @ model.T[action])[:, :, None] * model.O[action][None]
+        mass = nxt.sum(axis=1)  # (K, Z)
+        keep_k, keep_z = np.nonzero(mass > 0.0)
+        child = np.stack(
+            [graph.successors[k][t][nodes[keep_k, k], zc[keep_z, k]] for k in range(n)], axis=1
+        )
+        nodes, inverse = np.unique(child, axis=0, return_inverse=True)
+        P = np.zeros((nodes.shape[0], S))
+        np.add.at(P, inverse.reshape(-1), nxt[keep_k, :, keep_z])
+    return stage_reward
+
+
+def _stage_rewards_by_histories(model: DecPOMDP, policy: JointPolicy) -> np.ndarray:
+    """:func:`stage_rewards` by enumerating every joint history of positive probability.
+
+    The evaluator this module had before the policy graphs: ``P(s, h^1, ..., h^n)``
+    forward over the joint observation histories themselves (up to ``prod_k |Z^k|^t``
+    rows). Kept as the independent reference the tests compare :func:`stage_rewards`
+    with; do not use it on long horizons.
+    """
     model = model.flatten()
     _check(model, policy)
     n = model.n_agents
@@ -85,7 +159,6 @@ def stage_rewards(model: DecPOMDP, policy: JointPolicy) -> np.ndarray:
         nxt = np.empty((P.shape[0], model.n_states, model.n_joint_observations))
         for action in np.unique(a):
             rows = a == action
-            # P(s', z | h) = sum_s P(s, h) T[a, s, s'] O[a, s', z], grouped by joint action
             nxt[rows] = (P[rows] @ model.T[action])[:, :, None] * model.O[action][None]
         mass = nxt.sum(axis=1)  # (K, Z)
         keep_k, keep_z = np.nonzero(mass > 0.0)
@@ -139,7 +212,7 @@ def realized_rewards(model: DecPOMDP, a: np.ndarray, s: np.ndarray, s2: np.ndarr
 
 def monte_carlo_policy(
     model: DecPOMDP,
-    policy: JointPolicy,
+    policy: JointPolicy | PolicyGraph,
     n_episodes: int = 10_000,
     discount: float | None = None,
     rng: RngLike = None,
@@ -163,23 +236,23 @@ def monte_carlo_policy(
         raise ValueError(f"n_episodes must be at least 2, got {n_episodes}")
     gamma = _discount(model, discount)
     gen = resolve_rng(rng)
+    graph = PolicyGraph.from_policy(policy)
     n = model.n_agents
     ja = joint_action_table(model.n_actions)
     zc = component_table(model.n_observations)
-    offsets = [history_offsets(z, policy.horizon) for z in model.n_observations]
     s = sample_rows(np.broadcast_to(model.b0, (n_episodes, model.n_states)), gen.random(n_episodes))
-    hist = np.zeros((n_episodes, n), dtype=np.int64)
+    node = np.zeros((n_episodes, n), dtype=np.int64)
     total = np.zeros(n_episodes)
-    for t in range(policy.horizon):
-        acts = np.stack([policy.actions[k][offsets[k][t] + hist[:, k]] for k in range(n)], axis=1)
+    for t in range(graph.horizon):
+        acts = np.stack([graph.actions[k][t][node[:, k]] for k in range(n)], axis=1)
         a = ja[tuple(acts.T)]
         s2 = sample_rows(model.T[a, s], gen.random(n_episodes))
         z = sample_rows(model.O[a, s2], gen.random(n_episodes))
         total += gamma**t * realized_rewards(model, a, s, s2, z)
-        hist = np.stack(
-            [extend_history(hist[:, k], zc[z, k], model.n_observations[k]) for k in range(n)],
-            axis=1,
-        )
+        if t + 1 < graph.horizon:
+            node = np.stack(
+                [graph.successors[k][t][node[:, k], zc[z, k]] for k in range(n)], axis=1
+            )
         s = s2
     mean = float(total.mean())
     se = float(total.std(ddof=1) / np.sqrt(n_episodes))

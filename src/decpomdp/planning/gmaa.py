@@ -22,8 +22,14 @@ expansion for faster optimal planning in Dec-POMDPs", JAIR 46 (2013):
   completes the policy exactly (section 3.2); it updates the incumbent (lower
   bound) and nodes whose bound does not exceed it are pruned.
 
-The search stops when no open node can beat the incumbent (optimal), or at the
-time limit, returning the incumbent and the best open bound.
+The search stops when no open node can beat the incumbent (optimal), or when its
+time or memory budget runs out (:mod:`decpomdp.budget`), returning the incumbent and
+the best open bound. Everything is kept in clustered types, never in observation
+histories: a node's BG is built from its parent's distribution over (types, state),
+the incumbent's policy comes out as a :class:`PolicyGraph` whose nodes are the types,
+and its value is computed over (state, joint node); so the cost of a stage is set by
+the number of types, which on broadcastChannel stays at one or two for hundreds of
+stages.
 """
 
 from __future__ import annotations
@@ -36,13 +42,15 @@ from typing import Any
 
 import numpy as np
 
+from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
 from decpomdp.planning._blas import blas_single_threaded
+from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.bayesian_game import BGEnumerator
 from decpomdp.planning.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.heuristics import Heuristic, choose_heuristic
-from decpomdp.planning.policy_tree import JointPolicy
+from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph
 from decpomdp.planning.result import PlanResult
 
 __all__ = ["gmaa_ice", "cluster_types"]
@@ -51,6 +59,8 @@ __all__ = ["gmaa_ice", "cluster_types"]
 _PRUNE = 1e-14
 #: Decimals to which conditional distributions are rounded before comparison.
 _CLUSTER_DECIMALS = 10
+#: Policies whose action tables would hold more entries come back as a PolicyGraph.
+_TABLE_LIMIT = 2**22
 
 
 def cluster_types(P: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -79,17 +89,18 @@ def cluster_types(P: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
             X = X.reshape(shape[0], -1)
             w = X.sum(axis=1)
             alive = np.nonzero(w > _PRUNE * total)[0]
-            cond = np.round(X[alive] / w[alive, None], _CLUSTER_DECIMALS)
-            _, first_index, inverse = np.unique(
-                cond, axis=0, return_index=True, return_inverse=True
+            cond = np.round(X[alive] / w[alive, None], _CLUSTER_DECIMALS) + 0.0  # no -0.0
+            # equal rounded rows, numbered in order of their first member (stable labels);
+            # a dict of row bytes is much faster than np.unique(axis=0) on a few hundred rows
+            seen: dict[bytes, int] = {}
+            groups = np.fromiter(
+                (seen.setdefault(row.tobytes(), len(seen)) for row in cond),
+                dtype=np.int64,
+                count=cond.shape[0],
             )
-            inverse = inverse.reshape(-1)
+            first_index = np.arange(len(seen))  # only its size is used below
             if first_index.size == shape[0] and not first:
                 continue
-            # keep clusters in order of their first member, so labels are stable
-            rank = np.empty(first_index.size, dtype=np.int64)
-            rank[np.argsort(first_index, kind="stable")] = np.arange(first_index.size)
-            groups = rank[inverse]
             merged = np.zeros((first_index.size, X.shape[1]))
             np.add.at(merged, groups, X[alive])
             step = np.full(shape[0], -1, dtype=np.int64)
@@ -105,33 +116,28 @@ def cluster_types(P: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
 class _Node:
     """A partial joint policy ``phi^t``; expanded nodes hold their stage-``t`` BG."""
 
-    __slots__ = (
-        "t",
-        "base",
-        "bound",
-        "parent",
-        "beta",
-        "P",
-        "maps",
-        "bg",
-        "reward",
-        "u_shape",
-    )
+    __slots__ = ("t", "base", "bound", "parent", "beta", "P", "succ", "bg", "reward")
 
     def __init__(self, t: int, base: float, bound: float, parent: _Node | None, beta):
         self.t, self.base, self.bound, self.parent, self.beta = t, base, bound, parent, beta
         # set when the node is expanded (``_Search._build``), released when it is done
         self.P: Any = None  # (n_1, ..., n_n, S) joint distribution over types and states
-        self.maps: Any = None  # per agent: observation history -> type (-1: impossible)
+        # per agent (parent's types, |Z^k|): the type each parent type moves to on each
+        # observation (-1: probability zero); the clustered types' policy graph edges
+        self.succ: Any = None
         self.bg: Any = None  # BGEnumerator over the stage's BG policies
         self.reward: Any = None  # (n_joint_types, A): P(theta) R(b_theta, a)
 
 
 class _Search:
-    def __init__(self, model: DecPOMDP, horizon: int, gamma: float, heuristic: str):
+    def __init__(
+        self, model: DecPOMDP, horizon: int, gamma: float, heuristic: str, budget: Budget
+    ):
         self.m, self.H, self.gamma = model, horizon, gamma
+        self.budget = budget
+        self.meter = Meter(budget)
         self.kind = choose_heuristic(model) if heuristic == "auto" else heuristic
-        self.Q = Heuristic(model, gamma, self.kind)
+        self.Q = Heuristic(model, gamma, self.kind, meter=self.meter)
         self.ja = joint_action_table(model.n_actions)
         self.n = model.n_agents
         self.incumbent = -np.inf
@@ -154,12 +160,17 @@ class _Search:
         m = self.m
         if node.parent is None:
             P = m.b0.reshape((1,) * self.n + (m.n_states,)).astype(float)
-            maps = [np.zeros(1, dtype=np.int64) for _ in range(self.n)]
+            succ = None
         else:
             parent = node.parent
             Pp = parent.P
             sizes = Pp.shape[:-1]
             flat = Pp.reshape(-1, m.n_states)
+            # the successor distribution, its transposed copy and clustering's copies
+            self.budget.reserve(
+                6 * array_bytes((flat.shape[0], m.n_states, m.n_joint_observations)),
+                f"the stage-{node.t} Bayesian game ({flat.shape[0]} joint types)",
+            )
             a = self._joint_actions(node.beta, sizes)
             nxt = np.empty((flat.shape[0], m.n_states, m.n_joint_observations))
             for action in np.unique(a):
@@ -167,35 +178,36 @@ class _Search:
                 nxt[rows] = (flat[rows] @ m.T[action])[:, :, None] * m.O[action][None]
             # joint observations unravel C-order, last agent fastest (models.joint)
             X = nxt.reshape(tuple(sizes) + (m.n_states,) + tuple(m.n_observations))
+            del nxt
             axes = []
             for k in range(self.n):
                 axes += [k, self.n + 1 + k]
             X = X.transpose(axes + [self.n])
+            # pre-type (old type, z) has index old * |Z^k| + z, as a history extension
             X = X.reshape(
                 tuple(sizes[k] * m.n_observations[k] for k in range(self.n)) + (m.n_states,)
             )
             P, relabel = cluster_types(X)
-            maps = []
-            for k in range(self.n):
-                Zk = m.n_observations[k]
-                old, z = np.divmod(np.arange(parent.maps[k].size * Zk), Zk)
-                prev = parent.maps[k][old]
-                pre = np.where(prev >= 0, prev * Zk + z, -1)  # history extension, as in policy_tree
-                maps.append(np.where(pre >= 0, relabel[k][np.maximum(pre, 0)], -1))
-        node.P, node.maps = P, maps
-        for k in range(self.n):
-            self.stats["max_types"][k] = max(self.stats["max_types"][k], P.shape[k])
+            del X
+            succ = [relabel[k].reshape(sizes[k], m.n_observations[k]) for k in range(self.n)]
         flat = P.reshape(-1, m.n_states)
         prob = flat.sum(axis=1)
-        node.reward = flat @ m.R.T  # P(theta) R(b_theta, a)
+        self.budget.reserve(
+            4 * array_bytes((flat.shape[0], m.n_joint_actions)), f"the stage-{node.t} payoffs"
+        )
+        reward = flat @ m.R.T  # P(theta) R(b_theta, a)
         k_left = self.H - node.t
         if k_left == 1:
-            u = node.reward
+            u = reward
         else:
-            u = np.zeros_like(node.reward)
+            u = np.zeros_like(reward)
             live = prob > 0
             u[live] = prob[live, None] * self.Q(flat[live] / prob[live, None], k_left)
-        node.bg = BGEnumerator(u, P.shape[:-1], m.n_actions, type_weights=prob)
+        bg = BGEnumerator(u, P.shape[:-1], m.n_actions, type_weights=prob, meter=self.meter)
+        # assigned last: a budget that runs out above leaves the node as it was
+        node.P, node.succ, node.reward, node.bg = P, succ, reward, bg
+        for k in range(self.n):
+            self.stats["max_types"][k] = max(self.stats["max_types"][k], P.shape[k])
         self.stats["nodes_expanded"] += 1
 
     def _threshold(self, node: _Node) -> float:
@@ -231,21 +243,51 @@ class _Search:
         node.bound = min(node.bound, node.base + scale * node.bg.peek())
         return child
 
-    def policy(self) -> JointPolicy:
-        """The incumbent's policy trees, read off the chain of nodes back to the root."""
+    def graph(self) -> PolicyGraph:
+        """The incumbent as a policy graph over the clustered types, read off its chain.
+
+        Agent ``k``'s stage-``t`` nodes are its stage-``t`` types, acting by the stage's
+        BG policy and moving on each observation to the type the clustering put the
+        extended history in. Histories of probability zero (type ``-1``) go to an extra
+        node acting ``0`` from then on, as the action tables always had them.
+        """
         node, beta = self.best
-        stages: list[tuple[np.ndarray, ...]] = []
+        chain: list[tuple[_Node, tuple[np.ndarray, ...]]] = []
         while node is not None:
-            stages.append(
-                tuple(
-                    np.where(node.maps[k] >= 0, beta[k][np.maximum(node.maps[k], 0)], 0)
-                    for k in range(self.n)
-                )
-            )
+            chain.append((node, beta))
             beta = node.beta
             node = node.parent
-        stages.reverse()
-        return JointPolicy.from_stages(stages, self.m.n_actions, self.m.n_observations)
+        chain.reverse()  # chain[t] = (stage-t node, its decision rule beta^t)
+        H, n = self.H, self.n
+        actions: list[list[np.ndarray]] = [[] for _ in range(n)]
+        successors: list[list[np.ndarray]] = [[] for _ in range(n)]
+        for k in range(n):
+            Zk = self.m.n_observations[k]
+            zero_node = False  # whether stage t has the extra action-0 node
+            for t in range(H):
+                acts = np.asarray(chain[t][1][k], dtype=np.int64)
+                if zero_node:
+                    acts = np.append(acts, 0)
+                actions[k].append(acts)
+                if t + 1 == H:
+                    break
+                nxt = np.asarray(chain[t + 1][0].succ[k], dtype=np.int64)
+                n_next = len(chain[t + 1][1][k])
+                if zero_node:
+                    nxt = np.vstack([nxt, np.full((1, Zk), -1, dtype=np.int64)])
+                zero_node = bool((nxt < 0).any())
+                successors[k].append(np.where(nxt < 0, n_next, nxt))
+        return PolicyGraph(
+            tuple(tuple(a) for a in actions),
+            tuple(tuple(x) for x in successors),
+            self.m.n_actions,
+            self.m.n_observations,
+            H,
+        )
+
+    def mdp_bound(self) -> float:
+        """``max_a Q_MDP^H(b0, a)``: an upper bound on the optimum that needs no search."""
+        return float((self.m.b0 @ self.Q.qmdp(self.H).T).max())
 
 
 @blas_single_threaded
@@ -256,6 +298,8 @@ def gmaa_ice(
     *,
     heuristic: str = "auto",
     time_limit: float | None = None,
+    memory_limit: int | None = None,
+    budget: Budget | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
 ) -> PlanResult:
     """The optimal joint policy for horizon ``H`` by GMAA*-ICE (JAIR 2013, Alg. 1 and 3).
@@ -268,9 +312,15 @@ def gmaa_ice(
         undiscounted values reported in the literature.
     heuristic : ``"auto"`` (``qbg`` for two agents with small one-step BGs, else
         ``qpomdp``), ``"qbg"``, ``"qpomdp"`` or ``"qmdp"``.
-    time_limit : seconds; when reached, the best policy found so far is returned
-        with ``optimal=False`` and ``upper_bound`` the best open bound.
+    time_limit : seconds; memory_limit : bytes of resident memory (default: half of
+        the machine's); or ``budget``, a ready :class:`~decpomdp.budget.Budget`. When
+        one runs out the search stops with the best policy found so far,
+        ``optimal=False``, ``upper_bound`` the best open bound and ``budget`` naming it.
     progress : called now and then with ``{"lower", "upper", "open", "expanded"}``.
+
+    The returned policy is a :class:`JointPolicy` (action tables) while its tables
+    hold at most ``2**22`` entries, else a :class:`PolicyGraph` over the clustered
+    types; its value is computed by forward propagation over (state, joint node).
     """
     model = model.flatten()
     if int(horizon) < 1:
@@ -279,9 +329,9 @@ def gmaa_ice(
     gamma = model.discount if discount is None else float(discount)
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"discount must lie in [0, 1], got {gamma}")
+    budget = resolve_budget(budget, time_limit, memory_limit)
     start = time.perf_counter()
-    deadline = None if time_limit is None else start + float(time_limit)
-    search = _Search(model, H, gamma, heuristic)
+    search = _Search(model, H, gamma, heuristic, budget)
     counter = itertools.count()
     open_list: list[tuple[float, int, _Node]] = []
 
@@ -293,65 +343,96 @@ def gmaa_ice(
         if beats_incumbent(node.bound):
             heapq.heappush(open_list, (-node.bound, next(counter), node))
 
-    # a depth-first dive first, so that the incumbent prunes from the start
-    node: _Node | None = _Node(0, 0.0, np.inf, None, None)
-    while node is not None:
-        if deadline is not None and time.perf_counter() > deadline and node.parent is not None:
-            push(node)
-            break
-        child = search.step(node)
-        push(node)
-        node = child
-    timed_out = node is not None
-    last_report = time.perf_counter()
-    while open_list and not timed_out:
-        neg, _, node = heapq.heappop(open_list)
-        if not beats_incumbent(-neg):
-            open_list.clear()
-            break
-        if deadline is not None and time.perf_counter() > deadline:
-            heapq.heappush(open_list, (neg, next(counter), node))
-            timed_out = True
-            break
-        if node.bound < -neg:  # stale entry: the node was re-queued with a lower bound
-            push(node)
-            continue
-        child = search.step(node)
-        push(node)
-        if child is not None:
-            push(child)
-        search.stats["max_open"] = max(search.stats["max_open"], len(open_list))
-        if progress is not None and time.perf_counter() - last_report > 0.5:
+    ended: str | None = None  # the budget that stopped the search
+    stepping = -np.inf  # bound of the node being stepped when a budget ran out
+    try:
+        with guarded("searching"):
+            # a depth-first dive first, so that the incumbent prunes from the start
+            node: _Node | None = _Node(0, 0.0, np.inf, None, None)
+            while node is not None:
+                if budget.out_of_time() and node.parent is not None:
+                    push(node)
+                    ended = "time"
+                    break
+                stepping = node.bound
+                child = search.step(node)
+                stepping = -np.inf
+                push(node)
+                node = child
             last_report = time.perf_counter()
-            progress(
-                {
-                    "lower": search.incumbent,
-                    "upper": max(search.incumbent, -open_list[0][0])
-                    if open_list
-                    else search.incumbent,
-                    "open": len(open_list),
-                    "expanded": search.stats["nodes_expanded"],
-                }
-            )
+            while open_list and ended is None:
+                neg, _, node = heapq.heappop(open_list)
+                if not beats_incumbent(-neg):
+                    open_list.clear()
+                    break
+                if budget.out_of_time():
+                    heapq.heappush(open_list, (neg, next(counter), node))
+                    ended = "time"
+                    break
+                if node.bound < -neg:  # stale entry: the node was re-queued with a lower bound
+                    push(node)
+                    continue
+                stepping = -neg
+                child = search.step(node)
+                stepping = -np.inf
+                push(node)
+                if child is not None:
+                    push(child)
+                search.meter.tick("searching")
+                search.stats["max_open"] = max(search.stats["max_open"], len(open_list))
+                if progress is not None and time.perf_counter() - last_report > 0.5:
+                    last_report = time.perf_counter()
+                    progress(
+                        {
+                            "lower": search.incumbent,
+                            "upper": max(search.incumbent, -open_list[0][0])
+                            if open_list
+                            else search.incumbent,
+                            "open": len(open_list),
+                            "expanded": search.stats["nodes_expanded"],
+                        }
+                    )
+    except BudgetExceeded as error:
+        ended = error.budget
+        search.stats["budget_message"] = error.message
     upper = search.incumbent
-    if timed_out and open_list:
-        upper = max(upper, -open_list[0][0])
+    if ended is not None:
+        upper = max(upper, stepping, -open_list[0][0] if open_list else -np.inf)
+        if not np.isfinite(upper):
+            upper = search.mdp_bound()
     if search.best is None:
-        # a time limit before the first complete policy: fall back to the open-loop zero policy
-        policy = JointPolicy.constant(model, H, (0,) * model.n_agents)
+        # a budget before the first complete policy: fall back to the open-loop zero policy
+        graph = _constant_graph(model, H)
     else:
-        policy = search.policy()
-    value = evaluate_policy(model, policy, gamma)
+        graph = search.graph()
+    value = evaluate_policy(model, graph, gamma)
+    policy: JointPolicy | PolicyGraph = graph
+    if graph.table_size() <= _TABLE_LIMIT:
+        policy = graph.to_policy()
     search.stats["heuristic_beliefs"] = len(search.Q.memo)
     search.stats["heuristic_fallbacks"] = search.Q.fallbacks
+    search.stats["budget"] = ended
+    search.stats["policy_nodes"] = [max(graph.n_nodes(k)) for k in range(model.n_agents)]
     return PlanResult(
         policy=policy,
         value=float(value),
-        upper_bound=float(upper if timed_out else value),
+        upper_bound=float(upper if ended is not None else value),
         horizon=H,
         discount=gamma,
         method="exact",
-        optimal=not timed_out,
+        optimal=ended is None,
         seconds=time.perf_counter() - start,
         stats=search.stats,
+        budget=ended,
     )
+
+
+def _constant_graph(model: DecPOMDP, horizon: int) -> PolicyGraph:
+    """The open-loop policy in which every agent always takes action 0, as a graph."""
+    n = model.n_agents
+    acts = tuple(tuple(np.zeros(1, np.int64) for _ in range(horizon)) for _ in range(n))
+    succ = tuple(
+        tuple(np.zeros((1, model.n_observations[k]), np.int64) for _ in range(horizon - 1))
+        for k in range(n)
+    )
+    return PolicyGraph(acts, succ, model.n_actions, model.n_observations, horizon)

@@ -25,6 +25,7 @@ import itertools
 import numpy as np
 
 from decpomdp.models import DecPOMDP
+from decpomdp.planning._budgeting import Meter
 
 __all__ = ["Heuristic", "choose_heuristic"]
 
@@ -52,9 +53,17 @@ class Heuristic:
     discount : ``gamma``.
     kind : ``"qbg"``, ``"qpomdp"`` or ``"qmdp"``.
     max_beliefs : memo size beyond which deeper backups use ``Q_MDP``.
+    meter : optional budget meter, ticked per backup (raises ``BudgetExceeded``).
     """
 
-    def __init__(self, model: DecPOMDP, discount: float, kind: str, max_beliefs: int = 200_000):
+    def __init__(
+        self,
+        model: DecPOMDP,
+        discount: float,
+        kind: str,
+        max_beliefs: int = 200_000,
+        meter: Meter | None = None,
+    ):
         if kind not in ("qbg", "qpomdp", "qmdp"):
             raise ValueError(f"unknown heuristic {kind!r}; choose qbg, qpomdp or qmdp")
         if kind == "qbg" and model.n_agents != 2:
@@ -63,6 +72,7 @@ class Heuristic:
         self.max_beliefs = int(max_beliefs)
         self.memo: dict[bytes, np.ndarray] = {}
         self.fallbacks = 0
+        self.meter = meter if meter is not None else Meter(None)
         self._qmdp: list[np.ndarray] = [np.zeros_like(model.R), model.R.copy()]
         if kind == "qbg":
             A1, A2 = model.n_actions
@@ -95,6 +105,7 @@ class Heuristic:
         if len(self.memo) >= self.max_beliefs:
             self.fallbacks += 1
             return b @ self.qmdp(k).T
+        self.meter.tick("computing the heuristic")
         # X[a, s', z] = P(s', z | b, a): the unnormalised successor beliefs
         X = (b @ m.T)[:, :, None] * m.O
         if k == 2:

@@ -17,8 +17,10 @@ import time
 import numpy as np
 
 from decpomdp._rng import RngLike, resolve_rng
+from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.models import DecPOMDP
 from decpomdp.planning._blas import blas_single_threaded
+from decpomdp.planning._budgeting import guarded, resolve_budget
 from decpomdp.planning.best_response import best_response
 from decpomdp.planning.evaluate import evaluate_policy
 from decpomdp.planning.policy_tree import JointPolicy, history_offsets
@@ -47,6 +49,8 @@ def jesp(
     rng: RngLike = 0,
     max_rounds: int = 100,
     time_limit: float | None = None,
+    memory_limit: int | None = None,
+    budget: Budget | None = None,
 ) -> PlanResult:
     """Best Nash-equilibrium joint policy over ``restarts`` random starts (DP-JESP).
 
@@ -59,7 +63,10 @@ def jesp(
     rng : seed or Generator for the initial policies.
     max_rounds : cap on rounds of best responses per restart (each round lets
         every agent respond once); convergence usually takes a few.
-    time_limit : seconds; no new restart starts after it (at least one runs).
+    time_limit : seconds; memory_limit : bytes (default: half of the machine's); or
+        ``budget``. Checked inside the best responses; when one runs out, the best
+        policy so far (a finished restart's, or the current restart's latest
+        improvement) is returned with ``budget`` naming the limit.
     """
     model = model.flatten()
     if int(horizon) < 1:
@@ -67,31 +74,50 @@ def jesp(
     if int(restarts) < 1:
         raise ValueError(f"restarts must be >= 1, got {restarts}")
     gamma = model.discount if discount is None else float(discount)
+    budget = resolve_budget(budget, time_limit, memory_limit)
     gen = resolve_rng(rng)
     start = time.perf_counter()
     best_value: float = -np.inf
     best_policy: JointPolicy | None = None
     values: list[float] = []
     rounds_used: list[int] = []
-    for _ in range(int(restarts)):
-        if time_limit is not None and values and time.perf_counter() - start > time_limit:
-            break
-        policy = random_policy(model, horizon, gen)
-        value = evaluate_policy(model, policy, gamma)
-        rounds = 0
-        for rounds in range(1, max_rounds + 1):  # noqa: B007 (kept: rounds used)
-            improved = False
-            for agent in range(model.n_agents):
-                candidate, v = best_response(model, policy, agent, gamma)
-                if v > value + 1e-10 * max(1.0, abs(value)):
-                    policy, value, improved = candidate, v, True
-            if not improved:
-                break
-        values.append(float(value))
-        rounds_used.append(rounds)
-        if value > best_value:
-            best_value, best_policy = value, policy
-    assert best_policy is not None  # at least one policy was evaluated
+    ended: str | None = None
+    message = ""
+    # the action tables of one joint policy, several held at once
+    tables = sum(int(history_offsets(z, horizon)[-1]) for z in model.n_observations)
+    try:
+        with guarded("running JESP"):
+            budget.reserve(8 * array_bytes(tables, np.int64), "JESP's policy tables")
+            for _ in range(int(restarts)):
+                budget.check_time("starting a JESP restart")
+                policy = random_policy(model, horizon, gen)
+                value = evaluate_policy(model, policy, gamma, budget=budget)
+                if best_policy is None:
+                    best_value, best_policy = value, policy
+                rounds = 0
+                for rounds in range(1, max_rounds + 1):  # noqa: B007 (kept: rounds used)
+                    improved = False
+                    for agent in range(model.n_agents):
+                        candidate, v = best_response(model, policy, agent, gamma, budget=budget)
+                        if v > value + 1e-10 * max(1.0, abs(value)):
+                            policy, value, improved = candidate, v, True
+                            if value > best_value:
+                                best_value, best_policy = value, policy
+                    if not improved:
+                        break
+                values.append(float(value))
+                rounds_used.append(rounds)
+                if value > best_value:
+                    best_value, best_policy = value, policy
+    except BudgetExceeded as error:
+        ended, message = error.budget, error.message
+    if best_policy is None:
+        # the budget ran out before the first random policy was evaluated
+        best_policy = JointPolicy.constant(model, horizon, (0,) * model.n_agents)
+    stats: dict = {"restarts": len(values), "restart_values": values, "rounds": rounds_used}
+    stats["budget"] = ended
+    if ended is not None:
+        stats["budget_message"] = message
     return PlanResult(
         policy=best_policy,
         value=float(evaluate_policy(model, best_policy, gamma)),
@@ -101,5 +127,6 @@ def jesp(
         method="jesp",
         optimal=False,
         seconds=time.perf_counter() - start,
-        stats={"restarts": len(values), "restart_values": values, "rounds": rounds_used},
+        stats=stats,
+        budget=ended,
     )

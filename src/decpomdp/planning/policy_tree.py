@@ -10,6 +10,12 @@ by the tree, so observation histories suffice; Oliehoek, Spaan and Vlassis, JAIR
   ``h * |Z^k| + z`` (:func:`extend_history`);
 - ``actions[k][history_offsets(|Z^k|, H)[t] + h]`` is the action after history
   ``h`` of length ``t``.
+
+Tables grow as ``|Z^k|^t``. A :class:`PolicyGraph` stores the same policy with its
+identical subtrees shared: per agent and stage, a list of nodes, each with an
+action and, per observation, the node it moves to (the form GMAA*-ICE's clustered
+types give directly, and the one the evaluator propagates over). It reaches
+horizons whose tables could never be written out (broadcastChannel at 100).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from decpomdp._atomic import atomic_write_text
 
 __all__ = [
     "JointPolicy",
+    "PolicyGraph",
     "history_offsets",
     "extend_history",
     "n_histories",
@@ -158,13 +165,181 @@ class JointPolicy:
         return cls(tables, tuple(data["n_actions"]), tuple(data["n_observations"]), data["horizon"])
 
 
+@dataclass(frozen=True, eq=False)
+class PolicyGraph:
+    """A deterministic joint policy for horizon ``H`` with shared subtrees (a layered graph).
+
+    Attributes
+    ----------
+    actions : per agent ``k``, per stage ``t < H``: ``(n^k_t,)`` int64, the action of each
+        node; stage 0 has one node (the root).
+    successors : per agent ``k``, per stage ``t < H - 1``: ``(n^k_t, |Z^k|)`` int64, the
+        stage-``t + 1`` node reached from each node on each observation.
+    n_actions, n_observations : the individual sizes of the model the policy is for.
+    horizon : ``H``.
+
+    Agent ``k`` after observations ``z_1 .. z_t`` is in the node reached from the root
+    along them and takes its action; histories that reach the same node have the same
+    subtree, so the graph is the policy tree with equal subtrees merged.
+    """
+
+    actions: tuple[tuple[np.ndarray, ...], ...]
+    successors: tuple[tuple[np.ndarray, ...], ...]
+    n_actions: tuple[int, ...]
+    n_observations: tuple[int, ...]
+    horizon: int
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "n_actions", tuple(int(n) for n in self.n_actions))
+        set_(self, "n_observations", tuple(int(n) for n in self.n_observations))
+        set_(self, "horizon", int(self.horizon))
+        n, H = len(self.n_actions), self.horizon
+        if len(self.actions) != n or len(self.successors) != n:
+            raise ValueError(f"graph has {len(self.actions)} agents' actions for {n} agents")
+        acts_out, succ_out = [], []
+        for k in range(n):
+            acts = [np.array(a, dtype=np.int64, copy=True).reshape(-1) for a in self.actions[k]]
+            succ = [np.array(x, dtype=np.int64, copy=True) for x in self.successors[k]]
+            if len(acts) != H or len(succ) != max(H - 1, 0):
+                raise ValueError(
+                    f"agent {k}: {len(acts)} action stages and {len(succ)} successor stages "
+                    f"for horizon {H} (expected {H} and {max(H - 1, 0)})"
+                )
+            if H and acts[0].size != 1:
+                raise ValueError(f"agent {k}: stage 0 must have one node, has {acts[0].size}")
+            for t, a in enumerate(acts):
+                if a.size and (a.min() < 0 or a.max() >= self.n_actions[k]):
+                    raise ValueError(f"agent {k}, stage {t}: actions must lie in [0, "
+                                     f"{self.n_actions[k]})")
+                a.flags.writeable = False
+            for t, x in enumerate(succ):
+                shape = (acts[t].size, self.n_observations[k])
+                if x.shape != shape:
+                    raise ValueError(f"agent {k}, stage {t}: successors have shape {x.shape}, "
+                                     f"expected {shape}")
+                if x.size and (x.min() < 0 or x.max() >= acts[t + 1].size):
+                    raise ValueError(f"agent {k}, stage {t}: successors must lie in [0, "
+                                     f"{acts[t + 1].size})")
+                x.flags.writeable = False
+            acts_out.append(tuple(acts))
+            succ_out.append(tuple(succ))
+        set_(self, "actions", tuple(acts_out))
+        set_(self, "successors", tuple(succ_out))
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents."""
+        return len(self.actions)
+
+    def n_nodes(self, agent: int) -> list[int]:
+        """Nodes of agent ``agent`` per stage."""
+        return [int(a.size) for a in self.actions[agent]]
+
+    def table_size(self) -> int:
+        """Entries the action tables of :meth:`to_policy` would hold (Python int, exact)."""
+        return sum(sum(int(z) ** t for t in range(self.horizon)) for z in self.n_observations)
+
+    def action(self, agent: int, observations: tuple[int, ...] | list[int]) -> int:
+        """Agent ``agent``'s action after the observation sequence ``observations``."""
+        node = 0
+        for t, z in enumerate(observations):
+            node = int(self.successors[agent][t][node, int(z)])
+        return int(self.actions[agent][len(observations)][node])
+
+    @classmethod
+    def from_policy(cls, policy: JointPolicy | PolicyGraph) -> PolicyGraph:
+        """The graph of a table policy: equal subtrees merged, stage by stage from the last.
+
+        A history's node is identified by its action and its children's nodes, so two
+        histories share a node exactly when their subtrees are equal.
+        """
+        if isinstance(policy, PolicyGraph):
+            return policy
+        H = policy.horizon
+        acts_all, succ_all = [], []
+        for k in range(policy.n_agents):
+            Z = policy.n_observations[k]
+            child: np.ndarray | None = None  # node of each history of the next stage
+            acts: list[np.ndarray] = []
+            succ: list[np.ndarray] = []
+            for t in range(H - 1, -1, -1):
+                a = policy.stage_actions(k, t)
+                if child is None:
+                    key = a[:, None]
+                else:
+                    key = np.concatenate([a[:, None], child.reshape(-1, Z)], axis=1)
+                uniq, first, inverse = np.unique(
+                    key, axis=0, return_index=True, return_inverse=True
+                )
+                # number nodes in order of their first history, so that the root is node 0
+                rank = np.empty(first.size, dtype=np.int64)
+                rank[np.argsort(first, kind="stable")] = np.arange(first.size)
+                order = np.argsort(rank)
+                acts.append(uniq[order, 0])
+                if child is not None:
+                    succ.append(uniq[order, 1:])
+                child = rank[inverse.reshape(-1)]
+            acts.reverse()
+            succ.reverse()
+            acts_all.append(tuple(acts))
+            succ_all.append(tuple(succ))
+        return cls(
+            tuple(acts_all), tuple(succ_all), policy.n_actions, policy.n_observations, H
+        )
+
+    def to_policy(self) -> JointPolicy:
+        """The same policy as action tables (``|Z^k|^t`` entries per stage: small horizons)."""
+        tables = []
+        for k in range(self.n_agents):
+            node = np.zeros(1, dtype=np.int64)
+            parts = []
+            for t in range(self.horizon):
+                parts.append(self.actions[k][t][node])
+                if t + 1 < self.horizon:
+                    node = self.successors[k][t][node].reshape(-1)  # history h * Z + z
+            tables.append(np.concatenate(parts) if parts else np.zeros(0, np.int64))
+        return JointPolicy(tuple(tables), self.n_actions, self.n_observations, self.horizon)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready description: ``graph.actions[k][t]``, ``graph.successors[k][t]``."""
+        return {
+            "horizon": self.horizon,
+            "n_actions": list(self.n_actions),
+            "n_observations": list(self.n_observations),
+            "graph": {
+                "actions": [[a.tolist() for a in acts] for acts in self.actions],
+                "successors": [[x.tolist() for x in succ] for succ in self.successors],
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PolicyGraph:
+        """Inverse of :meth:`to_dict`."""
+        H = int(data["horizon"])
+        Zs = data["n_observations"]
+        acts = tuple(tuple(np.asarray(a, np.int64) for a in agent)
+                     for agent in data["graph"]["actions"])
+        succ = tuple(
+            tuple(np.asarray(x, np.int64).reshape(-1, int(Zs[k])) for x in agent)
+            for k, agent in enumerate(data["graph"]["successors"])
+        )
+        return cls(acts, succ, tuple(data["n_actions"]), tuple(Zs), H)
+
+
 def save_policy(path: str | os.PathLike, record: dict[str, Any]) -> None:
     """Write ``record`` as JSON atomically (:mod:`decpomdp._atomic`)."""
     atomic_write_text(path, json.dumps(record, indent=1) + "\n")
 
 
-def load_policy(path: str | os.PathLike) -> JointPolicy:
-    """Read a policy written by :func:`save_policy` (its ``"policy"`` entry, or the whole file)."""
+def load_policy(path: str | os.PathLike) -> JointPolicy | PolicyGraph:
+    """Read a policy written by :func:`save_policy` (its ``"policy"`` entry, or the whole file).
+
+    Action tables give a :class:`JointPolicy`, a ``"graph"`` entry a :class:`PolicyGraph`.
+    """
     with open(path) as handle:
         data = json.load(handle)
-    return JointPolicy.from_dict(data.get("policy", data))
+    data = data.get("policy", data)
+    if "graph" in data:
+        return PolicyGraph.from_dict(data)
+    return JointPolicy.from_dict(data)

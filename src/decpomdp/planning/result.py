@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from decpomdp.planning.policy_tree import JointPolicy
+from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph
 
 __all__ = ["PlanResult"]
 
@@ -16,14 +16,15 @@ class PlanResult:
 
     Attributes
     ----------
-    policy : JointPolicy
-        The best joint policy found (horizon ``H``).
+    policy : JointPolicy or PolicyGraph
+        The best joint policy found (horizon ``H``): action tables, or a policy graph
+        where the tables would be too large (exact planner, long horizons).
     value : float
         Its exact value from ``b0``, ``sum_{t<H} gamma^t E[r_t]``.
     upper_bound : float
         An upper bound on the optimal value: equal to ``value`` when ``optimal``;
-        the best remaining heuristic bound when a time limit stopped an exact
-        search; ``nan`` for heuristic methods (JESP).
+        the best remaining heuristic bound when a budget stopped an exact
+        search; ``nan`` where there is none (JESP, an interrupted brute force).
     horizon : int
     discount : float
     method : str
@@ -33,10 +34,14 @@ class PlanResult:
     seconds : float
         Wall-clock time of the search.
     stats : dict
-        Method-specific counters (nodes expanded, restarts, ...).
+        Method-specific counters (nodes expanded, restarts, ...); ``stats["budget"]``
+        repeats ``budget``.
+    budget : str or None
+        ``"time"`` or ``"memory"`` when that budget ended the run (then ``optimal`` is
+        False and ``policy`` is the best found so far), ``None`` when none ran out.
     """
 
-    policy: JointPolicy
+    policy: JointPolicy | PolicyGraph
     value: float
     upper_bound: float
     horizon: int
@@ -45,3 +50,4 @@ class PlanResult:
     optimal: bool
     seconds: float
     stats: dict[str, Any] = field(default_factory=dict)
+    budget: str | None = None

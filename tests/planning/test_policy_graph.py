@@ -1,0 +1,150 @@
+"""Policy graphs and the clustered evaluation against the enumerating one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import decpomdp
+from decpomdp.budget import Budget, BudgetExceeded
+from decpomdp.planning import (
+    JointPolicy,
+    PolicyGraph,
+    evaluate_policy,
+    gmaa_ice,
+    load_policy,
+    monte_carlo_policy,
+    save_policy,
+)
+from decpomdp.planning.evaluate import _stage_rewards_by_histories, stage_rewards
+from decpomdp.planning.jesp import random_policy
+
+
+def _repetitive_policy(model, horizon, rng):
+    """A random policy whose actions depend on few features of the history (shared subtrees)."""
+    tables = []
+    for k in range(model.n_agents):
+        Z, A = model.n_observations[k], model.n_actions[k]
+        rule = rng.integers(0, A, size=(horizon, horizon + 1))  # (stage, count of obs 0)
+        parts = []
+        for t in range(horizon):
+            hist = np.arange(Z**t)
+            digits = [(hist // Z**j) % Z for j in range(t)]
+            zeros = sum((d == 0).astype(int) for d in digits) if t else np.zeros(1, int)
+            parts.append(rule[t, zeros])
+        tables.append(np.concatenate(parts))
+    return JointPolicy(tuple(tables), model.n_actions, model.n_observations, horizon)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 100_000),
+    n_states=st.integers(1, 4),
+    agents=st.sampled_from(
+        [((2, 2), (2, 2)), ((3, 2), (2, 3)), ((2, 2, 2), (2, 1, 2)), ((1, 3), (3, 1))]
+    ),
+    horizon=st.integers(1, 5),
+    repetitive=st.booleans(),
+)
+def test_clustered_evaluation_equals_enumerating_one(
+    random_model, seed, n_states, agents, horizon, repetitive
+):
+    rng = np.random.default_rng(seed)
+    model = random_model(rng, n_states, agents[0], agents[1])
+    make = _repetitive_policy if repetitive else random_policy
+    policy = make(model, horizon, rng)
+    reference = _stage_rewards_by_histories(model, policy)
+    np.testing.assert_allclose(stage_rewards(model, policy), reference, rtol=1e-12, atol=1e-12)
+    graph = PolicyGraph.from_policy(policy)
+    np.testing.assert_allclose(stage_rewards(model, graph), reference, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("problem,horizon", [("dectiger", 5), ("GridSmall", 4), ("recycling", 6)])
+def test_clustered_evaluation_of_optimal_policies(problem, horizon):
+    model = decpomdp.load(problem).flatten()
+    result = gmaa_ice(model, horizon, 1.0)
+    reference = _stage_rewards_by_histories(model, result.policy)
+    np.testing.assert_allclose(stage_rewards(model, result.policy), reference, atol=1e-12)
+    assert float(reference.sum()) == pytest.approx(result.value, abs=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), horizon=st.integers(1, 5), repetitive=st.booleans())
+def test_graph_round_trips_to_the_same_tables(random_model, seed, horizon, repetitive):
+    rng = np.random.default_rng(seed)
+    model = random_model(rng, 2, (3, 2), (2, 3))
+    policy = (_repetitive_policy if repetitive else random_policy)(model, horizon, rng)
+    graph = PolicyGraph.from_policy(policy)
+    again = graph.to_policy()
+    for a, b in zip(policy.actions, again.actions):
+        np.testing.assert_array_equal(a, b)
+    # merged subtrees: never more nodes than histories, exactly one root
+    for k in range(model.n_agents):
+        nodes = graph.n_nodes(k)
+        assert nodes[0] == 1
+        assert all(n <= model.n_observations[k] ** t for t, n in enumerate(nodes))
+    obs = [int(z) for z in rng.integers(0, 2, size=horizon - 1)]
+    assert graph.action(0, obs) == policy.action(0, obs)
+
+
+def test_repetitive_policies_share_subtrees():
+    model = decpomdp.load("dectiger").flatten()
+    policy = JointPolicy.constant(model, 8, (0, 0))
+    graph = PolicyGraph.from_policy(policy)
+    assert graph.n_nodes(0) == [1] * 8  # one node per stage instead of 2^t
+
+
+def test_graph_json_round_trip(tmp_path):
+    model = decpomdp.load("broadcastChannel").flatten()
+    result = gmaa_ice(model, 30, 1.0)
+    assert isinstance(result.policy, PolicyGraph)  # 2^30 histories: no tables
+    path = tmp_path / "g.json"
+    save_policy(path, {"policy": result.policy.to_dict()})
+    again = load_policy(path)
+    assert isinstance(again, PolicyGraph)
+    assert evaluate_policy(model, again, 1.0) == pytest.approx(result.value, abs=1e-12)
+
+
+def test_monte_carlo_is_the_same_for_tables_and_graph():
+    model = decpomdp.load("dectiger").flatten()
+    policy = gmaa_ice(model, 4, 1.0).policy
+    a = monte_carlo_policy(model, policy, n_episodes=500, discount=1.0, rng=3)
+    b = monte_carlo_policy(model, PolicyGraph.from_policy(policy), n_episodes=500, discount=1.0,
+                           rng=3)
+    assert a.mean == b.mean and a.std_error == b.std_error
+
+
+def test_long_horizon_evaluation_is_cheap():
+    # broadcastChannel h = 16 needed 8 GiB (all 2^15 x 2^15 joint histories); 15: masplan.org
+    model = decpomdp.load("broadcastChannel").flatten()
+    result = gmaa_ice(model, 15, 1.0)
+    assert result.optimal and result.stats["policy_nodes"] == [1, 1]
+    assert result.value == pytest.approx(13.79, abs=1e-6)
+
+
+def test_evaluation_keeps_a_budget():
+    model = decpomdp.load("dectiger").flatten()
+    policy = random_policy(model, 6, 0)
+    with pytest.raises(BudgetExceeded):
+        evaluate_policy(model, policy, 1.0, budget=Budget(memory_limit=1024))
+
+
+def test_graph_validation():
+    with pytest.raises(ValueError, match="stage 0"):
+        PolicyGraph(((np.zeros(2, int),),), ((),), (2,), (2,), 1)
+    with pytest.raises(ValueError, match="successors must lie"):
+        PolicyGraph(
+            ((np.zeros(1, int), np.zeros(1, int)),), ((np.array([[0, 3]]),),), (2,), (2,), 2
+        )
+
+
+@pytest.mark.parametrize("horizon,published", [(20, 18.313228), (50, 45.501604)])
+def test_broadcast_channel_reaches_the_published_optima(horizon, published):
+    # masplan.org/optimal_values (OWS2009 at 20, SOA2011 at 50), six decimals
+    model = decpomdp.load("broadcastChannel").flatten()
+    result = gmaa_ice(model, horizon, 1.0)
+    assert result.optimal and result.budget is None
+    assert result.value == pytest.approx(published, abs=1e-6)
+    assert evaluate_policy(model, result.policy, 1.0) == pytest.approx(result.value, abs=1e-9)
