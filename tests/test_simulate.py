@@ -59,3 +59,18 @@ class _OneAgent:
 
     def observe(self, actions, observations, reward):
         pass
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 10**6), S=st.integers(1, 5), A=st.integers(1, 3), Z=st.integers(1, 4))
+def test_step_rows_is_step_run_by_run(seed, S, A, Z):
+    rng = np.random.default_rng(seed)
+    T = rng.dirichlet(np.ones(S) * 0.5, size=(A, S))
+    O = rng.dirichlet(np.ones(Z) * 0.5, size=(A, S))
+    reward = rng.normal(size=(A, S, S, Z))
+    R = 30
+    s, a = rng.integers(S, size=R), rng.integers(A, size=R)
+    u_y, u_z = rng.random(R), rng.random(R)
+    y, z, r = simulate.step_rows(T, O, reward, s, a, u_y, u_z)
+    for i in range(R):
+        assert (y[i], z[i], r[i]) == simulate.step(T, O, reward, s[i], a[i], u_y[i], u_z[i])

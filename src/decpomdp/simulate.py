@@ -30,6 +30,7 @@ __all__ = [
     "sample_rows",
     "sample_start",
     "step",
+    "step_rows",
     "realized_reward_table",
     "run_episodes",
     "test_draws",
@@ -62,6 +63,26 @@ def test_draws(test_steps: int, n_agents: int) -> int:
 def sample_start(b0: np.ndarray, u: float) -> int:
     """A start state ``s ~ b0`` from the uniform ``u``."""
     return sample_index(b0, u)
+
+
+def step_rows(
+    T: np.ndarray,
+    O: np.ndarray,
+    reward: np.ndarray,
+    s: np.ndarray,
+    a: np.ndarray,
+    u_y: np.ndarray,
+    u_z: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`step` for many runs side by side: ``(R,)`` states, joint actions and uniforms.
+
+    Returns ``(y, z, r)``, each ``(R,)``; row ``i`` is ``step(T, O, reward, s[i], a[i], u_y[i],
+    u_z[i])`` exactly (the same inverse-CDF rule, :func:`sample_rows`).
+    """
+    y = sample_rows(T[a, s], u_y)
+    z = sample_rows(O[a, y], u_z)
+    r = reward[a, s, y, z if reward.shape[3] > 1 else 0]
+    return y, z, r
 
 
 def realized_reward_table(model) -> np.ndarray:

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from decpomdp import simulate
 from decpomdp._rng import RngLike, resolve_rng
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.models import DecPOMDP
@@ -41,8 +42,6 @@ from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.evaluate import (
     MonteCarloResult,
     joint_action_table,
-    realized_rewards,
-    sample_rows,
 )
 
 __all__ = [
@@ -514,20 +513,20 @@ def monte_carlo_controllers(
     n = n_episodes
     ja = joint_action_table(model.n_actions)
     zc = component_table(model.n_observations)
-    s = sample_rows(np.broadcast_to(model.b0, (n, model.n_states)), gen.random(n))
+    reward = simulate.realized_reward_table(model)
+    s = simulate.sample_rows(np.broadcast_to(model.b0, (n, model.n_states)), gen.random(n))
     q = [
-        sample_rows(np.broadcast_to(result.iota[k], (n, result.n_nodes)), gen.random(n))
+        simulate.sample_rows(np.broadcast_to(result.iota[k], (n, result.n_nodes)), gen.random(n))
         for k in range(2)
     ]
     total = np.zeros(n)
     for t in range(int(horizon)):
-        acts = [sample_rows(result.psi[k][q[k]], gen.random(n)) for k in range(2)]
+        acts = [simulate.sample_rows(result.psi[k][q[k]], gen.random(n)) for k in range(2)]
         a = ja[acts[0], acts[1]]
-        s2 = sample_rows(model.T[a, s], gen.random(n))
-        z = sample_rows(model.O[a, s2], gen.random(n))
-        total += result.discount**t * realized_rewards(model, a, s, s2, z)
-        q = [sample_rows(result.eta[k][q[k], zc[z, k]], gen.random(n)) for k in range(2)]
+        # the one simulator's step, for every run side by side
+        s2, z, r = simulate.step_rows(model.T, model.O, reward, s, a, gen.random(n),
+                                      gen.random(n))
+        total += result.discount**t * r
+        q = [simulate.sample_rows(result.eta[k][q[k], zc[z, k]], gen.random(n)) for k in range(2)]
         s = s2
-    mean = float(total.mean())
-    se = float(total.std(ddof=1) / np.sqrt(n))
-    return MonteCarloResult(mean, se, (mean - 1.96 * se, mean + 1.96 * se), n)
+    return MonteCarloResult.of(total)

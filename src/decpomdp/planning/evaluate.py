@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from decpomdp import simulate
 from decpomdp._rng import RngLike, resolve_rng
 from decpomdp.budget import Budget, array_bytes
 from decpomdp.models import DecPOMDP
@@ -26,6 +27,7 @@ from decpomdp.planning.policy_tree import (
     extend_history,
     history_offsets,
 )
+from decpomdp.statistics import Summary
 
 __all__ = [
     "evaluate_policy",
@@ -33,7 +35,6 @@ __all__ = [
     "monte_carlo_policy",
     "MonteCarloResult",
     "joint_action_table",
-    "sample_rows",
 ]
 
 
@@ -184,7 +185,7 @@ class MonteCarloResult:
     std_error : float
         Standard error of the mean.
     ci95 : (float, float)
-        Normal-approximation 95% interval ``mean +- 1.96 * std_error``.
+        Normal-approximation 95% interval (:attr:`decpomdp.statistics.Summary.ci95`).
     n_episodes : int
     """
 
@@ -193,21 +194,11 @@ class MonteCarloResult:
     ci95: tuple[float, float]
     n_episodes: int
 
-
-def sample_rows(probs: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Inverse-CDF draws: one index per row of ``probs (K, m)`` from uniforms ``u (K,)``."""
-    cum = np.cumsum(probs, axis=1)
-    idx = (u[:, None] * cum[:, -1:] > cum).sum(axis=1)
-    return np.minimum(idx, probs.shape[1] - 1)
-
-
-def realized_rewards(model: DecPOMDP, a: np.ndarray, s: np.ndarray, s2: np.ndarray, z: np.ndarray):
-    """Reward of each simulated outcome: ``R_obs``, else ``R_next``, else ``R`` (SPEC 1)."""
-    if model.R_obs is not None:
-        return model.R_obs[a, s, s2, z]
-    if model.R_next is not None:
-        return model.R_next[a, s, s2]
-    return model.R[a, s]
+    @classmethod
+    def of(cls, scores: np.ndarray) -> MonteCarloResult:
+        """From the runs' scores, through the one :class:`~decpomdp.statistics.Summary`."""
+        summary = Summary.of(scores)
+        return cls(summary.mean, summary.stderr, summary.ci95, summary.n)
 
 
 def monte_carlo_policy(
@@ -240,20 +231,21 @@ def monte_carlo_policy(
     n = model.n_agents
     ja = joint_action_table(model.n_actions)
     zc = component_table(model.n_observations)
-    s = sample_rows(np.broadcast_to(model.b0, (n_episodes, model.n_states)), gen.random(n_episodes))
+    reward = simulate.realized_reward_table(model)
+    s = simulate.sample_rows(np.broadcast_to(model.b0, (n_episodes, model.n_states)),
+                             gen.random(n_episodes))
     node = np.zeros((n_episodes, n), dtype=np.int64)
     total = np.zeros(n_episodes)
     for t in range(graph.horizon):
         acts = np.stack([graph.actions[k][t][node[:, k]] for k in range(n)], axis=1)
         a = ja[tuple(acts.T)]
-        s2 = sample_rows(model.T[a, s], gen.random(n_episodes))
-        z = sample_rows(model.O[a, s2], gen.random(n_episodes))
-        total += gamma**t * realized_rewards(model, a, s, s2, z)
+        # the one simulator's step, for every run side by side
+        s2, z, r = simulate.step_rows(model.T, model.O, reward, s, a, gen.random(n_episodes),
+                                      gen.random(n_episodes))
+        total += gamma**t * r
         if t + 1 < graph.horizon:
             node = np.stack(
                 [graph.successors[k][t][node[:, k], zc[z, k]] for k in range(n)], axis=1
             )
         s = s2
-    mean = float(total.mean())
-    se = float(total.std(ddof=1) / np.sqrt(n_episodes))
-    return MonteCarloResult(mean, se, (mean - 1.96 * se, mean + 1.96 * se), n_episodes)
+    return MonteCarloResult.of(total)
