@@ -24,8 +24,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def describe(model) -> dict:
-    """The ``info`` record of a model (the keys of ``decpomdp info --json``)."""
-    return {
+    """The ``info`` record of a model (the keys of ``decpomdp info --json``).
+
+    Sizes come from the model's own properties, so a factored model
+    (``robot-grid:agents=16``, more than 10^15 joint states) is never flattened;
+    TI models add their local state counts, ``robot-grid`` the most robots any
+    robot can meet (``max_neighbours``).
+    """
+    record = {
         "name": model.name,
         "agents": model.n_agents,
         "states": model.n_states,
@@ -36,6 +42,11 @@ def describe(model) -> dict:
         "discount": model.discount,
         "transition_independent": model.is_transition_independent,
     }
+    if model.is_transition_independent:
+        record["local_states"] = list(model.n_local_states)
+    if hasattr(model, "neighbours"):
+        record["max_neighbours"] = max((len(nb) for nb in model.neighbours), default=0)
+    return record
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,4 +68,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"observations         {record['observations']}  (joint: {record['joint_observations']})")
     print(f"discount             {record['discount']:g}")
     print(f"transition-independent  {'yes' if record['transition_independent'] else 'no'}")
+    if "local_states" in record:
+        print(f"local states         {record['local_states']}")
+    if "max_neighbours" in record:
+        print(f"robots one can meet  at most {record['max_neighbours']}")
     return 0

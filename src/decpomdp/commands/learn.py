@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "discounted scores.",
     )
     add_problem_argument(p)
-    p.add_argument("--steps", type=non_negative_int, default=10_000, help="learning steps")
+    p.add_argument("--steps", type=non_negative_int, default=None,
+                   help="learning steps (default: the preset's, else 10000)")
     p.add_argument("--trials", type=positive_int, default=1, help="independent trials")
     p.add_argument("--seed", type=non_negative_int, default=0, help="run seed (trial i: child i)")
     p.add_argument("--first-trial", type=non_negative_int, default=0,
@@ -44,7 +45,79 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_config_options(p, LearnerConfig)
+    add_preset_option(p)
+    group = p.add_argument_group("factored learner (SPEC 9)")
+    group.add_argument("--learner", choices=("joint", "factored"), default="joint",
+                       help="joint: the learner of SPEC 4 (default); factored: local and "
+                       "pairwise terms on marginal beliefs, for robot-grid (SPEC 9)")
+    group.add_argument("--interactions", action=argparse.BooleanOptionalAction, default=None,
+                       help="factored: pairwise interaction terms (--no-interactions: "
+                       "independent learners) (default: True)")
+    group.add_argument("--pair-init", dest="pair_init", choices=("reward", "zero"), default=None,
+                       help="factored: initial pairwise terms from the interaction reward, "
+                       "or 0 (default: reward)")
+    group.add_argument("--reward-signal", dest="reward_signal", choices=("shared", "own"),
+                       default=None, help="factored: the shared team reward in each TD error "
+                       "(the paper), or the robot's own share (beyond the paper) (default: shared)")
     p.set_defaults(func=run)
+
+
+#: LearnerConfig options the factored learner does not have.
+_JOINT_ONLY = ("actor", "schedule", "schedule_scale", "schedule_power", "value_features",
+               "tracking", "reward_beliefs")
+
+
+def run_factored(args: argparse.Namespace, model) -> int:
+    """``--learner factored``: learn with :func:`~decpomdp.learning.factored.learn_factored`."""
+    from decpomdp.errors import ConfigError
+    from decpomdp.learning.factored import FactoredConfig, learn_factored
+
+    given = [name for name in _JOINT_ONLY if getattr(args, name, None) is not None]
+    if given:
+        raise ConfigError(f"--{given[0].replace('_', '-')} applies to the joint learner only "
+                          "(the factored learner has no such option)")
+    if args.greedy or args.episodes != 1 or args.save:
+        raise ConfigError("--greedy, --episodes and --save apply to the joint learner only; "
+                          "the factored learner tests each trial once (SPEC 6)")
+    config = config_from_args(FactoredConfig, args)
+    result = learn_factored(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
+                            first_trial=args.first_trial, engine=args.engine,
+                            test_steps=args.test_steps)
+    mean, stderr = summary(result.scores)
+    agent_steps = args.steps * args.trials * result.n_agents
+    rate = agent_steps / result.seconds if result.seconds > 0 else None
+    record = {
+        "problem": model.name,
+        "learner": "factored",
+        "steps": args.steps,
+        "trials": args.trials,
+        "seed": args.seed,
+        "first_trial": args.first_trial,
+        "engine": args.engine,
+        "discount": result.discount,
+        "test_steps": args.test_steps,
+        "returns": result.scores,
+        "mean": mean,
+        "stderr": stderr,
+        "seconds": result.seconds,
+        "agent_steps_per_second": rate,
+        "config": config,
+        "wins": result.wins,
+        "losses": result.losses,
+        "impossible_observations": result.impossible,
+    }
+    if args.json:
+        print_json(record)
+        return 0
+    err = "" if stderr is None else f" ± {stderr:.3f} (s.e.)"
+    print(
+        f"{model.name}: {args.trials} trial(s) × {args.steps} steps, factored learner, "
+        f"{args.engine} engine, {result.seconds:.2f} s ({rate or 0:,.0f} agent-steps/s)\n"
+        f"  test score ({args.test_steps} steps, gamma {result.discount:g}): {mean:.3f}{err}\n"
+        f"  WoLF wins/losses: {int(result.wins.sum())}/{int(result.losses.sum())}, "
+        f"impossible observations: {int(result.impossible.sum())}"
+    )
+    return 0
 
 
 def summary(scores: np.ndarray) -> tuple[float, float | None]:
@@ -53,9 +126,50 @@ def summary(scores: np.ndarray) -> tuple[float, float | None]:
     return stats.mean, (stats.stderr if stats.n > 1 else None)
 
 
+def add_preset_option(parser: argparse.ArgumentParser) -> None:
+    """``--preset NAME``: start from a named LearnerConfig (``LearnerConfig.preset``)."""
+    from decpomdp.learning.config import PRESETS
+
+    parser.add_argument(
+        "--preset", choices=tuple(PRESETS), default=None,
+        help="start from a named setting of the learner (paper: SPEC's defaults; the options "
+        "given explicitly override its fields; its steps apply when --steps is not given; "
+        "docs/fidelity.md)",
+    )
+
+
+def preset_config(args: argparse.Namespace) -> tuple[LearnerConfig, int]:
+    """The config and learning steps of ``args``: the preset's, overridden by explicit options."""
+    import dataclasses
+
+    from decpomdp.learning.config import get_preset
+
+    name = getattr(args, "preset", None)
+    if name is None:
+        steps = 10_000 if args.steps is None else args.steps
+        return config_from_args(LearnerConfig, args), steps
+    preset = get_preset(name)
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(LearnerConfig)
+             if getattr(args, f.name, None) is not None}
+    steps = args.steps if args.steps is not None else (preset.steps or 10_000)
+    return preset.config.replace(**given), steps
+
+
 def run(args: argparse.Namespace) -> int:
     model = load(args.problem)
-    config = config_from_args(LearnerConfig, args)
+    if getattr(args, "preset", None) is not None and getattr(args, "learner", "joint") != "joint":
+        from decpomdp.errors import ConfigError
+
+        raise ConfigError("--preset applies to the joint learner only")
+    if getattr(args, "learner", "joint") == "factored":
+        args.steps = 10_000 if args.steps is None else args.steps
+        return run_factored(args, model)
+    if any(getattr(args, k) is not None for k in ("interactions", "pair_init", "reward_signal")):
+        from decpomdp.errors import ConfigError
+
+        raise ConfigError("--interactions, --pair-init and --reward-signal apply to "
+                          "--learner factored only")
+    config, args.steps = preset_config(args)
     result = learn(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
                    first_trial=args.first_trial, engine=args.engine,
                    progress=use_progress(args.quiet))
@@ -89,6 +203,8 @@ def run(args: argparse.Namespace) -> int:
         "impossible_observations": result.impossible,
         "saved": args.save,
     }
+    if args.preset is not None:
+        record["preset"] = args.preset
     if args.json:
         print_json(record)
         return 0

@@ -14,6 +14,7 @@ from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index
 from decpomdp.problems.grid import PAPER_MAP, GridMap
+from decpomdp.problems.robot_grid import RobotGrid
 
 __all__ = ["DecPOMDPParallelEnv"]
 
@@ -75,7 +76,7 @@ class DecPOMDPParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         grid_map: GridMap | str | None = None,
     ) -> None:
-        if isinstance(model_or_name, (DecPOMDP, TIDecPOMDP)):
+        if isinstance(model_or_name, (DecPOMDP, TIDecPOMDP, RobotGrid)):
             source = model_or_name.with_discount(discount)
         else:
             from decpomdp.problems import load
@@ -89,6 +90,10 @@ class DecPOMDPParallelEnv(ParallelEnv):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
+        self._factored = isinstance(source, RobotGrid)
+        if self._factored:
+            self._init_factored(source, max_steps, render_mode)
+            return
         model = source.flatten()
         self.model: DecPOMDP = model
         self.discount = float(model.discount)
@@ -148,7 +153,12 @@ class DecPOMDPParallelEnv(ParallelEnv):
         if seed is not None:
             self._rng = resolve_rng(int(seed))
         rng = self.np_random
-        self._state = int(np.searchsorted(self._b0_cdf, rng.random(), side="right"))
+        if self._factored:
+            b0 = self.model.b0_marginals
+            self._state = np.array([int(np.searchsorted(_cdf(b0[k]), u, side="right"))
+                                    for k, u in enumerate(rng.random(len(b0)))], dtype=np.int64)
+        else:
+            self._state = int(np.searchsorted(self._b0_cdf, rng.random(), side="right"))
         self._t = 0
         self._last = None
         self.agents = list(self.possible_agents)
@@ -175,18 +185,24 @@ class DecPOMDPParallelEnv(ParallelEnv):
                     f"{agent}: action {a_k} is outside [0, {self.model.n_actions[k]})"
                 )
             components.append(a_k)
-        a = joint_index(components, self.model.n_actions)
-        s = self._state
         rng = self.np_random
-        u_state, u_obs = rng.random(2)
-        s_next = int(np.searchsorted(self._T_cdf[a, s], u_state, side="right"))
-        z = int(np.searchsorted(self._O_cdf[a, s_next], u_obs, side="right"))
-        reward = float(
-            self._reward[a, s, s_next, z] if self._reward.ndim == 4 else self._reward[a, s, s_next]
-        )
-        self._state = s_next
+        if self._factored:
+            # one uniform per robot (its local move): O(n), whatever 9^n is
+            y, zs, reward = self.model.step(self._state, np.array(components), rng.random(len(
+                components)))
+            self._state = y
+            z_components = tuple(int(c) for c in zs)
+        else:
+            a = joint_index(components, self.model.n_actions)
+            s = self._state
+            u_state, u_obs = rng.random(2)
+            s_next = int(np.searchsorted(self._T_cdf[a, s], u_state, side="right"))
+            z = int(np.searchsorted(self._O_cdf[a, s_next], u_obs, side="right"))
+            reward = float(self._reward[a, s, s_next, z] if self._reward.ndim == 4
+                           else self._reward[a, s, s_next])
+            self._state = s_next
+            z_components = tuple(int(c) for c in self._obs_components[z])
         self._t += 1
-        z_components = tuple(int(c) for c in self._obs_components[z])
         self._last = (tuple(components), z_components, reward)
 
         agents = self.agents
@@ -202,12 +218,18 @@ class DecPOMDPParallelEnv(ParallelEnv):
             self.render()
         return observations, rewards, terminations, truncations, infos
 
-    def state(self) -> np.int64:
-        """The joint state index (an element of ``state_space``)."""
+    def state(self) -> np.int64 | np.ndarray:
+        """The joint state index (an element of ``state_space``); factored models: the local
+        states ``(n,)`` (an element of ``MultiDiscrete``)."""
+        if self._factored:
+            return np.array(self._state, dtype=np.int64)
         return np.int64(self._state)
 
     def state_name(self) -> str:
         """The model's name of the current joint state."""
+        if self._factored:
+            names = self.model.local_state_names
+            return " ".join(names[k][x] for k, x in enumerate(self._state))
         return self.model.state_names[self._state]
 
     def render(self) -> str | None:
@@ -230,8 +252,10 @@ class DecPOMDPParallelEnv(ParallelEnv):
     # -- rendering ---------------------------------------------------------
     def _render_text(self) -> str:
         model = self.model
-        lines = [f"step {self._t}: state {model.state_names[self._state]}"]
-        if self._grid is not None:
+        lines = [f"step {self._t}: state {self.state_name()}"]
+        if self._factored:
+            lines += _draw_robots(model, self._state)
+        elif self._grid is not None:
             lines += self._grid.draw(self._state)
         if self._last is not None:
             acts, obs, reward = self._last
@@ -240,6 +264,47 @@ class DecPOMDPParallelEnv(ParallelEnv):
             lines.append(f"last actions: {action_names}; observations: {obs_names}; "
                          f"reward {reward:g}")
         return "\n".join(lines)
+
+
+    def _init_factored(self, model: RobotGrid, max_steps: int | None,
+                       render_mode: str | None) -> None:
+        """A factored model (``robot-grid``): stepped robot by robot, never flattened.
+
+        ``state()`` is the ``(n,)`` local states (``state_space = MultiDiscrete``);
+        each step draws one uniform per robot (its local move); observations are
+        deterministic given the new state.
+        """
+        self.model = model  # type: ignore[assignment]
+        self.discount = float(model.discount)
+        self.max_steps = None if max_steps is None else int(max_steps)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "name": f"decpomdp_{model.name}"}
+        self.possible_agents = [f"agent_{k}" for k in range(model.n_agents)]
+        self.agents = []
+        self._action_spaces = {
+            agent: spaces.Discrete(n) for agent, n in zip(self.possible_agents, model.n_actions)
+        }
+        self._observation_spaces = {
+            agent: spaces.Discrete(n)
+            for agent, n in zip(self.possible_agents, model.n_observations)
+        }
+        self.state_space = spaces.MultiDiscrete(list(model.n_local_states))
+        self._rng = None
+        self._grid = None
+        self._state = np.zeros(model.n_agents, dtype=np.int64)
+        self._t = 0
+        self._last = None
+
+
+def _draw_robots(model: RobotGrid, local: np.ndarray) -> list[str]:
+    """The map of a ``robot-grid`` with each robot's number in its cell."""
+    width = model.width
+    tokens = [["."] * width for _ in range(3)]
+    for k, x in enumerate(local):
+        r, c = divmod(int(model.cells[k, int(x)]), width)
+        tokens[r][c] = str(k + 1) if tokens[r][c] == "." else tokens[r][c] + "," + str(k + 1)
+    size = max(len(t) for row in tokens for t in row)
+    return [" ".join(t.ljust(size) for t in row).rstrip() for row in tokens]
 
 
 class _GridLayout:

@@ -123,6 +123,8 @@ def grid_world(
     step_reward: float = -1.0,
     discount: float = 0.95,
     name: str = "paper-grid",
+    reward: str = "arrival",
+    reset: str = "next-step",
 ) -> TIDecPOMDP:
     """The grid world of SPEC 3 on any map, as a :class:`TIDecPOMDP`.
 
@@ -132,11 +134,34 @@ def grid_world(
     resets to the start state with reward 0 (the one joint exception). Robot
     ``k`` observes ``Crash`` if it shares its cell, else ``Goal`` on its goal,
     else ``Null``.
+
+    The two other readings of the paper's text (SPEC 3, "Grid readings"):
+
+    - ``reward="being"``: ``goal_reward`` is paid by the step that *starts* in the
+      all-on-goal state (the reset step); the arriving step pays as any other
+      state it reaches (``step_reward``, or ``collision_reward``).
+    - ``reset="same-step"``: a step that would reach the all-on-goal state goes
+      to the start state instead and pays ``goal_reward``, so the all-on-goal
+      state is never occupied. Its rows are joint exceptions. Such a step ends
+      in the start state like a step that reaches it by moving, so the realized
+      reward ``R_next[a, s, y]`` of an outcome is the expectation of the reward
+      given ``(a, s, y)`` (``R`` is unchanged by that choice).
+
+    The two together are an error.
     """
     if isinstance(grid, str):
         grid = GridMap.parse(grid)
     if not 0.0 <= success <= 1.0:
         raise ModelError(f"success probability {success} is outside [0, 1]")
+    if reward not in ("arrival", "being"):
+        raise ModelError(f"reward reading must be 'arrival' or 'being', got {reward!r}")
+    if reset not in ("next-step", "same-step"):
+        raise ModelError(f"reset reading must be 'next-step' or 'same-step', got {reset!r}")
+    if reward == "being" and reset == "same-step":
+        raise ModelError(
+            "reward=being and reset=same-step exclude each other: with a same-step reset "
+            "the all-on-goal state is never occupied, so nothing is paid for being in it"
+        )
     n, C = len(grid.starts), grid.n_cells
     P = _local_transitions(grid, success)
     local_sizes = (C,) * n
@@ -184,9 +209,35 @@ def grid_world(
     R_next = np.broadcast_to(reward_of[None, None, :], (A, S, S)).copy()
     R_next[:, all_goal, :] = 0.0
     T = ti.joint_T()
-    R = np.einsum("asy,asy->as", T, R_next)
     import dataclasses
 
+    if reward == "being":
+        # the arrival is paid as an ordinary state, the reset step pays for being there
+        arrive = collision_reward if shared[all_goal].any() else step_reward
+        R_next[:, :, all_goal] = arrive
+        R_next[:, all_goal, :] = goal_reward
+    elif reset == "same-step":
+        # the arriving step's mass on the all-on-goal state moves to the start state
+        into = T[:, :, all_goal].copy()
+        into[:, all_goal] = 0.0  # the reset row itself already goes to the start state
+        pays = T * R_next  # (A, S, S): reward mass of each outcome, before the redirect
+        T[:, :, start] += into
+        T[:, :, all_goal] -= into
+        pays[:, :, start] += into * goal_reward
+        pays[:, :, all_goal] -= into * goal_reward
+        R_next = np.divide(pays, T, out=R_next.copy(), where=T > 0.0)
+        rows = np.flatnonzero(into.any(axis=0))
+        rows = rows[rows != all_goal]
+        exc = np.sort(np.concatenate([np.array([all_goal]), rows]))
+        ti = dataclasses.replace(
+            ti,
+            exception_states=exc,
+            exception_T=np.ascontiguousarray(T[:, exc, :].transpose(1, 0, 2)),
+            validate=False,
+        )
+        R = pays.sum(axis=2)
+        return dataclasses.replace(ti, R=R, R_next=R_next, validate=True)
+    R = np.einsum("asy,asy->as", T, R_next)
     return dataclasses.replace(ti, R=R, R_next=R_next, validate=True)
 
 
