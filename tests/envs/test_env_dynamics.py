@@ -69,3 +69,30 @@ def test_grid_moves_succeed_with_probability_08(grid):
         env.step({"agent_0": 2, "agent_1": 3})  # robot 1 east, robot 2 west
         moved += env.state_name().split()[0] == "(0,1)"
     assert abs(moved / n - 0.8) < 5 * np.sqrt(0.16 / n)
+
+
+@pytest.mark.parametrize("name", ["paper-grid", "dectiger"])
+def test_env_with_a_learning_stream_replays_the_learning_trial(name):
+    """Seeded with trial i's learning stream and fed the learner's actions, the environment
+    gives the states, observations and rewards the learner saw (one simulator)."""
+    import decpomdp
+    from decpomdp.learning import LearnerConfig
+    from decpomdp.learning import reference as R
+    from decpomdp.learning.arrays import prepare
+    from decpomdp.learning.learner import trial_streams
+
+    model = decpomdp.load(name, discount=0.95)
+    arr = prepare(model, LearnerConfig(discount=0.95))
+    trial_index, steps = 3, 300
+    learner_stream = trial_streams(7, 1, first_trial=trial_index, child=0)[0]
+    trial = R.new_trial(arr, learner_stream.random())
+    env = parallel_env(model, draws="learner")
+    env.reset(options={"rng": trial_streams(7, 1, first_trial=trial_index, child=0)[0]})
+    assert int(env.state()) == trial.s
+    for _ in range(steps):
+        info = R.learning_step(arr, trial, learner_stream.random(arr.draws_per_step))
+        actions = {agent: int(info.actions[k]) for k, agent in enumerate(env.agents)}
+        obs, rewards, *_ = env.step(actions)
+        assert int(env.state()) == info.next_state
+        assert [int(obs[a]) for a in env.agents] == list(arr.obs_table[info.observation])
+        assert all(r == info.reward for r in rewards.values())

@@ -56,6 +56,7 @@ def parallel_env(
     discount: float | None = None,
     render_mode: str | None = None,
     grid_map: Any = None,
+    draws: str = "env",
 ) -> DecPOMDPParallelEnv:
     """A PettingZoo ``ParallelEnv`` simulating a model.
 
@@ -73,6 +74,8 @@ def parallel_env(
     grid_map : a :class:`~decpomdp.problems.GridMap` (or its text) to draw grid
         problems with their goals and walls; by default ``paper-grid`` uses the
         paper's map and other grid models are drawn without goals.
+    draws : ``"env"`` (two uniforms per step) or ``"learner"`` (``n + 2`` per step, the
+        last two used: the stream of a learning trial, see ``reset(options={"rng": ...})``).
     """
     _require()
     from decpomdp.envs.parallel import DecPOMDPParallelEnv
@@ -83,6 +86,7 @@ def parallel_env(
         discount=discount,
         render_mode=render_mode,
         grid_map=grid_map,
+        draws=draws,
     )
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from decpomdp import simulate
 from decpomdp._rng import resolve_rng
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
@@ -19,17 +20,6 @@ from decpomdp.problems.robot_grid import RobotGrid
 __all__ = ["DecPOMDPParallelEnv"]
 
 _CELL_NAME = re.compile(r"^\((\d+),(\d+)\)$")
-
-
-def _cdf(p: np.ndarray) -> np.ndarray:
-    """Cumulative sums along the last axis, scaled so that each row ends at exactly 1.0.
-
-    With ``u`` in ``[0, 1)``, ``searchsorted(cdf, u, side="right")`` then always
-    lands on an outcome of positive probability (rounding in the model's rows
-    could otherwise leave ``cdf[-1]`` a hair below ``u``).
-    """
-    c = np.cumsum(p, axis=-1)
-    return c / c[..., -1:]
 
 
 class DecPOMDPParallelEnv(ParallelEnv):
@@ -53,8 +43,13 @@ class DecPOMDPParallelEnv(ParallelEnv):
     - ``state()`` is the joint state index, an element of ``state_space =
       Discrete(n_states)``; ``state_name()`` gives its name.
     - Randomness: one PCG64 ``numpy.random.Generator`` (``np_random``), seeded
-      by ``reset(seed=...)``; ``reset()`` without a seed continues the stream.
-      Each step draws exactly two uniforms (next state, then observation).
+      by ``reset(seed=...)`` (or installed by ``reset(options={"rng": g})``);
+      ``reset()`` without a seed continues the stream. ``reset`` draws one uniform
+      (the start state); each step draws two (next state, then observation), or,
+      with ``draws="learner"``, ``n + 2`` of which it uses the last two, as a
+      learning trial does, so that an environment given a trial's learning stream
+      and the learner's actions replays that trial. Every draw goes through the
+      one simulator, :mod:`decpomdp.simulate`.
 
     Attributes
     ----------
@@ -75,7 +70,11 @@ class DecPOMDPParallelEnv(ParallelEnv):
         discount: float | None = None,
         render_mode: str | None = None,
         grid_map: GridMap | str | None = None,
+        draws: str = "env",
     ) -> None:
+        if draws not in ("env", "learner"):
+            raise ConfigError(f"draws must be 'env' or 'learner', got {draws!r}")
+        self._draws = draws
         if isinstance(model_or_name, (DecPOMDP, TIDecPOMDP, RobotGrid)):
             source = model_or_name.with_discount(discount)
         else:
@@ -92,6 +91,8 @@ class DecPOMDPParallelEnv(ParallelEnv):
             )
         self._factored = isinstance(source, RobotGrid)
         if self._factored:
+            if draws != "env":
+                raise ConfigError("draws='learner' needs a flat or TI model, not a robot-grid")
             self._init_factored(source, max_steps, render_mode)
             return
         model = source.flatten()
@@ -114,10 +115,7 @@ class DecPOMDPParallelEnv(ParallelEnv):
         }
         self.state_space = spaces.Discrete(model.n_states)
 
-        self._T_cdf = _cdf(model.T)
-        self._O_cdf = _cdf(model.O)
-        self._b0_cdf = _cdf(model.b0)
-        self._reward = model.R_obs if model.R_obs is not None else model.realized_reward()
+        self._reward = simulate.realized_reward_table(model)
         self._obs_components = component_table(model.n_observations)
         self._rng: np.random.Generator | None = None
         self._grid = _grid_layout(source, grid_map)
@@ -148,17 +146,21 @@ class DecPOMDPParallelEnv(ParallelEnv):
         """Start an episode: draw ``s_0 ~ b0``; every agent observes ``0`` with ``observed=False``.
 
         ``seed`` reseeds the Generator (PCG64); ``None`` continues its stream.
-        ``options`` is accepted for API compatibility and ignored.
+        ``options={"rng": generator}`` installs a Generator instead (e.g. a learning
+        trial's stream, :func:`decpomdp.learning.learner.trial_streams`, to replay it);
+        other options are ignored.
         """
-        if seed is not None:
+        if options and "rng" in options:
+            self._rng = resolve_rng(options["rng"])
+        elif seed is not None:
             self._rng = resolve_rng(int(seed))
         rng = self.np_random
         if self._factored:
             b0 = self.model.b0_marginals
-            self._state = np.array([int(np.searchsorted(_cdf(b0[k]), u, side="right"))
+            self._state = np.array([simulate.sample_start(b0[k], u)
                                     for k, u in enumerate(rng.random(len(b0)))], dtype=np.int64)
         else:
-            self._state = int(np.searchsorted(self._b0_cdf, rng.random(), side="right"))
+            self._state = simulate.sample_start(self.model.b0, rng.random())
         self._t = 0
         self._last = None
         self.agents = list(self.possible_agents)
@@ -194,12 +196,12 @@ class DecPOMDPParallelEnv(ParallelEnv):
             z_components = tuple(int(c) for c in zs)
         else:
             a = joint_index(components, self.model.n_actions)
-            s = self._state
-            u_state, u_obs = rng.random(2)
-            s_next = int(np.searchsorted(self._T_cdf[a, s], u_state, side="right"))
-            z = int(np.searchsorted(self._O_cdf[a, s_next], u_obs, side="right"))
-            reward = float(self._reward[a, s, s_next, z] if self._reward.ndim == 4
-                           else self._reward[a, s, s_next])
+            if self._draws == "learner":  # the learner's n + 2 per step: actions, s', z
+                u_state, u_obs = rng.random(self.model.n_agents + 2)[-2:]
+            else:
+                u_state, u_obs = rng.random(2)
+            s_next, z, reward = simulate.step(self.model.T, self.model.O, self._reward,
+                                              self._state, a, u_state, u_obs)
             self._state = s_next
             z_components = tuple(int(c) for c in self._obs_components[z])
         self._t += 1
