@@ -110,7 +110,7 @@ def table1_csv(rep: Reproduction) -> str:
 
 def table1_json(rep: Reproduction, extra: dict | None = None) -> str:
     """Table 1 as one JSON object with the configs, seeds, library version and wall time."""
-    from decpomdp import __version__
+    from decpomdp._version import __version__
 
     obj = {
         "rows": [r.to_dict() for r in rep.rows],

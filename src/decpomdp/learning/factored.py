@@ -56,13 +56,13 @@ from typing import Literal
 
 import numpy as np
 
-from decpomdp import __version__
 from decpomdp._rng import resolve_rng, spawn_seeds
+from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
-from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning.config import SWEEP_NOTE
 from decpomdp.learning.result import NonFiniteError
+from decpomdp.statistics import Summary
 
 __all__ = [
     "FactoredConfig",

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from decpomdp import __version__
 from decpomdp._atomic import atomic_write_text
 from decpomdp._json import to_jsonable
+from decpomdp._version import __version__
 from decpomdp.errors import ConfigError, DecPOMDPError, SweepCellError
 from decpomdp.sweeps.backends import Backend, make_backend, run_cell
 from decpomdp.sweeps.cells import Cell, cells_of
