@@ -349,7 +349,8 @@ def reference_rows(
 
         say(f"{model.name}: centralized POMDP bound (at most {config.bound_time_limit:g} s)")
         bound = pomdp_bound(model.flatten(), config.test_steps, config.discount,
-                            time_limit=config.bound_time_limit, seed=config.seed)
+                            time_limit=config.bound_time_limit, memory_limit=4 * 2**30,
+                            seed=config.seed)
         detail = bound.to_dict()
         return {"pomdp_lower": bound.lower, "pomdp_upper": bound.upper,
                 "pomdp_detail": {k: detail[k] for k in detail if k not in ("lower", "upper")}}
