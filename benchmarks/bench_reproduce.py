@@ -93,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="warm runs (median reported)")
     parser.add_argument("--src", default=None, help="run this src/ folder instead")
     parser.add_argument("--install", action="store_true", help="also time a fresh install")
+    parser.add_argument("--keep", default=None, metavar="DIR",
+                        help="write the first run's tables and figures to DIR (kept)")
     args = parser.parse_args(argv)
     cores = len(os.sched_getaffinity(0))
     load = os.getloadavg()[0]
@@ -104,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             return path
 
         out = folder("out")
-        runs = [("first", run_once(args, folder("nb1"), folder("rc"), out))]
+        runs = [("first", run_once(args, folder("nb1"), folder("rc"), args.keep or out))]
         runs.append(("cold", run_once(args, folder("nb2"), folder("rc"), out)))
         runs += [(f"warm {i + 1}", run_once(args, folder("nb2"), folder("rc"), out))
                  for i in range(args.repeats)]
