@@ -179,3 +179,51 @@ def test_belief_update_twin_is_bitwise(prepared):
                 want_b, want_imp = update_joint(arr, k, b, actions, weights, zk, r)
             assert imp == want_imp
             np.testing.assert_array_equal(scratch["bnew"], want_b, err_msg=name)
+
+
+@pytest.mark.parametrize("kind", ["quadratic", "hat"])
+def test_extra_value_features_twin_is_bitwise(grid, tiger, kind):
+    """``_extra_features`` == the entries of ``reference.value_features`` past ``b``."""
+    from decpomdp._kernels.inputs import ValueFeatures
+    from decpomdp.learning.reference import value_features
+
+    rng = np.random.default_rng(2)
+    code = ValueFeatures.QUADRATIC if kind == "quadratic" else ValueFeatures.HAT
+    for model, tracking in ((grid, "independent"), (grid, "joint"), (tiger, "joint"),
+                            (_three_agents(), "independent")):
+        arr = prepare(model, LearnerConfig(value_features=kind, tracking=tracking, hat_knots=6))
+        params = arr.params()
+        n, S = arr.n_agents, arr.n_states
+        for _ in range(10):
+            b, marg = _random_belief(arr, rng)
+            if rng.random() < 0.3:  # a corner: the belief certain of one state
+                b = np.eye(S)[int(rng.integers(S))]
+                marg = np.zeros_like(marg)
+                if arr.independent:
+                    for j in range(n):
+                        marg[j, arr.state_table[int(np.argmax(b)), j]] = 1.0
+            NE = params.n_extra
+            fidx = np.zeros((n + 1, NE), dtype=np.int64)
+            fval = np.zeros((n + 1, NE))
+            m = K._extra_features(code, params.hat_knots, b, marg, S, n,
+                                  arr.model_arrays().n_local, arr.independent, fidx, fval, n)
+            dense = np.zeros(arr.n_features)
+            dense[fidx[n, :m]] = fval[n, :m]
+            assert len(set(fidx[n, :m])) == m  # each feature written once
+            want = value_features(arr, b, marg if arr.independent else None)
+            np.testing.assert_array_equal(dense[S:], want[S:])
+
+
+def _three_agents():
+    """A random three-agent TI model (the pair products of the quadratic features need n >= 3)."""
+    from decpomdp.models import TIDecPOMDP
+
+    rng = np.random.default_rng(0)
+    n_local, n_actions = (2, 3, 2), (2, 2, 2)
+    local_T = tuple(np.stack([[_distribution(rng, x, 0.0) for _ in range(x)] for _ in range(a)])
+                    for a, x in zip(n_actions, n_local))
+    S, A = 12, 8
+    O = np.stack([[_distribution(rng, 8, 0.0) for _ in range(S)] for _ in range(A)])
+    return TIDecPOMDP(local_T=local_T, n_observations=(2, 2, 2), O=O,
+                      R=rng.normal(size=(A, S)), b0=_distribution(rng, S, 0.0), discount=0.9,
+                      name="three-agents")

@@ -20,6 +20,14 @@ CONFIGS = {
         value_features="belief+const", alpha_win=0.01, alpha_lose=0.05,
     ),
     "joint+zero+lose": LearnerConfig(tracking="joint", init="zero", step_rule="lose", tau=2.0),
+    # the critic features of issue 10 (value_features = quadratic / hat)
+    "quadratic+decay": LearnerConfig(value_features="quadratic", schedule="decaying",
+                                     alpha_win=0.01, alpha_lose=0.04),
+    "hat+uniform+reward": LearnerConfig(value_features="hat", hat_knots=4,
+                                        action_estimate="uniform", reward_beliefs=True),
+    "joint+quadratic+vanilla": LearnerConfig(tracking="joint", value_features="quadratic",
+                                             actor="vanilla"),
+    "entropy+hat": LearnerConfig(entropy_bonus=1.0, tau=10.0, value_features="hat"),
 }
 
 

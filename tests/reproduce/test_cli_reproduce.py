@@ -37,3 +37,15 @@ def test_existing_results_are_not_overwritten(tmp_path, capsys):
 def test_bad_option_is_a_clean_error(capsys):
     assert main(["reproduce", "--trials", "0", "--quiet"]) == 2
     assert "trials must be >= 1" in capsys.readouterr().err
+
+
+def test_preset_paper_gives_the_table_of_no_preset(tmp_path, capsys):
+    import json
+
+    main(["reproduce", *TINY, "--out", str(tmp_path / "a"), "--json", "--problems", "dectiger"])
+    plain = json.loads(capsys.readouterr().out)
+    main(["reproduce", *TINY, "--out", str(tmp_path / "b"), "--json", "--problems", "dectiger",
+          "--preset", "paper"])
+    preset = json.loads(capsys.readouterr().out)
+    assert preset["rows"][0]["mean"] == plain["rows"][0]["mean"]
+    assert preset["learner"] == plain["learner"]

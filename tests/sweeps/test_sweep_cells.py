@@ -84,3 +84,17 @@ def test_cell_statistics():
     assert stats["ci95"] == pytest.approx([4.0 - half, 4.0 + half])
     one = cell_statistics([5.0])
     assert one["mean"] == 5.0 and math.isnan(one["stderr"])
+
+
+def test_fields_added_to_the_learner_keep_earlier_sweeps_seeds():
+    """Cell 0 of sweeps/step_sizes.toml had this seed before LearnerConfig gained hat_knots
+    and entropy_bonus (computed by that version): adding fields changes no earlier cell."""
+    from pathlib import Path
+
+    from decpomdp.sweeps.cells import cells_of
+    from decpomdp.sweeps.spec import load_sweep
+
+    path = Path(__file__).resolve().parents[2] / "sweeps" / "step_sizes.toml"
+    cells = cells_of(load_sweep(path))
+    assert cells[0].task.seed == 9012821990221475095
+    assert "hat_knots" in cells[0].task.config  # the task still runs with every field

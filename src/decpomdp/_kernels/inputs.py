@@ -25,6 +25,7 @@ __all__ = [
     "Estimate",
     "Actor",
     "StepRule",
+    "ValueFeatures",
     "ModelArrays",
     "LearnerParams",
     "LearnerArrays",
@@ -53,6 +54,15 @@ class StepRule(IntEnum):
     WOLF = 0
     WIN = 1
     LOSE = 2
+
+
+class ValueFeatures(IntEnum):
+    """The critic's features ``xi(b)`` (SPEC 4.5, SPEC 8; docs/learner.md has the vectors)."""
+
+    BELIEF = 0
+    BELIEF_CONST = 1
+    QUADRATIC = 2
+    HAT = 3
 
 
 class ModelArrays(NamedTuple):
@@ -99,6 +109,11 @@ class LearnerParams(NamedTuple):
     alpha_lose: float
     schedule_scale: float
     schedule_power: float
+    # appended with defaults, so that a caller that does not know them keeps SPEC's ``xi(b) = b``
+    value_features: ValueFeatures = ValueFeatures.BELIEF
+    hat_knots: int = 5
+    n_extra: int = 0
+    entropy_bonus: float = 0.0
 
 
 def _kernel_array(x: np.ndarray, dtype: type) -> np.ndarray:
@@ -153,7 +168,14 @@ class LearnerArrays:
     reward_beliefs, decaying, const_feature : bool
     beta, alpha_win, alpha_lose, schedule_scale, schedule_power : float
     n_features : int
-        ``F = S`` or ``S + 1`` (value features).
+        ``F``, the length of ``xi(b)``: ``S``, ``S + 1`` (``belief+const``) or ``S`` plus the
+        quadratic or hat features (``value_features``; docs/learner.md).
+    value_features : ValueFeatures
+        The critic's features.
+    hat_knots : int
+        ``G``, the knots of the hat features.
+    entropy_bonus : float
+        ``eta``: the TD error sees ``r_t + eta H(pi_k(b_t, .))`` (0: SPEC's ``r_t``).
     """
 
     n_actions: np.ndarray
@@ -189,6 +211,9 @@ class LearnerArrays:
     schedule_scale: float
     schedule_power: float
     n_features: int
+    value_features: ValueFeatures = ValueFeatures.BELIEF
+    hat_knots: int = 5
+    entropy_bonus: float = 0.0
 
     @property
     def n_agents(self) -> int:
@@ -251,6 +276,10 @@ class LearnerArrays:
             alpha_lose=float(self.alpha_lose),
             schedule_scale=float(self.schedule_scale),
             schedule_power=float(self.schedule_power),
+            value_features=ValueFeatures(self.value_features),
+            hat_knots=int(self.hat_knots),
+            n_extra=int(self.n_features - self.n_states - self.const_feature),
+            entropy_bonus=float(self.entropy_bonus),
         )
 
 

@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from decpomdp._kernels.inputs import Actor, Estimate, StepRule
+from decpomdp._kernels.inputs import Actor, Estimate, StepRule, ValueFeatures
 from decpomdp._kernels.simulate import env_step, sample_row
 
 __all__ = ["learn_block", "finish_lazy", "evaluate_block", "CODES"]
@@ -429,6 +429,70 @@ def _update_belief(b, marg, i, k, supp, m, own, zk, r, acc, model, params, sums,
                          tmp, bnew)
 
 
+@njit(inline="always")
+def _extra_features(code, G, bv, mv, S, n, n_local, independent, fidx, fval, row):
+    """The critic features after ``b`` in ``xi(b)``, sparse: ``fidx[row, :m]``, ``fval[row, :m]``.
+
+    Twin of :func:`decpomdp.learning.reference.value_features` (the non-zero entries of its
+    vector past ``b``, indices into ``v``): ``bv (S,)`` the belief, ``mv (n, Xmax)`` its
+    marginals (independent tracking). ``code`` is ``ValueFeatures.QUADRATIC`` (products of
+    the entries over the support: ``b ⊗ b``'s upper triangle, or each marginal's and, with
+    three agents or more, each pair's) or ``ValueFeatures.HAT`` (``G`` hat values per entry,
+    at most two non-zero). Returns ``m``.
+    """
+    m = 0
+    base = S
+    parts = n if independent else 1
+    if code == ValueFeatures.HAT:
+        for j in range(parts):
+            size = n_local[j] if independent else S
+            for x in range(size):
+                y = mv[j, x] if independent else bv[x]
+                y = min(max(y, 0.0), 1.0)
+                pos = y * (G - 1)
+                g = min(int(math.floor(pos)), G - 2)
+                frac = pos - g
+                lo = 1.0 - frac
+                if lo != 0.0:
+                    fidx[row, m] = base + x * G + g
+                    fval[row, m] = lo
+                    m += 1
+                if frac != 0.0:
+                    fidx[row, m] = base + x * G + g + 1
+                    fval[row, m] = frac
+                    m += 1
+            base += size * G
+        return m
+    for j in range(parts):
+        size = n_local[j] if independent else S
+        for x1 in range(size):
+            y1 = mv[j, x1] if independent else bv[x1]
+            if y1 != 0.0:
+                # row x1 of the upper triangle starts at x1 size - x1 (x1 - 1) / 2
+                off = base + x1 * size - (x1 * (x1 - 1)) // 2 - x1
+                for x2 in range(x1, size):
+                    y2 = mv[j, x2] if independent else bv[x2]
+                    if y2 != 0.0:
+                        fidx[row, m] = off + x2
+                        fval[row, m] = y1 * y2
+                        m += 1
+        base += size * (size + 1) // 2
+    if independent and n >= 3:
+        for j in range(n):
+            for l2 in range(j + 1, n):
+                for x1 in range(n_local[j]):
+                    y1 = mv[j, x1]
+                    if y1 != 0.0:
+                        for x2 in range(n_local[l2]):
+                            y2 = mv[l2, x2]
+                            if y2 != 0.0:
+                                fidx[row, m] = base + x1 * n_local[l2] + x2
+                                fval[row, m] = y1 * y2
+                                m += 1
+                base += n_local[j] * n_local[l2]
+    return m
+
+
 @njit(parallel=True, cache=True, error_model="numpy")
 def learn_block(t0, U, trial, rewards, model, params):
     """Run steps ``t0 .. t0 + B - 1`` of every trial (twin of ``reference.learning_step``).
@@ -473,6 +537,11 @@ def learn_block(t0, U, trial, rewards, model, params):
     X = marg.shape[3]
     natural = params.actor == Actor.NATURAL
     need_bQ = params.estimate != Estimate.UNIFORM
+    fcode, G = params.value_features, params.hat_knots
+    extra = fcode == ValueFeatures.QUADRATIC or fcode == ValueFeatures.HAT
+    n_local = model.n_local
+    NE = params.n_extra if extra else 0
+    eta = params.entropy_bonus
     for i in prange(K):
         if status[i, 0] >= 0:
             continue
@@ -512,6 +581,21 @@ def learn_block(t0, U, trial, rewards, model, params):
                     supp[k, m] = s
                     m += 1
             msupp[k] = m
+        # the extra critic features (quadratic, hat) of each agent's belief, row n: of b'
+        fidx = np.empty((n + 1, NE), dtype=np.int64)
+        fval = np.empty((n + 1, NE))
+        nfx = np.zeros(n + 1, dtype=np.int64)
+        if extra:
+            bcur = np.empty(S)
+            mcur = np.empty((n, X))
+            for k in range(n):
+                for s in range(S):
+                    bcur[s] = b[i, k, s]
+                for j in range(n):
+                    for x in range(X):
+                        mcur[j, x] = marg[i, k, j, x]
+                nfx[k] = _extra_features(fcode, G, bcur, mcur, S, n, n_local, independent,
+                                         fidx, fval, k)
         failed = False
         for t in range(B):
             tg = t0 + t
@@ -604,7 +688,21 @@ def learn_block(t0, U, trial, rewards, model, params):
                 if const_feature:
                     xv += v[i, k, S]
                     xv2 += v[i, k, S]
+                if extra:
+                    nfx[n] = _extra_features(fcode, G, bnew, margnew, S, n, n_local,
+                                             independent, fidx, fval, n)
+                    for j in range(nfx[k]):
+                        xv += fval[k, j] * v[i, k, fidx[k, j]]
+                    for j in range(nfx[n]):
+                        xv2 += fval[n, j] * v[i, k, fidx[n, j]]
                 delta = r + gamma * xv2 - xv
+                if eta != 0.0:  # beyond the paper: r_t + eta H(pi_k(b_t, .))
+                    h = 0.0
+                    for cc in range(n_own):
+                        pc = pi[k, cc]
+                        if pc > 0.0:
+                            h -= pc * math.log(pc)
+                    delta += eta * h
                 if not math.isfinite(delta):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 2
                     failed = True
@@ -628,6 +726,9 @@ def learn_block(t0, U, trial, rewards, model, params):
                     v[i, k, s] += bd * b[i, k, s]
                 if const_feature:
                     v[i, k, S] += bd
+                if extra:
+                    for j in range(nfx[k]):
+                        v[i, k, fidx[k, j]] += bd * fval[k, j]
                 coef = beta * (delta - phiw)
                 bb = 0.0
                 for j in range(m):
@@ -687,6 +788,11 @@ def learn_block(t0, U, trial, rewards, model, params):
                 msupp[k] = m2
                 for j in range(m2):
                     supp[k, j] = supp2[0, j]
+                if extra:
+                    nfx[k] = nfx[n]
+                    for j in range(nfx[n]):
+                        fidx[k, j] = fidx[n, j]
+                        fval[k, j] = fval[n, j]
             if failed:
                 break
             state[i] = y

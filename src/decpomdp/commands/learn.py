@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 #: LearnerConfig options the factored learner does not have.
 _JOINT_ONLY = ("actor", "schedule", "schedule_scale", "schedule_power", "value_features",
-               "tracking", "reward_beliefs")
+               "tracking", "reward_beliefs", "hat_knots", "entropy_bonus")
 
 
 def run_factored(args: argparse.Namespace, model) -> int:

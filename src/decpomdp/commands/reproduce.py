@@ -31,8 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--steps steps, each tested once for --test-steps steps; print Table 1 beside the "
         "paper's values and reference rows, and write tables and figures to --out.",
     )
+    from decpomdp.commands.learn import add_preset_option
+
     add_config_options(p, ProtocolConfig)
     add_config_options(p, LearnerConfig, exclude=("discount",))
+    add_preset_option(p)
     p.add_argument(
         "--problems",
         nargs="+",
@@ -63,6 +66,17 @@ def run(args: argparse.Namespace) -> int:
 
     protocol = config_from_args(ProtocolConfig, args)
     learner = config_from_args(LearnerConfig, args, discount=protocol.discount)
+    if args.preset is not None:  # the preset's fields, overridden by options given explicitly
+        import dataclasses
+
+        from decpomdp.learning.config import get_preset
+
+        preset = get_preset(args.preset)
+        given = {f.name: getattr(args, f.name) for f in dataclasses.fields(LearnerConfig)
+                 if f.name != "discount" and getattr(args, f.name, None) is not None}
+        learner = preset.config.replace(**given, discount=protocol.discount)
+        if preset.steps is not None and args.steps is None:
+            protocol = dataclasses.replace(protocol, steps=preset.steps)
     out = Path(args.out)
     planned = TABLE_FILES + (ABLATION_FILES if args.ablations else ())
     existing = [name for name in planned if (out / name).exists()]

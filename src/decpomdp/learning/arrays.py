@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from decpomdp._kernels.inputs import Actor, Estimate, LearnerArrays, StepRule
+from decpomdp._kernels.inputs import Actor, Estimate, LearnerArrays, StepRule, ValueFeatures
 from decpomdp.errors import ConfigError
 from decpomdp.learning.config import LearnerConfig
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index, n_joint
 from decpomdp.planning.mmdp import solve_mmdp
 
-__all__ = ["LearnerArrays", "prepare", "resolve_discount"]
+__all__ = ["LearnerArrays", "prepare", "resolve_discount", "n_extra_features"]
 
 _ESTIMATES = {
     "optimistic": Estimate.OPTIMISTIC,
@@ -27,6 +27,40 @@ _ESTIMATES = {
 }
 _ACTORS = {"natural": Actor.NATURAL, "vanilla": Actor.VANILLA}
 _RULES = {"wolf": StepRule.WOLF, "win": StepRule.WIN, "lose": StepRule.LOSE}
+_FEATURES = {
+    "belief": ValueFeatures.BELIEF,
+    "belief+const": ValueFeatures.BELIEF_CONST,
+    "quadratic": ValueFeatures.QUADRATIC,
+    "hat": ValueFeatures.HAT,
+}
+
+
+def n_extra_features(
+    kind: str, n_states: int, local_sizes: tuple[int, ...] | None, knots: int
+) -> int:
+    """How many critic features follow ``b`` in ``xi(b)`` (docs/learner.md, "Critic features").
+
+    ``local_sizes`` are the agents' local state counts ``X^j`` with independent tracking,
+    ``None`` with joint tracking (the "marginal" is then ``b`` itself, over ``S`` states).
+
+    - ``belief``: 0; ``belief+const``: 1;
+    - ``quadratic``, joint: ``S (S + 1) / 2`` (the upper triangle of ``b ⊗ b``); independent:
+      ``Σ_j X^j (X^j + 1) / 2`` (each marginal's own products) plus, with three agents or
+      more, ``Σ_{j<l} X^j X^l`` (pairs of marginals; with two agents these are ``b`` itself);
+    - ``hat``: ``G S`` (joint) or ``G Σ_j X^j`` (independent).
+    """
+    if kind == "belief":
+        return 0
+    if kind == "belief+const":
+        return 1
+    sizes = (n_states,) if local_sizes is None else tuple(local_sizes)
+    if kind == "hat":
+        return knots * sum(sizes)
+    own = sum(x * (x + 1) // 2 for x in sizes)
+    pairs = 0
+    if len(sizes) >= 3:
+        pairs = sum(x * y for j, x in enumerate(sizes) for y in sizes[j + 1 :])
+    return own + pairs
 
 
 def resolve_discount(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> float:
@@ -130,10 +164,16 @@ def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArray
         reward_beliefs=bool(config.reward_beliefs),
         decaying=config.schedule == "decaying",
         const_feature=config.value_features == "belief+const",
+        value_features=_FEATURES[config.value_features],
+        hat_knots=int(config.hat_knots),
+        entropy_bonus=float(config.entropy_bonus),
         beta=float(config.beta),
         alpha_win=float(config.alpha_win),
         alpha_lose=float(config.alpha_lose),
         schedule_scale=float(config.schedule_scale),
         schedule_power=float(config.schedule_power),
-        n_features=S + (1 if config.value_features == "belief+const" else 0),
+        n_features=S + n_extra_features(
+            config.value_features, S,
+            tuple(int(x) for x in n_local) if independent else None, int(config.hat_knots),
+        ),
     )

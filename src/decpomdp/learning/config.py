@@ -5,12 +5,22 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from types import MappingProxyType
+from typing import Any, Literal
 
 from decpomdp.errors import ConfigError
 
-__all__ = ["LearnerConfig", "SWEEP_NOTE"]
+__all__ = [
+    "LearnerConfig",
+    "Preset",
+    "PRESETS",
+    "get_preset",
+    "MAX_PRESET_STEPS",
+    "ADDED_FIELDS",
+    "SWEEP_NOTE",
+]
 
 #: Where the step-size defaults come from (``experiments/step_size_sweep.py``, docs/learner.md).
 SWEEP_NOTE = (
@@ -67,9 +77,13 @@ class LearnerConfig:
     schedule_power: float = field(
         default=0.75, metadata={"doc": "exponent of the decaying schedule, in (0, 1]"}
     )
-    value_features: Literal["belief", "belief+const"] = field(
+    value_features: Literal["belief", "belief+const", "quadratic", "hat"] = field(
         default="belief",
-        metadata={"doc": "critic features xi(b): the belief, or the belief and a constant 1"},
+        metadata={
+            "doc": "critic features xi(b) (paper 3.4, SPEC 8): the belief b (SPEC), b and a "
+            "constant 1, b and products of belief entries (quadratic), or b and hat functions "
+            "of each marginal entry on hat_knots knots (hat); docs/learner.md"
+        },
     )
     tracking: Literal["auto", "joint", "independent"] = field(
         default="auto",
@@ -87,6 +101,17 @@ class LearnerConfig:
     )
     discount: float | None = field(
         default=None, metadata={"doc": "discount gamma in [0, 1) (default: the model's)"}
+    )
+    hat_knots: int = field(
+        default=5,
+        metadata={"doc": "G >= 2 knots 0, 1/(G-1), .., 1 of the hat features "
+                  "(value_features = hat)"},
+    )
+    entropy_bonus: float = field(
+        default=0.0,
+        metadata={"doc": "eta >= 0, beyond the paper: the TD error sees r_t + eta H(pi_k(b_t)), "
+                  "the entropy of the agent's own policy (an entropy-regularised return; "
+                  "0 = off, SPEC)"},
     )
 
     def __post_init__(self) -> None:
@@ -118,6 +143,21 @@ class LearnerConfig:
             raise ConfigError(f"reward_beliefs must be True or False, got {self.reward_beliefs!r}")
         if self.discount is not None and not 0.0 <= float(self.discount) < 1.0:
             raise ConfigError(f"discount must lie in [0, 1), got {self.discount!r}")
+        eta = self.entropy_bonus
+        if isinstance(eta, bool) or not isinstance(eta, (int, float)) or not (
+                math.isfinite(eta) and eta >= 0):
+            raise ConfigError(f"entropy_bonus must be a finite number >= 0, got {eta!r}")
+        if (isinstance(self.hat_knots, bool) or not isinstance(self.hat_knots, int)
+                or self.hat_knots < 2):
+            raise ConfigError(f"hat_knots must be an integer >= 2, got {self.hat_knots!r}")
+
+    @classmethod
+    def preset(cls, name: str) -> LearnerConfig:
+        """The config of the preset ``name`` (:data:`PRESETS`); ``"paper"`` is ``LearnerConfig()``.
+
+        A preset may also fix the number of learning steps: :func:`get_preset` gives it.
+        """
+        return get_preset(name).config
 
     def replace(self, **changes) -> LearnerConfig:
         """A copy with some fields changed (validated)."""
@@ -136,3 +176,67 @@ class LearnerConfig:
             raise ConfigError(f"unknown LearnerConfig fields: {', '.join(unknown)}")
         return cls(**values)
 
+
+
+#: Fields added after the sweep format fixed cell identities (docs/sweeps.md), with their
+#: defaults. A cell identity that leaves these out at these values keeps the seeds that
+#: earlier sweep files (sweeps/step_sizes.toml) had; ``decpomdp.sweeps.cells`` may use it.
+ADDED_FIELDS: dict[str, Any] = {"hat_knots": 5, "entropy_bonus": 0.0}
+
+#: The most learning steps a preset may set (issue 10: "at most 10^5").
+MAX_PRESET_STEPS = 100_000
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named setting of the learner: the fields it changes from SPEC's defaults, and its steps.
+
+    Attributes
+    ----------
+    name : the preset's name (``decpomdp learn --preset NAME``).
+    description : one line: where it comes from.
+    changes : the :class:`LearnerConfig` fields it sets (the others keep SPEC's defaults).
+    steps : the learning steps used when ``--steps`` is not given (``None``: the protocol's
+        ``10^4``), at most :data:`MAX_PRESET_STEPS`.
+    """
+
+    name: str
+    description: str
+    changes: Mapping[str, Any] = field(default_factory=dict)
+    steps: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "changes", MappingProxyType(dict(self.changes)))
+        if self.steps is not None and (
+            isinstance(self.steps, bool) or not isinstance(self.steps, int)
+            or not 1 <= self.steps <= MAX_PRESET_STEPS
+        ):
+            raise ConfigError(f"preset {self.name!r}: steps must be an integer in "
+                              f"[1, {MAX_PRESET_STEPS}] or None, got {self.steps!r}")
+        self.config.validate()  # a preset with a bad field fails when it is defined
+
+    @property
+    def config(self) -> LearnerConfig:
+        """``LearnerConfig(**changes)``."""
+        try:
+            return LearnerConfig(**self.changes)
+        except TypeError as error:
+            raise ConfigError(f"preset {self.name!r}: {error}") from None
+
+
+#: The registry. ``paper`` is SPEC 4-6 exactly; the fidelity study (docs/fidelity.md) adds
+#: ``tuned``, its winner, once its sweep has run.
+PRESETS: dict[str, Preset] = {
+    "paper": Preset(
+        name="paper",
+        description="the paper's algorithm as SPEC 4-6 read it: LearnerConfig()'s defaults, "
+        "10^4 steps",
+    ),
+}
+
+
+def get_preset(name: str) -> Preset:
+    """The preset ``name`` from :data:`PRESETS`; an unknown name lists the known ones."""
+    if name not in PRESETS:
+        raise ConfigError(f"preset: unknown preset {name!r} (known: {', '.join(PRESETS)})")
+    return PRESETS[name]

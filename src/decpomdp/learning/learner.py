@@ -40,7 +40,7 @@ from decpomdp._rng import resolve_rng, spawn_seeds
 from decpomdp._version import __version__
 from decpomdp.errors import ConfigError
 from decpomdp.learning import reference
-from decpomdp.learning.arrays import prepare
+from decpomdp.learning.arrays import LearnerArrays, prepare
 from decpomdp.learning.config import LearnerConfig
 from decpomdp.learning.result import LearnResult, NonFiniteError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
@@ -123,7 +123,29 @@ def learn(
     if not isinstance(config, LearnerConfig):
         raise ConfigError(f"config must be a LearnerConfig, got {type(config).__name__}")
     _check_arguments(steps, trials, seed, first_trial, engine)
-    arr = prepare(model, config)
+    return _learn_prepared(model, config, prepare(model, config), steps=steps, trials=trials,
+                           seed=seed, first_trial=first_trial, engine=engine,
+                           record_rewards=record_rewards, progress=progress)
+
+
+def _learn_prepared(
+    model: DecPOMDP | TIDecPOMDP,
+    config: LearnerConfig,
+    arr: LearnerArrays,
+    *,
+    steps: int,
+    trials: int,
+    seed: int,
+    first_trial: int,
+    engine: str,
+    record_rewards: bool,
+    progress: bool,
+) -> LearnResult:
+    """:func:`learn` on arrays already prepared from ``model`` and ``config``.
+
+    The tests hand it modified arrays (a fixed policy: ``alpha_win = alpha_lose = 0`` and a
+    chosen ``theta0``, to check the critic alone); :func:`learn` passes ``prepare``'s.
+    """
     n, S, A, F = arr.n_agents, arr.n_states, arr.n_joint_actions, arr.n_features
     m = arr.draws_per_step
     gens = trial_streams(seed, trials, first_trial, child=0)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from decpomdp import simulate
-from decpomdp._kernels.inputs import Actor, LearnerArrays, StepRule
+from decpomdp._kernels.inputs import Actor, LearnerArrays, StepRule, ValueFeatures
 from decpomdp.beliefs import (
     belief_combination,
     estimate_actions,
@@ -42,6 +42,8 @@ __all__ = [
     "policy",
     "features",
     "value_features",
+    "hat_values",
+    "policy_entropy",
     "step_size_factor",
     "new_trial",
     "environment_step",
@@ -93,9 +95,65 @@ def features(b: np.ndarray, pol: Policy, c: int) -> np.ndarray:
     return np.outer(b, pol.q[c] - pol.p)
 
 
-def value_features(arr: LearnerArrays, b: np.ndarray) -> np.ndarray:
-    """Critic features ``xi(b)``: ``b`` itself, or ``(b, 1)`` (SPEC 4.5)."""
-    return np.append(b, 1.0) if arr.const_feature else b
+def hat_values(y: np.ndarray, knots: int) -> np.ndarray:
+    """Hat functions of ``y`` on the knots ``g / (G - 1)``, ``g = 0 .. G - 1``: ``(len(y), G)``.
+
+    ``h_g(y) = max(0, 1 - (G - 1) |y - g / (G - 1)|)``, ``y`` clipped to ``[0, 1]``: at most
+    two non-zero values per entry, summing to 1 (a partition of unity), with
+    ``Σ_g (g / (G - 1)) h_g(y) = y``. Computed as the compiled twin does, bit for bit.
+    """
+    pos = np.clip(y, 0.0, 1.0) * (knots - 1)
+    g = np.minimum(np.floor(pos).astype(np.int64), knots - 2)
+    frac = pos - g
+    out = np.zeros((len(y), knots))
+    rows = np.arange(len(y))
+    out[rows, g] = 1.0 - frac
+    out[rows, g + 1] = frac
+    return out
+
+
+def value_features(
+    arr: LearnerArrays, b: np.ndarray, marginals: np.ndarray | None = None
+) -> np.ndarray:
+    """Critic features ``xi(b)`` (paper 3.4, SPEC 4.5 and 8): ``(F,)``.
+
+    ``b (S,)`` the belief, ``marginals (n, Xmax)`` its marginals with independent tracking.
+    ``belief``: ``b``; ``belief+const``: ``(b, 1)``; ``quadratic``: ``b``, then (joint
+    tracking) ``b[i] b[j]`` for ``i <= j`` in ``np.triu_indices`` order, or (independent)
+    each marginal's ``b^j(x) b^j(x')``, ``x <= x'``, agent by agent, then with three agents
+    or more each pair ``j < l``'s ``b^j(x) b^l(x')`` (``x`` slower); ``hat``: ``b``, then the
+    ``G`` hat values of every entry of ``b`` (joint) or of every marginal in agent order
+    (independent), entry by entry. Sizes: :func:`decpomdp.learning.arrays.n_extra_features`.
+    """
+    kind = arr.value_features
+    if kind == ValueFeatures.BELIEF:
+        return b
+    if kind == ValueFeatures.BELIEF_CONST:
+        return np.append(b, 1.0)
+    if arr.independent:
+        parts = [marginals[j, : arr.n_local[j]] for j in range(arr.n_agents)]
+    else:
+        parts = [b]
+    extra: list[np.ndarray] = []
+    if kind == ValueFeatures.HAT:
+        extra = [hat_values(x, arr.hat_knots).ravel() for x in parts]
+    else:
+        for x in parts:
+            extra.append(np.outer(x, x)[np.triu_indices(len(x))])
+        if arr.independent and arr.n_agents >= 3:
+            for j in range(arr.n_agents):
+                for m in range(j + 1, arr.n_agents):
+                    extra.append(np.outer(parts[j], parts[m]).ravel())
+    return np.concatenate([b, *extra])
+
+
+def policy_entropy(pi: np.ndarray) -> float:
+    """``H(pi) = -Σ_c pi_c log pi_c`` (``0 log 0 = 0``), in the order the compiled twin sums."""
+    h = 0.0
+    for x in pi:
+        if x > 0.0:
+            h -= x * np.log(x)
+    return float(h)
 
 
 def step_size_factor(arr: LearnerArrays, t: int) -> float:
@@ -223,8 +281,11 @@ def learning_step(arr: LearnerArrays, trial: TrialState, U: np.ndarray) -> StepI
         phi = features(st.b, pol, int(acts[k]))
 
         # 5. critic (paper 3.4): TD error and the v, w recursions
-        xi, xi_next = value_features(arr, st.b), value_features(arr, b_next)
+        xi = value_features(arr, st.b, st.marginals)
+        xi_next = value_features(arr, b_next, marg_next)
         delta = r + arr.gamma * (xi_next @ st.v) - xi @ st.v
+        if arr.entropy_bonus != 0.0:  # beyond the paper: r_t + eta H(pi_k(b_t, .))
+            delta += arr.entropy_bonus * policy_entropy(pol.pi)
         phi_w = np.sum(phi * st.w)
         _check(delta, t, k, "v")
         _check(phi_w, t, k, "w")

@@ -98,12 +98,22 @@ class Cell:
         return f"{slug}-{self.key[:16]}.json"
 
 
+def _identity_config(config: dict[str, Any]) -> dict[str, Any]:
+    """The config as it enters a cell's identity: fields added to ``LearnerConfig`` after
+    sweeps existed are left out while they hold the value that reproduces the old behaviour
+    (``ADDED_FIELDS``), so that every earlier sweep file keeps its seeds and result files."""
+    from decpomdp.learning.config import ADDED_FIELDS
+
+    return {k: v for k, v in config.items() if not (k in ADDED_FIELDS and v == ADDED_FIELDS[k])}
+
+
 def cells_of(spec: SweepSpec, threads: int = 1) -> list[Cell]:
     """The cells of ``spec`` in file order: problems outer, config points inner."""
     out = []
     for p, (problem, path) in enumerate(zip(spec.problems, spec.problem_paths)):
         for j, (point, config) in enumerate(zip(spec.points, spec.configs)):
-            identity = {"problem": problem, "discount": spec.discount, "config": config}
+            identity = {"problem": problem, "discount": spec.discount,
+                        "config": _identity_config(config)}
             seed = cell_seed(spec.seed, identity)
             task = CellTask(
                 problem=problem,
