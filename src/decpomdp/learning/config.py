@@ -29,6 +29,20 @@ SWEEP_NOTE = (
 )
 
 
+def check_choices(config: Any) -> None:
+    """Raise :class:`ConfigError` for a field of the dataclass ``config`` whose type is a
+    ``Literal`` and whose value is none of its choices (the message lists them)."""
+    hints = typing.get_type_hints(type(config))
+    for f in dataclasses.fields(config):
+        if typing.get_origin(hints[f.name]) is Literal:
+            allowed = typing.get_args(hints[f.name])
+            if getattr(config, f.name) not in allowed:
+                raise ConfigError(
+                    f"{f.name} must be one of {', '.join(allowed)}; "
+                    f"got {getattr(config, f.name)!r}"
+                )
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Options of the natural actor-critic of Melo (ECAI 2008), as fixed by SPEC 4-5.
@@ -130,15 +144,7 @@ class LearnerConfig:
             )
         if not 0.0 < self.schedule_power <= 1.0:
             raise ConfigError(f"schedule_power must lie in (0, 1], got {self.schedule_power!r}")
-        hints = typing.get_type_hints(type(self))
-        for f in dataclasses.fields(self):
-            if typing.get_origin(hints[f.name]) is Literal:
-                allowed = typing.get_args(hints[f.name])
-                if getattr(self, f.name) not in allowed:
-                    raise ConfigError(
-                        f"{f.name} must be one of {', '.join(allowed)}; "
-                        f"got {getattr(self, f.name)!r}"
-                    )
+        check_choices(self)
         if not isinstance(self.reward_beliefs, bool):
             raise ConfigError(f"reward_beliefs must be True or False, got {self.reward_beliefs!r}")
         if self.discount is not None and not 0.0 <= float(self.discount) < 1.0:

@@ -50,7 +50,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import typing
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -60,7 +59,7 @@ from decpomdp._rng import resolve_rng, spawn_seeds
 from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
-from decpomdp.learning.config import SWEEP_NOTE
+from decpomdp.learning.config import SWEEP_NOTE, check_choices
 from decpomdp.learning.result import NonFiniteError
 from decpomdp.statistics import Summary
 
@@ -150,15 +149,7 @@ class FactoredConfig:
             raise ConfigError(
                 f"alpha_lose ({self.alpha_lose}) must be greater than alpha_win ({self.alpha_win})"
             )
-        hints = typing.get_type_hints(type(self))
-        for f in dataclasses.fields(self):
-            if typing.get_origin(hints[f.name]) is Literal:
-                allowed = typing.get_args(hints[f.name])
-                if getattr(self, f.name) not in allowed:
-                    raise ConfigError(
-                        f"{f.name} must be one of {', '.join(allowed)}; "
-                        f"got {getattr(self, f.name)!r}"
-                    )
+        check_choices(self)
         if not isinstance(self.interactions, bool):
             raise ConfigError(f"interactions must be True or False, got {self.interactions!r}")
         if self.discount is not None and not 0.0 <= float(self.discount) < 1.0:
