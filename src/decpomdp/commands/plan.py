@@ -1,7 +1,8 @@
-"""``decpomdp plan PROBLEM``: optimal finite-horizon policies, JESP, or finite-state controllers.
+"""``decpomdp plan PROBLEM``: optimal finite-horizon policies, JESP, MBDP, or controllers.
 
 ``--horizon H`` plans a deterministic joint policy for ``H`` stages (``--method
-exact`` GMAA*-ICE, ``jesp`` or ``bruteforce``); ``--controller-size N`` optimises
+exact`` GMAA*-ICE, ``jesp``, ``bruteforce`` or ``mbdp``), within ``--time-limit`` and
+``--memory-limit``; ``--controller-size N`` optimises
 stochastic ``N``-node controllers per agent for the infinite-horizon discounted
 problem and reports their value and their 50-step discounted score.
 """
@@ -23,8 +24,9 @@ HEURISTICS = ("auto", "qbg", "qpomdp", "qmdp")
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "plan",
-        help="plan: exact finite-horizon policies (GMAA*-ICE), JESP, brute force, or controllers",
-        description="Finite horizon: --horizon H [--method exact|jesp|bruteforce]. Infinite "
+        help="plan: exact finite-horizon policies (GMAA*-ICE), JESP, brute force, MBDP, or "
+        "controllers",
+        description="Finite horizon: --horizon H [--method exact|jesp|bruteforce|mbdp]. Infinite "
         "horizon: --controller-size N (stochastic finite-state controllers, discount < 1).",
     )
     add_problem_argument(p)
@@ -49,7 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="discount in [0, 1] (default: the file's; 1: the literature's undiscounted values)",
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="seed for JESP / controller restarts (default 0)"
+        "--seed", type=int, default=0,
+        help="seed for JESP / controller restarts and MBDP's belief sampling (default 0)",
     )
     p.add_argument("--restarts", type=int, default=None, help="random restarts (JESP, controllers)")
     p.add_argument(
