@@ -33,6 +33,7 @@ __all__ = [
     "step_rows",
     "realized_reward_table",
     "run_episodes",
+    "run_episode",
     "test_draws",
 ]
 
@@ -148,25 +149,51 @@ def run_episodes(
             f"policy has {policy.n_agents} agents, model {model.name!r} has {flat.n_agents}"
         )
     rng = resolve_rng(rng)
-    n = flat.n_agents
-    T, O = flat.T, flat.O
     reward = realized_reward_table(flat)
-    strides = np.array([n_joint(flat.n_actions[k + 1 :]) for k in range(n)], dtype=np.int64)
-    obs_table = component_table(flat.n_observations)
-    U = rng.random((episodes, test_draws(test_steps, n)))
+    U = rng.random((episodes, test_draws(test_steps, flat.n_agents)))
     internal = rng.spawn(1)[0]
     scores = np.zeros(episodes)
     for e in range(episodes):
-        policy.reset(internal)
-        s = sample_start(flat.b0, U[e, 0])
-        score, disc = 0.0, 1.0
-        for t in range(test_steps):
-            row = U[e, 1 + t * (n + 2) : 1 + (t + 1) * (n + 2)]
-            acts = np.asarray(policy.act(row[:n]), dtype=np.int64)
-            y, z, r = step(T, O, reward, s, int(acts @ strides), row[n], row[n + 1])
-            score += disc * r
-            disc *= discount
-            policy.observe(acts, obs_table[z], r)
-            s = y
-        scores[e] = score
+        scores[e] = run_episode(flat.T, flat.O, reward, flat.b0, flat.n_actions,
+                                flat.n_observations, policy, U[e], discount, internal)
     return scores
+
+
+def run_episode(
+    T: np.ndarray,
+    O: np.ndarray,
+    reward: np.ndarray,
+    b0: np.ndarray,
+    n_actions: Any,
+    n_observations: Any,
+    policy: Policy,
+    U: np.ndarray,
+    discount: float,
+    rng: np.random.Generator | None = None,
+) -> float:
+    """The discounted score ``Σ_t discount^t r_t`` of one run of ``policy`` from given uniforms.
+
+    Parameters
+    ----------
+    T, O, reward : the flat model's arrays, as :func:`step` takes them.
+    b0 : (S,) start distribution. n_actions, n_observations : the agents' individual sizes.
+    policy : any :class:`~decpomdp.policy.Policy`.
+    U : (1 + steps (n + 2),) uniforms: the start state, then per step one per agent
+        (for :meth:`Policy.act`), the next state and the joint observation.
+    rng : for the policy's random internal transitions (:meth:`Policy.reset`).
+    """
+    n = len(n_actions)
+    strides = np.array([n_joint(n_actions[k + 1 :]) for k in range(n)], dtype=np.int64)
+    obs_table = component_table(tuple(int(z) for z in n_observations))
+    policy.reset(rng)
+    s = sample_start(b0, U[0])
+    score, disc = 0.0, 1.0
+    for t in range((len(U) - 1) // (n + 2)):
+        row = U[1 + t * (n + 2) : 1 + (t + 1) * (n + 2)]
+        acts = np.asarray(policy.act(row[:n]), dtype=np.int64)
+        y, z, r = step(T, O, reward, s, int(acts @ strides), row[n], row[n + 1])
+        score += disc * r
+        disc *= discount
+        policy.observe(acts, obs_table[z], r)
+        s = y
+    return score

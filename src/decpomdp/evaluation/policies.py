@@ -58,33 +58,14 @@ def evaluate_reference(
     scores : (K, E) ``Σ_t gamma^t r_t``.
     """
     K, E = U.shape[0], U.shape[1]
-    n, m = arr.n_agents, arr.draws_per_step
-    steps = (U.shape[2] - 1) // m
     scores = np.zeros((K, E))
     for i in range(K):
+        policy = LearnedPolicy.from_arrays(arr, theta[i], greedy)
         for e in range(E):
-            agents = []
-            for k in range(n):
-                b, marg = reference.start_belief(arr)
-                agents.append(reference.AgentState(theta[i, k], theta[i, k], None, None, b, marg))
-            s = reference.sample_index(arr.b0, U[i, e, 0])
-            score, disc = 0.0, 1.0
-            for t in range(steps):
-                row = U[i, e, 1 + t * m : 1 + (t + 1) * m]
-                acts = np.empty(n, dtype=np.int64)
-                for k, st in enumerate(agents):
-                    pi = reference.policy(arr, k, st.b, st.theta).pi
-                    acts[k] = int(np.argmax(pi)) if greedy else reference.sample_index(pi, row[k])
-                y, z, r = reference.environment_step(arr, s, int(acts @ arr.strides),
-                                                     row[n], row[n + 1])
-                score += disc * r
-                disc *= arr.gamma
-                for k, st in enumerate(agents):
-                    st.b, st.marginals, _ = reference.track(
-                        arr, k, st, int(acts[k]), int(arr.obs_table[z, k]), r
-                    )
-                s = y
-            scores[i, e] = score
+            scores[i, e] = simulate.run_episode(
+                arr.env_T, arr.env_O, arr.reward, arr.b0, arr.n_actions, arr.n_observations,
+                policy, U[i, e], arr.gamma,
+            )
     return scores
 
 
@@ -141,10 +122,19 @@ class LearnedPolicy:
         result.check_model(model)
         if not 0 <= trial < result.trials:
             raise ConfigError(f"trial must be in 0 .. {result.trials - 1}, got {trial}")
-        self.arr = prepare(model, result.config)
-        self.theta = np.asarray(result.theta[trial])
-        self.greedy = bool(greedy)
-        self.discount = self.arr.gamma
+        self._set(prepare(model, result.config), np.asarray(result.theta[trial]), greedy)
+
+    @classmethod
+    def from_arrays(cls, arr: LearnerArrays, theta: np.ndarray, greedy: bool = False
+                    ) -> LearnedPolicy:
+        """From prepared arrays and ``theta (n, S, A)`` (the reference engine's test runs)."""
+        self = cls.__new__(cls)
+        self._set(arr, theta, greedy)
+        return self
+
+    def _set(self, arr: LearnerArrays, theta: np.ndarray, greedy: bool) -> None:
+        self.arr, self.theta, self.greedy = arr, theta, bool(greedy)
+        self.discount = arr.gamma
         self.reset()
 
     @property

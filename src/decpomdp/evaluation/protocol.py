@@ -284,7 +284,7 @@ def _evaluate(model: Model, result: LearnResult, config: ProtocolConfig) -> np.n
     ).ravel()
 
 
-def _reference_key(model: Model, config: ProtocolConfig, **extra) -> dict:
+def _reference_key(model: Model, **extra) -> dict:
     """What a reference row depends on: the model's content, and the settings named."""
     return {"model": model.name, "content_hash": model.content_hash(), **extra}
 
@@ -364,13 +364,12 @@ def reference_rows(
 
     learner_key = dataclasses.asdict(learner)
     rows = cache.get_or_compute(
-        "untrained", _reference_key(model, config, learner=learner_key, **test), untrained
+        "untrained", _reference_key(model, learner=learner_key, **test), untrained
     )
     rows |= cache.get_or_compute(
         "mmdp",
         _reference_key(
             model,
-            config,
             trials=config.trials,
             seed=config.seed,
             test_steps=config.test_steps,
@@ -382,7 +381,6 @@ def reference_rows(
         "pomdp-bound",
         _reference_key(
             model,
-            config,
             test_steps=config.test_steps,
             discount=config.discount,
             seed=config.seed,
@@ -394,7 +392,6 @@ def reference_rows(
         "planners",
         _reference_key(
             model,
-            config,
             seed=config.seed,
             test_steps=config.test_steps,
             discount=config.discount,

@@ -55,11 +55,11 @@ from typing import Literal
 
 import numpy as np
 
-from decpomdp._rng import resolve_rng, spawn_seeds
 from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
 from decpomdp.learning.config import SWEEP_NOTE, check_choices
+from decpomdp.learning.learner import block_steps, trial_streams
 from decpomdp.learning.result import NonFiniteError
 from decpomdp.statistics import Summary
 
@@ -80,24 +80,6 @@ __all__ = [
 ]
 
 _ESTIMATES = {"optimistic": 0, "uniform": 1}
-#: Uniforms drawn per block (all trials together), about 16 MB.
-_BLOCK_DRAWS = 2**21
-
-
-def trial_streams(seed: int, trials: int, first_trial: int = 0, child: int = 0
-                  ) -> list[np.random.Generator]:
-    """Generators of trials ``first_trial ..``: child 0 learns, child 1 tests (as the joint
-    learner's :func:`decpomdp.learning.learner.trial_streams`)."""
-    out = []
-    for ss in spawn_seeds(seed, trials, start=first_trial):
-        sub = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, child))
-        out.append(resolve_rng(sub))
-    return out
-
-
-def block_steps(trials: int, draws_per_step: int, cap: int = 1000) -> int:
-    """Steps per block so that one block of uniforms for all trials stays near 16 MB."""
-    return int(max(1, min(cap, _BLOCK_DRAWS // max(1, trials * draws_per_step))))
 _RULES = {"wolf": 0, "win": 1, "lose": 2}
 _CRASH, _GOAL = 2, 1
 
