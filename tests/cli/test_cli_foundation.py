@@ -74,3 +74,15 @@ def test_other_errors_are_bugs_with_a_traceback_exit_1(capsys, monkeypatch, erro
 def test_config_errors_stay_one_line_exit_2(capsys):
     code, _, err = run_cli(capsys, "plan", "dectiger", "--horizon", "2", "--method", "magic")
     assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_every_subcommand_prints_its_help(capsys):
+    """--help of every subcommand exits 0 (argparse formats help strings: a stray % breaks it)."""
+    from decpomdp.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    for name in sub.choices:
+        with pytest.raises(SystemExit) as done:
+            main([name, "--help"])
+        assert done.value.code == 0, name
+        assert f"usage: decpomdp {name}" in capsys.readouterr().out

@@ -94,7 +94,8 @@ def add_config_options(
         hint = hints[f.name]
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc,operator]
         doc = f.metadata.get("doc", "")
-        help_text = f"{doc} (default: {default})"
+        # argparse expands %-formats in help: a literal % in a field's doc must be doubled
+        help_text = f"{doc} (default: {default})".replace("%", "%%")
         origin = typing.get_origin(hint)
         if hint is bool:
             group.add_argument(
