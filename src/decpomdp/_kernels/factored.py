@@ -169,14 +169,6 @@ def _predict(k, marg, own, P, P_mix, Q, cand, n_cand, estimate, pred, tmp):
 
 
 @njit(cache=True)
-def _seq(x):
-    s = 0.0
-    for i in range(x.shape[0]):
-        s += x[i]
-    return s
-
-
-@njit(cache=True)
 def _observe(k, pred, z, goals, n_cand, match, inv, out, free, E, like, h):
     """Condition the product on ``z^k`` and project back (reference: ``observe``).
 
