@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shlex
 import subprocess
@@ -423,8 +422,8 @@ def report(out: Path, *, with_figures: bool = True) -> str:
     for (p, d), eff in main_effects(records).items():
         parts = []
         for axis, values in eff.items():
-            parts.append(f"{axis}: " + ", ".join(f"{k}={v:.2f}" for k, v in
-                                                  sorted(values.items(), key=lambda kv: str(kv[0]))))
+            ordered = sorted(values.items(), key=lambda kv: str(kv[0]))
+            parts.append(f"{axis}: " + ", ".join(f"{k}={v:.2f}" for k, v in ordered))
         lines.append(f"- {p}, γ {d:g}: " + "; ".join(parts))
     ranking = tuned_ranking(records)
     if ranking:

@@ -227,3 +227,21 @@ def _three_agents():
     return TIDecPOMDP(local_T=local_T, n_observations=(2, 2, 2), O=O,
                       R=rng.normal(size=(A, S)), b0=_distribution(rng, S, 0.0), discount=0.9,
                       name="three-agents")
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 10**6), A=st.integers(1, 4), S=st.integers(1, 9),
+       sparsity=st.sampled_from([0.0, 0.5, 0.9, 1.0]))
+def test_sparse_rows_hold_every_nonzero_entry_in_increasing_order(seed, A, S, sparsity):
+    from decpomdp._kernels.inputs import sparse_rows
+
+    rng = np.random.default_rng(seed)
+    T = rng.random((A, S, S)) * (rng.random((A, S, S)) >= sparsity)
+    nnz, nxt, prob = sparse_rows(T)
+    for a in range(A):
+        for s in range(S):
+            ys = [int(y) for y in range(S) if T[a, s, y] != 0.0]  # the dense loop's visits
+            assert nnz[a, s] == len(ys)
+            assert nxt[a, s, : len(ys)].tolist() == ys
+            assert prob[a, s, : len(ys)].tolist() == [T[a, s, y] for y in ys]
+            assert not prob[a, s, len(ys):].any()

@@ -68,8 +68,9 @@ class ValueFeatures(IntEnum):
 class ModelArrays(NamedTuple):
     """The model's arrays as the kernels read them (shapes: see :class:`LearnerArrays`).
 
-    ``O_kT[k, a, z, y] = O_k[k, a, y, z]`` (contiguous over next states) and
-    ``lstr[j]``, agent ``j``'s stride in the joint state index, exist only here.
+    ``O_kT[k, a, z, y] = O_k[k, a, y, z]`` (contiguous over next states),
+    ``lstr[j]``, agent ``j``'s stride in the joint state index, and the non-zero entries of
+    ``env_T``'s rows (``T_nnz``, ``T_next``, ``T_prob``: :func:`sparse_rows`) exist only here.
     Every array is C-contiguous and writeable, so that one compiled
     specialisation of each kernel serves every model.
     """
@@ -91,6 +92,30 @@ class ModelArrays(NamedTuple):
     exc_T: np.ndarray
     O_kT: np.ndarray
     lstr: np.ndarray
+    T_nnz: np.ndarray
+    T_next: np.ndarray
+    T_prob: np.ndarray
+
+
+def sparse_rows(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The non-zero entries of each row ``T[a, s, :]``, next states in increasing order.
+
+    Returns ``nnz (A, S)``, ``next (A, S, width)`` and ``prob (A, S, width)`` with
+    ``T[a, s, next[a, s, e]] == prob[a, s, e]`` for ``e < nnz[a, s]`` (padding: state 0,
+    probability 0). A loop over them visits exactly the ``y`` with ``T[a, s, y] != 0`` of a
+    loop over all ``y``, in the same order, so it computes the same sums.
+    """
+    nonzero = T != 0.0
+    nnz = nonzero.sum(axis=2).astype(np.int64)
+    width = max(1, int(nnz.max(initial=0)))
+    nxt = np.zeros(T.shape[:2] + (width,), dtype=np.int64)
+    prob = np.zeros(T.shape[:2] + (width,), dtype=np.float64)
+    a_idx, s_idx, y_idx = np.nonzero(nonzero)  # row-major: y increasing within each (a, s)
+    start = np.concatenate(([0], np.cumsum(nnz.ravel())[:-1]))
+    pos = np.arange(a_idx.size) - np.repeat(start, nnz.ravel())
+    nxt[a_idx, s_idx, pos] = y_idx
+    prob[a_idx, s_idx, pos] = T[a_idx, s_idx, y_idx]
+    return nnz, nxt, prob
 
 
 class LearnerParams(NamedTuple):
@@ -258,6 +283,7 @@ class LearnerArrays:
             exc_T=_kernel_array(self.exc_T, f8),
             O_kT=np.ascontiguousarray(self.O_k.transpose(0, 1, 3, 2), dtype=f8),
             lstr=lstr,
+            **dict(zip(("T_nnz", "T_next", "T_prob"), sparse_rows(self.env_T))),
         )
 
     def params(self) -> LearnerParams:

@@ -371,12 +371,15 @@ def _likelihood(a, s, y, zk, r, k, O_k, env_O, reward, obs_table):
 
 
 @njit(inline="always")
-def _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, env_T, env_O, O_k, reward,
-                   obs_table, f, pred, out):
+def _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, T_nnz, T_next, T_prob, env_O, O_k,
+                   reward, obs_table, f, pred, out):
     """Joint tracking of ``b[i, k]`` conditioned on the shared reward too (SPEC 5, option).
 
     Twin of :func:`decpomdp.beliefs.update_joint` with ``reward_beliefs``.
     Returns True if the observation and reward are impossible under the estimate.
+    The sum over next states ``y`` visits only those with ``T[a, s, y] != 0``, in
+    increasing order (``T_nnz``, ``T_next``, ``T_prob``: ``inputs.sparse_rows``): the same
+    terms in the same order as a loop over every ``y`` that skips the zeros.
     """
     S = f.shape[0]
     for y in range(S):
@@ -387,13 +390,11 @@ def _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, env_T, env_O, O_k, re
         wa = cw[ci]
         for j in range(m):
             s = supp[k, j]
-            for y in range(S):
-                t = env_T[a, s, y]
-                if t != 0.0:
-                    pj = b[i, k, s] * t
-                    pred[y] += wa * pj
-                    f[y] += wa * pj * _likelihood(a, s, y, zk, r, k, O_k, env_O, reward,
-                                                  obs_table)
+            for e in range(T_nnz[a, s]):
+                y = T_next[a, s, e]
+                pj = b[i, k, s] * T_prob[a, s, e]
+                pred[y] += wa * pj
+                f[y] += wa * pj * _likelihood(a, s, y, zk, r, k, O_k, env_O, reward, obs_table)
     return _finish_into(f, pred, out)
 
 
@@ -411,11 +412,12 @@ def _update_belief(b, marg, i, k, supp, m, own, zk, r, acc, model, params, sums,
                         model.strides, params.estimate, sums, cands, cw)
     if params.reward_beliefs:
         if not params.independent:
-            return _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.env_T,
-                                  model.env_O, model.O_k, model.reward, model.obs_table, f, pred,
-                                  bnew)
-        imp = _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.env_T, model.env_O,
-                             model.O_k, model.reward, model.obs_table, f, pred, bj)
+            return _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.T_nnz,
+                                  model.T_next, model.T_prob, model.env_O, model.O_k,
+                                  model.reward, model.obs_table, f, pred, bnew)
+        imp = _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.T_nnz, model.T_next,
+                             model.T_prob, model.env_O, model.O_k, model.reward, model.obs_table,
+                             f, pred, bj)
         n = model.n_local.shape[0]
         _project(bj, n, model.n_local, model.lstr, margnew)
         _expand(margnew, n, model.n_local, bnew)
