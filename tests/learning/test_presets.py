@@ -16,12 +16,35 @@ def test_paper_is_exactly_specs_defaults():
     assert LearnerConfig.preset("paper") == LearnerConfig()
     assert C.get_preset("paper").steps is None
     assert dict(C.get_preset("paper").changes) == {}
-    assert "tuned" not in C.PRESETS  # it comes from the fidelity study, once it has run
+
+
+def test_tuned_is_the_fidelity_studys_winner_as_docs_fidelity_states():
+    """The preset's fields are the ones docs/fidelity.md chose (its rule and its cells)."""
+    import tomllib
+    from pathlib import Path
+
+    tuned = C.get_preset("tuned")
+    assert tuned.steps == 100_000 == C.MAX_PRESET_STEPS
+    cfg = LearnerConfig.preset("tuned")
+    assert cfg == LearnerConfig(value_features="hat", action_estimate="uniform",
+                                reward_beliefs=True, tau=3.0, entropy_bonus=0.5)
+    # its held reading is the follow-up sweep's, and the follow-up holds it with 10^5 steps
+    sweeps = Path(__file__).resolve().parents[2] / "sweeps"
+    follow = tomllib.loads((sweeps / "fidelity_tuned.toml").read_text(encoding="utf-8"))
+    assert follow["sweep"]["steps"] == tuned.steps and follow["sweep"]["seed"] not in (0, 7000)
+    for name, value in follow["config"].items():
+        if name != "discount":
+            assert getattr(cfg, name) == value, name
+    for name, values in follow["grid"].items():
+        assert getattr(cfg, name) in values, name
+    # everything beyond the paper is named and off in paper
+    paper = LearnerConfig.preset("paper")
+    assert paper.entropy_bonus == 0.0 and paper.value_features == "belief"
 
 
 def test_unknown_preset_lists_the_known_ones():
-    with pytest.raises(ConfigError, match="unknown preset 'tuned'.*paper"):
-        LearnerConfig.preset("tuned")
+    with pytest.raises(ConfigError, match="unknown preset 'tunned'.*paper, tuned"):
+        LearnerConfig.preset("tunned")
 
 
 @pytest.mark.parametrize("steps", [0, 100_001, 2.5, True])

@@ -230,13 +230,24 @@ class Preset:
             raise ConfigError(f"preset {self.name!r}: {error}") from None
 
 
-#: The registry. ``paper`` is SPEC 4-6 exactly; the fidelity study (docs/fidelity.md) adds
-#: ``tuned``, its winner, once its sweep has run.
+#: The registry. ``paper`` is SPEC 4-6 exactly; ``tuned`` is the fidelity study's winner
+#: (docs/fidelity.md), chosen by its pre-registered rule on selection seeds 7000 and 7100.
 PRESETS: dict[str, Preset] = {
     "paper": Preset(
         name="paper",
         description="the paper's algorithm as SPEC 4-6 read it: LearnerConfig()'s defaults, "
         "10^4 steps",
+    ),
+    "tuned": Preset(
+        name="tuned",
+        description="the fidelity study's winner (docs/fidelity.md): the best normalised "
+        "reading of sweeps/fidelity.toml at discount 0.95 over paper-grid and dectiger (hat "
+        "critic features, uniform estimate, reward-conditioned beliefs, tau 3), with the best "
+        "Dec-Tiger cell of the follow-up sweeps/fidelity_tuned.toml (entropy bonus 0.5, "
+        "10^5 steps); selection seeds 7000 and 7100, never seed 0",
+        changes={"value_features": "hat", "action_estimate": "uniform",
+                 "reward_beliefs": True, "tau": 3.0, "entropy_bonus": 0.5},
+        steps=100_000,
     ),
 }
 
