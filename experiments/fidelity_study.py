@@ -40,10 +40,13 @@ from decpomdp.sweeps.runner import read_finished
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "sweeps" / "fidelity.toml"
+FOLLOW_UP = ROOT / "sweeps" / "fidelity_tuned.toml"
+#: The main sweep's best normalised reading at 0.95, which the follow-up holds (its cell).
+HELD_CELL = 1079
 FIGURES = ROOT / "docs" / "figures"
 
 #: The axes of the reading space that vary within a (problem, discount) group.
-AXES = ("tau", "action_estimate", "reward_beliefs", "value_features", "steps_sizes")
+AXES = ("tau", "action_estimate", "reward_beliefs", "value_features", "step_sizes")
 #: The paper's Table 1 (discount 0.95).
 PAPER = {"paper-grid": 34.001, "dectiger": 11.049}
 #: Landmarks of docs/fidelity.md (50-step discounted scores).
@@ -82,10 +85,71 @@ def load_cells(out: Path) -> list[dict[str, Any]]:
             "mean": summary.mean,
             "stderr": summary.stderr,
             "ci95": summary.ci95_t,
-            "steps_sizes": (config["beta"], config["alpha_win"], config["alpha_lose"]),
+            "step_sizes": (config["beta"], config["alpha_win"], config["alpha_lose"]),
             **{k: config[k] for k in AXES if k in config},
         })
     return records
+
+
+def load_follow_up(out: Path) -> list[dict[str, Any]]:
+    """The follow-up sweep's finished cells (sweeps/fidelity_tuned.toml), in file order."""
+    spec = load_sweep(FOLLOW_UP)
+    cells = cells_of(spec)
+    finished = read_finished(out / "cells", cells)
+    rows = []
+    for cell in cells:
+        if cell.index in finished:
+            scores = np.asarray(finished[cell.index]["trial_scores"], dtype=np.float64)
+            s = Summary.of(scores)
+            rows.append({"index": cell.index, "config": finished[cell.index]["config"],
+                         "trial_scores": scores, "mean": s.mean, "stderr": s.stderr,
+                         "ci95": s.ci95_t, "seed": finished[cell.index]["seed"]})
+    return rows
+
+
+def follow_up_lines(rows: list[dict], records: list[dict]) -> list[str]:
+    """The follow-up's table and the verdicts on F1-F3 and the choice of ``tuned``."""
+    if not rows:
+        return []
+    held = next((r for r in records if r["index"] == HELD_CELL), None)
+    lines = ["", "### Follow-up (sweeps/fidelity_tuned.toml: Dec-Tiger, γ 0.95, 10^5 steps, "
+             "seed 7100; t-CI)", "",
+             "| cell | tau | reward beliefs | entropy bonus | mean ± s.e. | 95% CI |",
+             "|---:|---:|---|---:|---:|---:|"]
+    for r in sorted(rows, key=lambda r: (-r["mean"], r["stderr"], r["index"])):
+        c, (lo, hi) = r["config"], r["ci95"]
+        lines.append(f"| {r['index']} | {c['tau']:g} | {c['reward_beliefs']} | "
+                     f"{c['entropy_bonus']:g} | {r['mean']:.2f} ± {r['stderr']:.2f} | "
+                     f"[{lo:.2f}, {hi:.2f}] |")
+    if held is None:
+        return lines
+    same = next(r for r in rows if r["config"]["tau"] == held["config"]["tau"]
+                and r["config"]["reward_beliefs"] == held["config"]["reward_beliefs"]
+                and r["config"]["entropy_bonus"] == 0.0)
+    best = min(rows, key=lambda r: (-r["mean"], r["stderr"], r["index"]))
+    eta_on = min((r for r in rows if r["config"]["entropy_bonus"] > 0),
+                 key=lambda r: (-r["mean"], r["stderr"], r["index"]))
+    eta_off = min((r for r in rows if r["config"]["entropy_bonus"] == 0),
+                  key=lambda r: (-r["mean"], r["stderr"], r["index"]))
+    winner = (f"follow-up cell {best['index']}" if best["mean"] > held["mean"]
+              else f"main-sweep cell {HELD_CELL}")
+    f1 = same["mean"] > held["ci95"][1]
+    f2 = best["mean"] >= 10.874
+    f3 = eta_on["ci95"][0] > eta_off["ci95"][1]
+    lines += ["",
+              f"- **F1** {'confirmed' if f1 else 'refuted'}: cell {same['index']} at 10^5 "
+              f"steps {same['mean']:.2f} ± {same['stderr']:.2f} against main-sweep cell "
+              f"{HELD_CELL}'s CI upper end {held['ci95'][1]:.2f} (10^4 steps).",
+              f"- **F2** {'confirmed' if f2 else 'refuted'}: the best follow-up cell "
+              f"({best['index']}) has {best['mean']:.2f} ± {best['stderr']:.2f} "
+              "(target 10.874).",
+              f"- **F3** {'confirmed' if f3 else 'refuted'}: best with the bonus (cell "
+              f"{eta_on['index']}) CI [{eta_on['ci95'][0]:.2f}, {eta_on['ci95'][1]:.2f}], "
+              f"best without (cell {eta_off['index']}) CI [{eta_off['ci95'][0]:.2f}, "
+              f"{eta_off['ci95'][1]:.2f}].",
+              f"- **tuned**: {winner} ({best['mean']:.2f} against cell {HELD_CELL}'s "
+              f"{held['mean']:.2f})."]
+    return lines
 
 
 def n_cells() -> int:
@@ -134,14 +198,23 @@ def select(out: Path) -> list[dict]:
     if len(records) < total:
         print(f"warning: {len(records)} of {total} cells finished; selecting on those",
               file=sys.stderr)
+    per_group = total // len({(c.problem, c.task.config["discount"])
+                              for c in cells_of(load_sweep(SWEEP))})
+    path = out / "selection.json"
+    kept = json.loads(path.read_text(encoding="utf-8"))["selected"] if path.exists() else []
     chosen = []
     for (problem, discount), ranked in groups(records).items():
+        if len(ranked) < per_group:  # a group is ranked once all its cells have finished
+            print(f"{problem} γ {discount:g}: {len(ranked)} of {per_group} cells, not yet",
+                  file=sys.stderr)
+            chosen += [c for c in kept if (c["problem"], c["discount"]) == (problem, discount)]
+            continue
         for rank, r in enumerate(ranked[:TOP]):
             chosen.append({"name": name_of(r), "rank": rank + 1, "index": r["index"],
                            "problem": problem, "discount": discount, "config": r["config"],
                            "sweep_mean": r["mean"], "sweep_stderr": r["stderr"],
                            "sweep_seed": r["seed"]})
-    atomic_write_text(out / "selection.json", json.dumps(
+    atomic_write_text(path, json.dumps(
         {"cells_finished": len(records), "cells": total, "top": TOP, "selected": chosen},
         indent=1) + "\n")
     for c in chosen:
@@ -168,12 +241,13 @@ def _cli(args: list[str], path: Path) -> dict:
     return result
 
 
-def confirm(out: Path, *, which: str = "all") -> None:
+def confirm(out: Path, *, which: str = "all", max_rank: int = TOP) -> None:
     selection = json.loads((out / "selection.json").read_text(encoding="utf-8"))
     folder = out / "confirm"
     folder.mkdir(parents=True, exist_ok=True)
-    for c in selection["selected"]:
-        if which != "all" and not c["problem"].startswith(which):
+    # every group's best cell first, then the second, then the third
+    for c in sorted(selection["selected"], key=lambda c: c["rank"]):
+        if (which != "all" and c["problem"] != which) or c["rank"] > max_rank:
             continue
         base = ["learn", c["problem"], "--seed", str(CONFIRM_SEED), "--trials",
                 str(CONFIRM_TRIALS), "--steps", "10000", "--quiet", *options(c["config"])]
@@ -199,7 +273,7 @@ def _ci(mean: float, stderr: float, z: float = 1.96) -> tuple[float, float]:
 
 
 def _scores(result: dict) -> np.ndarray:
-    for key in ("trial_scores", "scores"):
+    for key in ("returns", "trial_scores", "scores"):
         if key in result:
             arr = np.asarray(result[key], dtype=np.float64)
             return arr.reshape(arr.shape[0], -1).mean(axis=1) if arr.ndim > 1 else arr
@@ -226,10 +300,8 @@ def confirmations(out: Path) -> list[dict]:
         if all(p.exists() for p in policy):
             row["policy"] = []
             for p in policy:
-                arr = np.asarray(json.loads(p.read_text(encoding="utf-8"))["scores"],
-                                 dtype=np.float64).ravel()
-                s = Summary.of(arr)
-                row["policy"].append({"mean": s.mean, "stderr": s.stderr})
+                # one trial's policy, its mean over POLICY_EPISODES test runs
+                row["policy"].append({"mean": json.loads(p.read_text(encoding="utf-8"))["mean"]})
         rows.append(row)
     return rows
 
@@ -377,6 +449,33 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
     fig.savefig(path, dpi=110)
     plt.close(fig)
     written.append(path)
+    # 3. per-trial score histograms of the seed-0 reruns (2,000 trials) of each group's best cell
+    best = [c for c in confirmed if c["rank"] == 1
+            and (out / "confirm" / f"{c['name']}.json").exists()]
+    if best:
+        cols = 3
+        rows_n = -(-len(best) // cols)
+        fig, axes = plt.subplots(rows_n, cols, figsize=(3.6 * cols, 2.5 * rows_n),
+                                 squeeze=False)
+        for ax in axes.ravel()[len(best):]:
+            ax.axis("off")
+        for ax, c in zip(axes.ravel(), best):
+            scores = _scores(json.loads((out / "confirm" / f"{c['name']}.json").read_text(
+                encoding="utf-8")))
+            ax.hist(scores, bins=40, color="C0", alpha=0.8)
+            if c["problem"] in PAPER and c["discount"] == 0.95:
+                ax.axvline(PAPER[c["problem"]], color="k", ls="--", lw=1, label="paper")
+                ax.legend(fontsize=6)
+            ax.set_title(f"{c['problem']}, γ {c['discount']:g}, cell {c['index']}: "
+                         f"{scores.mean():.2f}", fontsize=7)
+            ax.tick_params(labelsize=6)
+        fig.supxlabel("seed 0, 2,000 trials: 50-step discounted test score of one trial",
+                      fontsize=8)
+        fig.tight_layout()
+        path = FIGURES / "fidelity-confirmation.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
     return written
 
 
@@ -387,7 +486,7 @@ def _fmt_ci(m: dict | None) -> str:
     return f"{m['mean']:.2f} ± {m['stderr']:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
-def report(out: Path, *, with_figures: bool = True) -> str:
+def report(out: Path, follow_up_out: Path, *, with_figures: bool = True) -> str:
     records = load_cells(out)
     confirmed = confirmations(out)
     lines = [f"Cells finished: {len(records)} of {n_cells()}.", ""]
@@ -433,6 +532,7 @@ def report(out: Path, *, with_figures: bool = True) -> str:
         for k, (score, grid, tiger) in enumerate(ranking[:8]):
             lines.append(f"| {k + 1} | {score:.3f} | {label(grid)} | {grid['mean']:.2f} ± "
                          f"{grid['stderr']:.2f} | {tiger['mean']:.2f} ± {tiger['stderr']:.2f} |")
+    lines += follow_up_lines(load_follow_up(follow_up_out), records)
     if with_figures:
         written = figures(records, confirmed, out)
         lines += ["", *(f"![{p.stem}](figures/{p.name})" for p in written)]
@@ -446,17 +546,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("stage", choices=("select", "confirm", "report"))
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "fidelity",
                         help="the sweep's results folder (default: results/fidelity)")
-    parser.add_argument("--only", default="all",
-                        help="confirm: only the problems starting with this name")
+    parser.add_argument("--follow-up-out", type=Path,
+                        default=ROOT / "results" / "fidelity_tuned",
+                        help="the follow-up sweep's results (default: results/fidelity_tuned)")
+    parser.add_argument("--only", default="all", metavar="PROBLEM",
+                        help="confirm: only this problem's cells")
+    parser.add_argument("--max-rank", type=int, default=TOP,
+                        help=f"confirm: only the cells ranked 1..N in their group (default {TOP})")
     parser.add_argument("--no-figures", action="store_true", help="report: tables only")
     args = parser.parse_args(argv)
     os.environ.setdefault("PYTHONHASHSEED", "0")
     if args.stage == "select":
         select(args.out)
     elif args.stage == "confirm":
-        confirm(args.out, which=args.only)
+        confirm(args.out, which=args.only, max_rank=args.max_rank)
     else:
-        print(report(args.out, with_figures=not args.no_figures), end="")
+        print(report(args.out, args.follow_up_out, with_figures=not args.no_figures), end="")
     return 0
 
 
