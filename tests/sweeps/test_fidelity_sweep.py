@@ -56,3 +56,14 @@ def test_every_cell_is_valid_and_none_uses_seed_0(spec):
                                                   ("belief", "quadratic", "hat")):
         arr = prepare(models[problem], LearnerConfig(discount=gamma, value_features=kind))
         assert arr.gamma == gamma and arr.n_features >= arr.n_states
+
+
+def test_the_follow_up_sweep_holds_the_main_sweeps_reading_on_its_own_seeds(spec):
+    follow = load_sweep(FILE.with_name("fidelity_tuned.toml"))
+    assert follow.seed not in (0, spec.seed) and follow.steps == 100_000
+    assert list(follow.problems) == ["dectiger"] and follow.n_cells == 18
+    seeds = {c.task.seed for c in cells_of(follow)}
+    assert 0 not in seeds and not seeds & {c.task.seed for c in cells_of(spec)}
+    for config in follow.configs:
+        cfg = LearnerConfig(**config)
+        assert (cfg.value_features, cfg.action_estimate, cfg.discount) == ("hat", "uniform", 0.95)
