@@ -8,6 +8,9 @@ Stages (each resumable: a finished confirmation file is kept)::
 
     # 1. the sweep itself (selection seeds: sweep seed 7000, derived per cell)
     decpomdp sweep sweeps/fidelity.toml --workers 2 --out results/fidelity
+    #    or one problem's cells first, in two shells (the same files):
+    python experiments/fidelity_study.py run-cells --problem dectiger --part 0/2
+    python experiments/fidelity_study.py run-cells --problem dectiger --part 1/2
     # 2. rank the cells per (problem, discount); the top 3 of each group
     python experiments/fidelity_study.py select  --out results/fidelity
     # 3. rerun them at 2,000 trials on seed 0 (sampled and greedy test), and the best of each
@@ -187,6 +190,31 @@ def label(r: dict) -> str:
 
 def name_of(r: dict) -> str:
     return f"{r['problem'].replace(':', '_').replace('=', '-')}-{r['index']:04d}"
+
+
+# --- run-cells -----------------------------------------------------------------------------
+
+
+def run_cells(out: Path, problem: str, part: int = 0, parts: int = 1) -> None:
+    """Run the sweep's unfinished cells of one problem (every ``parts``-th from ``part``) in this
+    process, writing exactly the files ``decpomdp sweep`` writes (same key, seed and record):
+    a way to run a sweep's problems in another order, or on several shells. ``decpomdp sweep``
+    afterwards finds them finished."""
+    from decpomdp.sweeps.backends import run_cell
+    from decpomdp.sweeps.runner import _dump, _record
+
+    spec = load_sweep(SWEEP)
+    cells = [c for c in cells_of(spec, threads=1) if c.problem == problem][part::parts]
+    if not cells:
+        raise SystemExit(f"no cells of {problem!r} in {SWEEP.name} "
+                         f"(problems: {', '.join(spec.problems)})")
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    done = read_finished(out / "cells", cells)
+    for cell in cells:
+        if cell.index not in done:
+            result = run_cell(spec.task, cell.task)
+            atomic_write_text(out / "cells" / cell.filename, _dump(_record(spec, cell, result)))
+            print(f"cell {cell.index}: {result['seconds']:.1f} s", flush=True)
 
 
 # --- select ------------------------------------------------------------------------------
@@ -543,7 +571,10 @@ def report(out: Path, follow_up_out: Path, *, with_figures: bool = True) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("stage", choices=("select", "confirm", "report"))
+    parser.add_argument("stage", choices=("run-cells", "select", "confirm", "report"))
+    parser.add_argument("--problem", help="run-cells: the problem whose cells to run")
+    parser.add_argument("--part", default="0/1", metavar="I/N",
+                        help="run-cells: every N-th cell from the I-th (default 0/1)")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "fidelity",
                         help="the sweep's results folder (default: results/fidelity)")
     parser.add_argument("--follow-up-out", type=Path,
@@ -556,7 +587,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-figures", action="store_true", help="report: tables only")
     args = parser.parse_args(argv)
     os.environ.setdefault("PYTHONHASHSEED", "0")
-    if args.stage == "select":
+    if args.stage == "run-cells":
+        if not args.problem:
+            parser.error("run-cells needs --problem")
+        part, _, parts = args.part.partition("/")
+        run_cells(args.out, args.problem, int(part), int(parts or 1))
+    elif args.stage == "select":
         select(args.out)
     elif args.stage == "confirm":
         confirm(args.out, which=args.only, max_rank=args.max_rank)
