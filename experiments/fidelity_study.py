@@ -195,7 +195,8 @@ def name_of(r: dict) -> str:
 # --- run-cells -----------------------------------------------------------------------------
 
 
-def run_cells(out: Path, problem: str, part: int = 0, parts: int = 1) -> None:
+def run_cells(out: Path, problem: str, part: int = 0, parts: int = 1,
+              discount: float | None = None) -> None:
     """Run the sweep's unfinished cells of one problem (every ``parts``-th from ``part``) in this
     process, writing exactly the files ``decpomdp sweep`` writes (same key, seed and record):
     a way to run a sweep's problems in another order, or on several shells. ``decpomdp sweep``
@@ -204,7 +205,8 @@ def run_cells(out: Path, problem: str, part: int = 0, parts: int = 1) -> None:
     from decpomdp.sweeps.runner import _dump, _record
 
     spec = load_sweep(SWEEP)
-    cells = [c for c in cells_of(spec, threads=1) if c.problem == problem][part::parts]
+    cells = [c for c in cells_of(spec, threads=1) if c.problem == problem
+             and (discount is None or c.task.config["discount"] == discount)][part::parts]
     if not cells:
         raise SystemExit(f"no cells of {problem!r} in {SWEEP.name} "
                          f"(problems: {', '.join(spec.problems)})")
@@ -573,6 +575,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("stage", choices=("run-cells", "select", "confirm", "report"))
     parser.add_argument("--problem", help="run-cells: the problem whose cells to run")
+    parser.add_argument("--discount", type=float, default=None,
+                        help="run-cells: only the cells at this discount")
     parser.add_argument("--part", default="0/1", metavar="I/N",
                         help="run-cells: every N-th cell from the I-th (default 0/1)")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "fidelity",
@@ -591,7 +595,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.problem:
             parser.error("run-cells needs --problem")
         part, _, parts = args.part.partition("/")
-        run_cells(args.out, args.problem, int(part), int(parts or 1))
+        run_cells(args.out, args.problem, int(part), int(parts or 1), args.discount)
     elif args.stage == "select":
         select(args.out)
     elif args.stage == "confirm":
