@@ -538,6 +538,8 @@ def report(out: Path, follow_up_out: Path, *, with_figures: bool = True) -> str:
                   "one policy × 2,000 runs (trials 0-9: min / median / max) |",
                   "|---|---:|---:|---:|---:|---:|---:|---|"]
         for c in confirmed:
+            if "sampled" not in c and "greedy" not in c:
+                continue  # selected, not rerun (docs/fidelity.md: the grid's ranks 2-3)
             pol = "—"
             if "policy" in c:
                 m = sorted(x["mean"] for x in c["policy"])
