@@ -493,8 +493,9 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
             scores = _scores(json.loads((out / "confirm" / f"{c['name']}.json").read_text(
                 encoding="utf-8")))
             ax.hist(scores, bins=40, color="C0", alpha=0.8)
-            if c["problem"] in PAPER and c["discount"] == 0.95:
-                ax.axvline(PAPER[c["problem"]], color="k", ls="--", lw=1, label="paper")
+            base = c["problem"].split(":")[0]
+            if base in PAPER and c["discount"] == 0.95:
+                ax.axvline(PAPER[base], color="k", ls="--", lw=1, label="paper")
                 ax.legend(fontsize=6)
             ax.set_title(f"{c['problem']}, γ {c['discount']:g}, cell {c['index']}: "
                          f"{scores.mean():.2f}", fontsize=7)
