@@ -57,6 +57,8 @@ ALWAYS_LISTEN = {0.9: -19.90, 0.95: -36.92}
 TOP = 3
 CONFIRM_TRIALS = 2000
 CONFIRM_SEED = 0
+#: The protocol's learning steps (the main sweep's, SPEC 6).
+CONFIRM_STEPS = 10_000
 #: The other reading of SPEC 6: one learned policy (trial i) over 2,000 test runs.
 POLICY_TRIALS = 10
 POLICY_EPISODES = 2000
@@ -64,50 +66,56 @@ POLICY_EPISODES = 2000
 # --- the cells ---------------------------------------------------------------------------
 
 
-def load_cells(out: Path) -> list[dict[str, Any]]:
-    """Every finished cell of the sweep, in file order, with its statistics recomputed."""
-    spec = load_sweep(SWEEP)
-    cells = cells_of(spec)
+def _finished(sweep: Path, out: Path) -> list[dict[str, Any]]:
+    """Every finished cell of the sweep file ``sweep`` under ``out``, in file order, with its
+    statistics recomputed from its trial scores (Student-t CI, as sweeps report)."""
+    cells = cells_of(load_sweep(sweep))
     finished = read_finished(out / "cells", cells)
-    records = []
+    rows = []
     for cell in cells:
         record = finished.get(cell.index)
         if record is None:
             continue
         config = record["config"]
-        trial_scores = np.asarray(record["trial_scores"], dtype=np.float64)
-        summary = Summary.of(trial_scores)
-        records.append({
+        scores = np.asarray(record["trial_scores"], dtype=np.float64)
+        summary = Summary.of(scores)
+        rows.append({
             "index": cell.index,
             "problem": cell.problem,
             "discount": float(config["discount"]),
             "config": config,
-            "point": cell.point,
             "seed": record["seed"],
-            "trial_scores": trial_scores,
+            "trial_scores": scores,
             "mean": summary.mean,
             "stderr": summary.stderr,
             "ci95": summary.ci95_t,
             "step_sizes": (config["beta"], config["alpha_win"], config["alpha_lose"]),
             **{k: config[k] for k in AXES if k in config},
         })
-    return records
+    return rows
+
+
+def load_cells(out: Path) -> list[dict[str, Any]]:
+    """The main sweep's finished cells (sweeps/fidelity.toml)."""
+    return _finished(SWEEP, out)
 
 
 def load_follow_up(out: Path) -> list[dict[str, Any]]:
-    """The follow-up sweep's finished cells (sweeps/fidelity_tuned.toml), in file order."""
-    spec = load_sweep(FOLLOW_UP)
-    cells = cells_of(spec)
-    finished = read_finished(out / "cells", cells)
-    rows = []
-    for cell in cells:
-        if cell.index in finished:
-            scores = np.asarray(finished[cell.index]["trial_scores"], dtype=np.float64)
-            s = Summary.of(scores)
-            rows.append({"index": cell.index, "config": finished[cell.index]["config"],
-                         "trial_scores": scores, "mean": s.mean, "stderr": s.stderr,
-                         "ci95": s.ci95_t, "seed": finished[cell.index]["seed"]})
-    return rows
+    """The follow-up sweep's finished cells (sweeps/fidelity_tuned.toml)."""
+    return _finished(FOLLOW_UP, out)
+
+
+def rank_key(r: dict) -> tuple[float, float, int]:
+    """The selection rule's order: mean down, then standard error up, then file order."""
+    return (-r["mean"], r["stderr"], r["index"])
+
+
+def is_paper_reading(r: dict) -> bool:
+    """The cell of SPEC's own reading (the ``paper`` preset) within its group."""
+    c = r["config"]
+    return (c["tau"] == 1.0 and c["value_features"] == "belief"
+            and c["action_estimate"] == "optimistic" and not c["reward_beliefs"]
+            and c["beta"] == 0.05)
 
 
 def follow_up_lines(rows: list[dict], records: list[dict]) -> list[str]:
@@ -119,7 +127,7 @@ def follow_up_lines(rows: list[dict], records: list[dict]) -> list[str]:
              "seed 7100; t-CI)", "",
              "| cell | tau | reward beliefs | entropy bonus | mean ± s.e. | 95% CI |",
              "|---:|---:|---|---:|---:|---:|"]
-    for r in sorted(rows, key=lambda r: (-r["mean"], r["stderr"], r["index"])):
+    for r in sorted(rows, key=rank_key):
         c, (lo, hi) = r["config"], r["ci95"]
         lines.append(f"| {r['index']} | {c['tau']:g} | {c['reward_beliefs']} | "
                      f"{c['entropy_bonus']:g} | {r['mean']:.2f} ± {r['stderr']:.2f} | "
@@ -129,11 +137,9 @@ def follow_up_lines(rows: list[dict], records: list[dict]) -> list[str]:
     same = next(r for r in rows if r["config"]["tau"] == held["config"]["tau"]
                 and r["config"]["reward_beliefs"] == held["config"]["reward_beliefs"]
                 and r["config"]["entropy_bonus"] == 0.0)
-    best = min(rows, key=lambda r: (-r["mean"], r["stderr"], r["index"]))
-    eta_on = min((r for r in rows if r["config"]["entropy_bonus"] > 0),
-                 key=lambda r: (-r["mean"], r["stderr"], r["index"]))
-    eta_off = min((r for r in rows if r["config"]["entropy_bonus"] == 0),
-                  key=lambda r: (-r["mean"], r["stderr"], r["index"]))
+    best = min(rows, key=rank_key)
+    eta_on = min((r for r in rows if r["config"]["entropy_bonus"] > 0), key=rank_key)
+    eta_off = min((r for r in rows if r["config"]["entropy_bonus"] == 0), key=rank_key)
     winner = (f"follow-up cell {best['index']}" if best["mean"] > held["mean"]
               else f"main-sweep cell {HELD_CELL}")
     f1 = same["mean"] > held["ci95"][1]
@@ -165,7 +171,7 @@ def groups(records: list[dict]) -> dict[tuple[str, float], list[dict]]:
     for r in records:
         out[(r["problem"], r["discount"])].append(r)
     for key in out:
-        out[key].sort(key=lambda r: (-r["mean"], r["stderr"], r["index"]))
+        out[key].sort(key=rank_key)
     return dict(sorted(out.items()))
 
 
@@ -224,12 +230,12 @@ def run_cells(out: Path, problem: str, part: int = 0, parts: int = 1,
 
 def select(out: Path) -> list[dict]:
     records = load_cells(out)
-    total = n_cells()
+    cells = cells_of(load_sweep(SWEEP))
+    total = len(cells)
     if len(records) < total:
         print(f"warning: {len(records)} of {total} cells finished; selecting on those",
               file=sys.stderr)
-    per_group = total // len({(c.problem, c.task.config["discount"])
-                              for c in cells_of(load_sweep(SWEEP))})
+    per_group = total // len({(c.problem, c.task.config["discount"]) for c in cells})
     path = out / "selection.json"
     kept = json.loads(path.read_text(encoding="utf-8"))["selected"] if path.exists() else []
     chosen = []
@@ -280,7 +286,8 @@ def confirm(out: Path, *, which: str = "all", max_rank: int = TOP) -> None:
         if (which != "all" and c["problem"] != which) or c["rank"] > max_rank:
             continue
         base = ["learn", c["problem"], "--seed", str(CONFIRM_SEED), "--trials",
-                str(CONFIRM_TRIALS), "--steps", "10000", "--quiet", *options(c["config"])]
+                str(CONFIRM_TRIALS), "--steps", str(CONFIRM_STEPS), "--quiet",
+                *options(c["config"])]
         policies = folder / f"{c['name']}.npz"
         sampled = folder / f"{c['name']}.json"
         if not sampled.exists() or not policies.exists():
@@ -291,23 +298,16 @@ def confirm(out: Path, *, which: str = "all", max_rank: int = TOP) -> None:
             for i in range(POLICY_TRIALS):
                 one = ["learn", c["problem"], "--seed", str(CONFIRM_SEED), "--trials", "1",
                        "--first-trial", str(i), "--episodes", str(POLICY_EPISODES),
-                       "--steps", "10000", "--quiet", *options(c["config"])]
+                       "--steps", str(CONFIRM_STEPS), "--quiet", *options(c["config"])]
                 _cli(one, folder / f"{c['name']}-policy{i}.json")
 
 
 # --- report ------------------------------------------------------------------------------
 
 
-def _ci(mean: float, stderr: float, z: float = 1.96) -> tuple[float, float]:
-    return (mean - z * stderr, mean + z * stderr)
-
-
-def _scores(result: dict) -> np.ndarray:
-    for key in ("returns", "trial_scores", "scores"):
-        if key in result:
-            arr = np.asarray(result[key], dtype=np.float64)
-            return arr.reshape(arr.shape[0], -1).mean(axis=1) if arr.ndim > 1 else arr
-    raise KeyError(f"no scores in {sorted(result)}")
+def _scores(path: Path) -> np.ndarray:
+    """The per-trial scores (``returns``) of a ``learn``/``evaluate --json`` file."""
+    return np.asarray(json.loads(path.read_text(encoding="utf-8"))["returns"], dtype=np.float64)
 
 
 def confirmations(out: Path) -> list[dict]:
@@ -323,9 +323,7 @@ def confirmations(out: Path) -> list[dict]:
         for reading, suffix in (("sampled", ""), ("greedy", "-greedy")):
             f = folder / f"{c['name']}{suffix}.json"
             if f.exists():
-                s = Summary.of(_scores(json.loads(f.read_text(encoding="utf-8"))))
-                row[reading] = {"mean": s.mean, "stderr": s.stderr, "ci95": _ci(s.mean, s.stderr),
-                                "n": s.n}
+                row[reading] = Summary.of(_scores(f)).to_dict()
         policy = [folder / f"{c['name']}-policy{i}.json" for i in range(POLICY_TRIALS)]
         if all(p.exists() for p in policy):
             row["policy"] = []
@@ -425,6 +423,15 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
 
     FIGURES.mkdir(parents=True, exist_ok=True)
     written = []
+
+    def save(fig, name: str, xlabel: str | None = None) -> None:
+        if xlabel:
+            fig.supxlabel(xlabel, fontsize=8)
+        fig.tight_layout()
+        path = FIGURES / name
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
     g = groups(records)
     problems = sorted({p for p, _ in g}, key=lambda p: (p != "paper-grid", p))
     discounts = sorted({d for _, d in g})
@@ -437,24 +444,16 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
             ax = axes[i][j]
             rows = g.get((p, d), [])
             if rows:
-                for r, colour in zip(rows[:1] + [r for r in rows if r["config"]["tau"] == 1.0
-                                     and r["value_features"] == "belief"
-                                     and r["action_estimate"] == "optimistic"
-                                     and not r["reward_beliefs"] and r["config"]["beta"] == 0.05
-                                     ][:1], ("C0", "C3")):
+                paper = [r for r in rows if is_paper_reading(r)]
+                for r, colour in zip(rows[:1] + paper[:1], ("C0", "C3")):
                     ax.hist(r["trial_scores"], bins=25, alpha=0.6, color=colour,
                             label=("best cell" if colour == "C0" else "paper reading")
                             + f" ({r['mean']:.1f})")
                 ax.legend(fontsize=6)
             ax.set_title(f"{p}, γ {d:g}", fontsize=8)
             ax.tick_params(labelsize=6)
-    fig.supxlabel("50-step discounted test score of one trial (100 trials per cell)",
-                  fontsize=8)
-    fig.tight_layout()
-    path = FIGURES / "fidelity-histograms.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    save(fig, "fidelity-histograms.png",
+         "50-step discounted test score of one trial (100 trials per cell)")
 
     # 2. sensitivity: main effect of each choice, at discount 0.95, per problem
     effects = main_effects(records)
@@ -474,11 +473,8 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
         ax.axhline(0.0, color="grey", lw=0.5)
     axes[0].set_ylabel("mean cell score − group mean (γ 0.95)", fontsize=7)
     axes[-1].legend(fontsize=6)
-    fig.tight_layout()
-    path = FIGURES / "fidelity-sensitivity.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    save(fig, "fidelity-sensitivity.png")
+
     # 3. per-trial score histograms of the seed-0 reruns (2,000 trials) of each group's best cell
     best = [c for c in confirmed if c["rank"] == 1
             and (out / "confirm" / f"{c['name']}.json").exists()]
@@ -490,8 +486,7 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
         for ax in axes.ravel()[len(best):]:
             ax.axis("off")
         for ax, c in zip(axes.ravel(), best):
-            scores = _scores(json.loads((out / "confirm" / f"{c['name']}.json").read_text(
-                encoding="utf-8")))
+            scores = _scores(out / "confirm" / f"{c['name']}.json")
             ax.hist(scores, bins=40, color="C0", alpha=0.8)
             base = c["problem"].split(":")[0]
             if base in PAPER and c["discount"] == 0.95:
@@ -500,13 +495,8 @@ def figures(records: list[dict], confirmed: list[dict], out: Path) -> list[Path]
             ax.set_title(f"{c['problem']}, γ {c['discount']:g}, cell {c['index']}: "
                          f"{scores.mean():.2f}", fontsize=7)
             ax.tick_params(labelsize=6)
-        fig.supxlabel("seed 0, 2,000 trials: 50-step discounted test score of one trial",
-                      fontsize=8)
-        fig.tight_layout()
-        path = FIGURES / "fidelity-confirmation.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        save(fig, "fidelity-confirmation.png",
+             "seed 0, 2,000 trials: 50-step discounted test score of one trial")
     return written
 
 
@@ -525,9 +515,7 @@ def report(out: Path, follow_up_out: Path, *, with_figures: bool = True) -> str:
               "| problem | γ | cell | reading | mean ± s.e. | 95% CI | paper-reading cell |",
               "|---|---:|---:|---|---:|---:|---:|"]
     for (p, d), rows in groups(records).items():
-        paper = [r for r in rows if r["config"]["tau"] == 1.0 and r["value_features"] == "belief"
-                 and r["action_estimate"] == "optimistic" and not r["reward_beliefs"]
-                 and r["config"]["beta"] == 0.05]
+        paper = [r for r in rows if is_paper_reading(r)]
         pr = f"{paper[0]['mean']:.2f} ± {paper[0]['stderr']:.2f}" if paper else "—"
         for r in rows[:TOP]:
             lo, hi = r["ci95"]
