@@ -265,6 +265,7 @@ class LearnerArrays:
             dtype=np.int64,
         )
         i8, f8 = np.int64, np.float64
+        T_nnz, T_next, T_prob = sparse_rows(self.env_T)
         return ModelArrays(
             act_table=_kernel_array(self.act_table, i8),
             members=_kernel_array(self.members, i8),
@@ -283,7 +284,9 @@ class LearnerArrays:
             exc_T=_kernel_array(self.exc_T, f8),
             O_kT=np.ascontiguousarray(self.O_k.transpose(0, 1, 3, 2), dtype=f8),
             lstr=lstr,
-            **dict(zip(("T_nnz", "T_next", "T_prob"), sparse_rows(self.env_T))),
+            T_nnz=T_nnz,
+            T_next=T_next,
+            T_prob=T_prob,
         )
 
     def params(self) -> LearnerParams:

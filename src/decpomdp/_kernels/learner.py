@@ -390,9 +390,10 @@ def _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, T_nnz, T_next, T_prob
         wa = cw[ci]
         for j in range(m):
             s = supp[k, j]
+            bs = b[i, k, s]
             for e in range(T_nnz[a, s]):
                 y = T_next[a, s, e]
-                pj = b[i, k, s] * T_prob[a, s, e]
+                pj = bs * T_prob[a, s, e]
                 pred[y] += wa * pj
                 f[y] += wa * pj * _likelihood(a, s, y, zk, r, k, O_k, env_O, reward, obs_table)
     return _finish_into(f, pred, out)
