@@ -13,12 +13,16 @@ rest (start-up, Numba compilation outside learning, figures), and the learner's
 agent-steps per second. ``--install`` also times a fresh virtual environment set up
 with the pinned versions (``constraints.txt``) and no pip cache. ``--src DIR``
 runs another checkout's ``src/`` (for a before/after table in one run).
+``--result-cache DIR`` uses a result cache that already holds the reference
+rows (for example a copy of ``~/.cache/decpomdp``) and skips the ``first`` run,
+so that two checkouts are compared without computing the references twice.
 
 Run::
 
     .venv/bin/python benchmarks/bench_reproduce.py                  # 2,000 trials, the default
     .venv/bin/python benchmarks/bench_reproduce.py --trials 200     # a quicker look
     .venv/bin/python benchmarks/bench_reproduce.py --src /tmp/before/src --repeats 1
+    .venv/bin/python benchmarks/bench_reproduce.py --result-cache /tmp/rc   # cold and warm only
 """
 
 from __future__ import annotations
@@ -93,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="warm runs (median reported)")
     parser.add_argument("--src", default=None, help="run this src/ folder instead")
     parser.add_argument("--install", action="store_true", help="also time a fresh install")
+    parser.add_argument("--result-cache", default=None, metavar="DIR",
+                        help="a result cache holding the reference rows: skip the first run")
     parser.add_argument("--keep", default=None, metavar="DIR",
                         help="write the first run's tables and figures to DIR (kept)")
     args = parser.parse_args(argv)
@@ -106,9 +112,13 @@ def main(argv: list[str] | None = None) -> int:
             return path
 
         out = folder("out")
-        runs = [("first", run_once(args, folder("nb1"), folder("rc"), args.keep or out))]
-        runs.append(("cold", run_once(args, folder("nb2"), folder("rc"), out)))
-        runs += [(f"warm {i + 1}", run_once(args, folder("nb2"), folder("rc"), out))
+        rc = args.result_cache or folder("rc")
+        runs = []
+        if args.result_cache is None:
+            runs.append(("first", run_once(args, folder("nb1"), rc, args.keep or out)))
+        kept = (args.keep or out) if runs == [] else out  # the first run's tables are kept
+        runs.append(("cold", run_once(args, folder("nb2"), rc, kept)))
+        runs += [(f"warm {i + 1}", run_once(args, folder("nb2"), rc, out))
                  for i in range(args.repeats)]
     print(f"decpomdp reproduce, {args.trials} trials x {args.steps} steps per problem, "
           f"{cores} cores, load average {load:.1f} at start"
@@ -125,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['means']} |")
     warm = [r for name, r in runs if name.startswith("warm")]
     print(f"warm median wall: {statistics.median(r['wall'] for r in warm):.1f} s (target 30 s); "
-          f"cold: {runs[1][1]['wall']:.1f} s (target 90 s)")
+          f"cold: {dict(runs)['cold']['wall']:.1f} s (target 90 s)")
     same = all(r["means"] == runs[0][1]["means"] for _, r in runs)
     print(f"identical tables across runs: {same}")
     return 0

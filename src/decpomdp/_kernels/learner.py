@@ -17,6 +17,9 @@ helper is inlined into the two kernels (``inline="always"``) and indexes the
 full arrays with scalar indices instead of taking views: a view of a shared
 array, or an array passed to a function that is not inlined, costs an atomic
 reference-count increment and decrement (NRT) that two threads then fight over.
+The kernels are compiled with :class:`~decpomdp._kernels.threads.Pipeline`,
+whose copy propagation also removes the increments that inlining itself adds,
+and run on threads over disjoint ranges of trials (:mod:`decpomdp._kernels.threads`).
 The environment step is the one simulator's twin (:mod:`decpomdp._kernels.simulate`).
 
 Status array ``status[trial] = (step, agent, code)``; ``step = -1`` while
@@ -29,10 +32,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from decpomdp._kernels.inputs import Actor, Estimate, StepRule, ValueFeatures
 from decpomdp._kernels.simulate import env_step, sample_row
+from decpomdp._kernels.threads import Pipeline, run_chunks
 
 __all__ = ["learn_block", "finish_lazy", "evaluate_block", "CODES"]
 
@@ -76,13 +80,13 @@ def _sync(s, t, theta, tbar, w, last, cl, dl, c_t, d_t, natural):
     dl[s] = d_t
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def finish_lazy(t, theta, tbar, w, last, cl, dl, cacc, dacc, natural):
     """Sync every row to step ``t`` (the end of learning): ``theta``, ``tbar`` become exact."""
     K, n, S, A = theta.shape
     if t == 0:
         return
-    for i in prange(K):
+    for i in range(K):
         for k in range(n):
             for s in range(S):
                 _sync(s, t, theta[i, k], tbar[i, k], w[i, k], last[i, k], cl[i, k], dl[i, k],
@@ -496,13 +500,29 @@ def _extra_features(code, G, bv, mv, S, n, n_local, independent, fidx, fval, row
     return m
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
 def learn_block(t0, U, trial, rewards, model, params):
     """Run steps ``t0 .. t0 + B - 1`` of every trial (twin of ``reference.learning_step``).
 
+    The trials are shared among ``numba.get_num_threads()`` threads
+    (:func:`~decpomdp._kernels.threads.run_chunks`); the arguments are those of
+    :func:`_learn_trials`.
+    """
+    run_chunks(_learn_trials, U.shape[0], t0, U, trial, rewards, model, params)
+
+
+def evaluate_block(U, theta, b_start, marg_start, b0, greedy, scores, model, params):
+    """Test runs of frozen policies (SPEC 6) on threads; arguments as :func:`_evaluate_runs`."""
+    run_chunks(_evaluate_runs, U.shape[0] * U.shape[1], U, theta, b_start, marg_start, b0,
+               greedy, scores, model, params)
+
+
+@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=Pipeline)
+def _learn_trials(lo, hi, t0, U, trial, rewards, model, params):
+    """Steps ``t0 .. t0 + B - 1`` of trials ``lo .. hi - 1`` (twin of ``reference.learning_step``).
+
     Parameters
     ----------
-    t0 : the first step's index. U : (K, B, n + 2) uniforms.
+    lo, hi : the trials to run. t0 : the first step's index. U : (K, B, n + 2) uniforms.
     trial : :class:`~decpomdp._kernels.inputs.TrialArrays`, updated in place.
     rewards : (K, B) float64 out: the shared reward of each step.
     model : :class:`~decpomdp._kernels.inputs.ModelArrays`.
@@ -529,7 +549,7 @@ def learn_block(t0, U, trial, rewards, model, params):
     alpha_win, alpha_lose = params.alpha_win, params.alpha_lose
     schedule_scale, schedule_power = params.schedule_scale, params.schedule_power
     independent = params.independent
-    K, B = U.shape[0], U.shape[1]
+    B = U.shape[1]
     n = act_table.shape[1]
     A = act_table.shape[0]
     S = Q.shape[0]
@@ -545,7 +565,7 @@ def learn_block(t0, U, trial, rewards, model, params):
     n_local = model.n_local
     NE = params.n_extra if extra else 0
     eta = params.entropy_bonus
-    for i in prange(K):
+    for i in range(lo, hi):
         if status[i, 0] >= 0:
             continue
         par = np.empty((n, S, 3, A))
@@ -615,10 +635,54 @@ def learn_block(t0, U, trial, rewards, model, params):
                         acc[k, r, a] = 0.0
                 c_t = cacc[i, k]
                 d_t = dacc[i, k]
-                for j in range(msupp[k]):
+                j = 0
+                while j < msupp[k]:
                     s = supp[k, j]
                     bs = b[i, k, s]
                     L = last[i, k, s]
+                    pair = natural and L != tg and j + 1 < msupp[k]
+                    if pair and last[i, k, supp[k, j + 1]] != tg:
+                        # two rows at once: each sum is still taken in state order
+                        # (row j, then row j + 1), with half the loads and stores of acc
+                        s2 = supp[k, j + 1]
+                        bs2 = b[i, k, s2]
+                        L2 = last[i, k, s2]
+                        dt = tg - L
+                        dt2 = tg - L2
+                        inv_t = 1.0 / tg
+                        cwt = c_t - cl[i, k, s]
+                        dwt = (d_t - dl[i, k, s]) - dt * cl[i, k, s]
+                        cwt2 = c_t - cl[i, k, s2]
+                        dwt2 = (d_t - dl[i, k, s2]) - dt2 * cl[i, k, s2]
+                        for a in range(A):
+                            th = par[k, s, 0, a]
+                            tb = par[k, s, 1, a]
+                            ww = par[k, s, 2, a]
+                            tb += (dt * (th - tb) + dwt * ww) * inv_t
+                            th += cwt * ww
+                            par[k, s, 0, a] = th
+                            par[k, s, 1, a] = tb
+                            th2 = par[k, s2, 0, a]
+                            tb2 = par[k, s2, 1, a]
+                            ww2 = par[k, s2, 2, a]
+                            tb2 += (dt2 * (th2 - tb2) + dwt2 * ww2) * inv_t
+                            th2 += cwt2 * ww2
+                            par[k, s2, 0, a] = th2
+                            par[k, s2, 1, a] = tb2
+                            acc[k, 0, a] = (acc[k, 0, a] + bs * th) + bs2 * th2
+                            acc[k, 1, a] = (acc[k, 1, a] + bs * tb) + bs2 * tb2
+                            acc[k, 2, a] = (acc[k, 2, a] + bs * ww) + bs2 * ww2
+                        if need_bQ:
+                            for a in range(A):
+                                acc[k, 3, a] = (acc[k, 3, a] + bs * Q[s, a]) + bs2 * Q[s2, a]
+                        last[i, k, s] = tg
+                        cl[i, k, s] = c_t
+                        dl[i, k, s] = d_t
+                        last[i, k, s2] = tg
+                        cl[i, k, s2] = c_t
+                        dl[i, k, s2] = d_t
+                        j += 2
+                        continue
                     if L != tg:
                         dt = tg - L
                         inv_t = 1.0 / tg
@@ -651,6 +715,7 @@ def learn_block(t0, U, trial, rewards, model, params):
                     if need_bQ:
                         for a in range(A):
                             acc[k, 3, a] += bs * Q[s, a]
+                    j += 1
                 if not _softmax(acc, k, 0, members, n_own, per, q, pi, p, True):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 1
                     failed = True
@@ -814,9 +879,12 @@ def learn_block(t0, U, trial, rewards, model, params):
         nonfinite[i] = bad
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
-def evaluate_block(U, theta, b_start, marg_start, b0, greedy, scores, model, params):
-    """Test runs of frozen policies (SPEC 6); twin of ``evaluation.policies.evaluate_reference``.
+@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=Pipeline)
+def _evaluate_runs(lo, hi, U, theta, b_start, marg_start, b0, greedy, scores, model, params):
+    """Test runs ``lo .. hi - 1`` of frozen policies (SPEC 6); twin of ``evaluate_reference``.
+
+    Run ``job`` is episode ``job % E`` of policy ``job // E``
+    (``evaluation.policies.evaluate_reference``).
 
     Parameters
     ----------
@@ -830,7 +898,7 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, scores, model, par
     n_actions, strides, Q = model.n_actions, model.strides, model.Q
     env_T, env_O, reward = model.env_T, model.env_O, model.reward
     gamma, independent = params.gamma, params.independent
-    K, E = U.shape[0], U.shape[1]
+    E = U.shape[1]
     n = act_table.shape[1]
     A = act_table.shape[0]
     S = Q.shape[0]
@@ -842,7 +910,7 @@ def evaluate_block(U, theta, b_start, marg_start, b0, greedy, scores, model, par
     pmax = members.shape[2]
     X = marg_start.shape[1]
     need_bQ = params.estimate != Estimate.UNIFORM
-    for job in prange(K * E):
+    for job in range(lo, hi):
         i = job // E
         e = job - i * E
         b = np.empty((1, n, S))
