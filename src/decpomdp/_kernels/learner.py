@@ -415,17 +415,17 @@ def _update_belief(b, marg, i, k, supp, m, own, zk, r, acc, model, params, sums,
     per = model.act_table.shape[0] // model.n_actions[k]
     nc = _estimate_from(acc, k, own, model.members, per, model.act_table, model.n_actions,
                         model.strides, params.estimate, sums, cands, cw)
-    if params.reward_beliefs:
-        if not params.independent:
-            return _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.T_nnz,
-                                  model.T_next, model.T_prob, model.env_O, model.O_k,
-                                  model.reward, model.obs_table, f, pred, bnew)
+    if params.reward_beliefs:  # one inlined copy of _reward_update: into bj, then bnew
         imp = _reward_update(b, i, k, supp, m, cands, cw, nc, zk, r, model.T_nnz, model.T_next,
                              model.T_prob, model.env_O, model.O_k, model.reward, model.obs_table,
                              f, pred, bj)
-        n = model.n_local.shape[0]
-        _project(bj, n, model.n_local, model.lstr, margnew)
-        _expand(margnew, n, model.n_local, bnew)
+        if params.independent:
+            n = model.n_local.shape[0]
+            _project(bj, n, model.n_local, model.lstr, margnew)
+            _expand(margnew, n, model.n_local, bnew)
+        else:
+            for y in range(bj.shape[0]):
+                bnew[y] = bj[y]
         return imp
     if params.independent:
         return _independent_update(marg, i, k, cands, cw, nc, zk, model.n_local, model.lstr,
