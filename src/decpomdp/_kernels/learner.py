@@ -635,54 +635,10 @@ def _learn_trials(lo, hi, t0, U, trial, rewards, model, params):
                         acc[k, r, a] = 0.0
                 c_t = cacc[i, k]
                 d_t = dacc[i, k]
-                j = 0
-                while j < msupp[k]:
+                for j in range(msupp[k]):
                     s = supp[k, j]
                     bs = b[i, k, s]
                     L = last[i, k, s]
-                    pair = natural and L != tg and j + 1 < msupp[k]
-                    if pair and last[i, k, supp[k, j + 1]] != tg:
-                        # two rows at once: each sum is still taken in state order
-                        # (row j, then row j + 1), with half the loads and stores of acc
-                        s2 = supp[k, j + 1]
-                        bs2 = b[i, k, s2]
-                        L2 = last[i, k, s2]
-                        dt = tg - L
-                        dt2 = tg - L2
-                        inv_t = 1.0 / tg
-                        cwt = c_t - cl[i, k, s]
-                        dwt = (d_t - dl[i, k, s]) - dt * cl[i, k, s]
-                        cwt2 = c_t - cl[i, k, s2]
-                        dwt2 = (d_t - dl[i, k, s2]) - dt2 * cl[i, k, s2]
-                        for a in range(A):
-                            th = par[k, s, 0, a]
-                            tb = par[k, s, 1, a]
-                            ww = par[k, s, 2, a]
-                            tb += (dt * (th - tb) + dwt * ww) * inv_t
-                            th += cwt * ww
-                            par[k, s, 0, a] = th
-                            par[k, s, 1, a] = tb
-                            th2 = par[k, s2, 0, a]
-                            tb2 = par[k, s2, 1, a]
-                            ww2 = par[k, s2, 2, a]
-                            tb2 += (dt2 * (th2 - tb2) + dwt2 * ww2) * inv_t
-                            th2 += cwt2 * ww2
-                            par[k, s2, 0, a] = th2
-                            par[k, s2, 1, a] = tb2
-                            acc[k, 0, a] = (acc[k, 0, a] + bs * th) + bs2 * th2
-                            acc[k, 1, a] = (acc[k, 1, a] + bs * tb) + bs2 * tb2
-                            acc[k, 2, a] = (acc[k, 2, a] + bs * ww) + bs2 * ww2
-                        if need_bQ:
-                            for a in range(A):
-                                acc[k, 3, a] = (acc[k, 3, a] + bs * Q[s, a]) + bs2 * Q[s2, a]
-                        last[i, k, s] = tg
-                        cl[i, k, s] = c_t
-                        dl[i, k, s] = d_t
-                        last[i, k, s2] = tg
-                        cl[i, k, s2] = c_t
-                        dl[i, k, s2] = d_t
-                        j += 2
-                        continue
                     if L != tg:
                         dt = tg - L
                         inv_t = 1.0 / tg
@@ -715,7 +671,6 @@ def _learn_trials(lo, hi, t0, U, trial, rewards, model, params):
                     if need_bQ:
                         for a in range(A):
                             acc[k, 3, a] += bs * Q[s, a]
-                    j += 1
                 if not _softmax(acc, k, 0, members, n_own, per, q, pi, p, True):
                     status[i, 0], status[i, 1], status[i, 2] = tg, k, 1
                     failed = True
