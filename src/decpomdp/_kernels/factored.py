@@ -3,7 +3,8 @@
 Twin, tested equal to 1e-9: :mod:`decpomdp.learning.factored` (``learning_step``,
 ``test_run``). Pure functions of arrays and scalars; randomness comes in as
 pre-drawn uniforms ``U[trial, step, :] = (u_1 .. u_n, u'_1 .. u'_n)`` (actions,
-then each robot's move). ``prange`` runs over trials; each agent of each trial
+then each robot's move). The trials are shared among threads
+(:func:`decpomdp._kernels.threads.run_chunks`, kernels compiled ``nogil``); each agent of each trial
 keeps its marginals (slot 0 its own, slot ``1 + m`` candidate ``m``), its local
 and pairwise parameters and its critic. Every product with a marginal runs over
 its support, in state order, as the reference's ``belief_combination`` does.
@@ -17,7 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from decpomdp._kernels.threads import run_chunks
 
 __all__ = ["learn_block", "test_block", "finish_lazy", "CODES"]
 
@@ -312,11 +315,11 @@ def _sync(t, theta, bar, w, last, cl, dl, c_t, d_t):
     dl[0] = d_t
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def finish_lazy(t, theta_pair, bar_pair, w_pair, last, cl, dl, cacc, dacc):
     """Bring every pairwise slot of every trial up to step ``t`` (after the last block)."""
     K, n, M = theta_pair.shape[0], theta_pair.shape[1], theta_pair.shape[2]
-    for i in prange(K):
+    for i in range(K):
         for k in range(n):
             for m in range(M):
                 _sync(t, theta_pair[i, k, m], bar_pair[i, k, m], w_pair[i, k, m],
@@ -324,22 +327,32 @@ def finish_lazy(t, theta_pair, bar_pair, w_pair, last, cl, dl, cacc, dacc):
                       cacc[i, k], dacc[i, k])
 
 
-@njit(parallel=True, cache=True)
-def learn_block(t0, U, x, marg, theta_loc, theta_pair, bar_loc, bar_pair, w_loc, w_pair,
-                v_loc, v_pair, wins, losses, impossible, buf, status, last, cl, dl, cacc, dacc,
-                P, P_mix, Rl, cells, goals, b0, cand, n_cand, match, inv, bits, Q, collision,
-                n_cells, gamma, estimate, interactions, own_reward, beta, alpha_win, alpha_lose,
-                step_rule):
-    """Run ``U.shape[1]`` learning steps of every trial (reference: ``learning_step``).
+def learn_block(t0, U, *args):
+    """Run ``U.shape[1]`` learning steps of every trial on threads; arguments of `_learn_trials`."""
+    run_chunks(_learn_trials, U.shape[0], t0, U, *args)
+
+
+def test_block(U, *args):
+    """One test run per trial of frozen parameters, on threads (arguments: :func:`_test_trials`)."""
+    run_chunks(_test_trials, U.shape[0], U, *args)
+
+
+@njit(nogil=True, cache=True)
+def _learn_trials(lo, hi, t0, U, x, marg, theta_loc, theta_pair, bar_loc, bar_pair, w_loc,
+                  w_pair, v_loc, v_pair, wins, losses, impossible, buf, status, last, cl, dl,
+                  cacc, dacc, P, P_mix, Rl, cells, goals, b0, cand, n_cand, match, inv, bits, Q,
+                  collision, n_cells, gamma, estimate, interactions, own_reward, beta, alpha_win,
+                  alpha_lose, step_rule):
+    """Learning steps of trials ``lo .. hi - 1`` (reference: ``learning_step``).
 
     The actor step of a pairwise slot outside ``N_k(b)`` (its ``w`` unchanged) is
     deferred (:func:`_sync`), so an agent's work per step is its own terms and
     those of the robots it may meet now; :func:`finish_lazy` completes it.
     """
-    K, B = U.shape[0], U.shape[1]
+    B = U.shape[1]
     n, Ms, X = marg.shape[1], marg.shape[2], marg.shape[3]
     M, A = Ms - 1, theta_loc.shape[3]
-    for i in prange(K):
+    for i in range(lo, hi):
         if status[i, 0] >= 0:
             continue
         acts = np.zeros(n, dtype=np.int64)
@@ -507,16 +520,15 @@ def learn_block(t0, U, x, marg, theta_loc, theta_pair, bar_loc, bar_pair, w_loc,
             buf[i, s] = r
 
 
-@njit(parallel=True, cache=True)
-def test_block(U, theta_loc, theta_pair, out, P, P_mix, Rl, cells, goals, b0, cand, n_cand,
-               match, inv, bits, Q, collision, n_cells, gamma, estimate, interactions,
-               own_reward):
-    """One test run per trial of frozen parameters (reference: ``test_run``)."""
-    K = U.shape[0]
+@njit(nogil=True, cache=True)
+def _test_trials(lo, hi, U, theta_loc, theta_pair, out, P, P_mix, Rl, cells, goals, b0, cand,
+                 n_cand, match, inv, bits, Q, collision, n_cells, gamma, estimate, interactions,
+                 own_reward):
+    """One test run for each of trials ``lo .. hi - 1`` (reference: ``test_run``)."""
     n, X, A = theta_loc.shape[1], theta_loc.shape[2], theta_loc.shape[3]
     M = theta_pair.shape[2]
     steps = (U.shape[1] - n) // (2 * n)
-    for i in prange(K):
+    for i in range(lo, hi):
         x = np.zeros(n, dtype=np.int64)
         acts = np.zeros(n, dtype=np.int64)
         y = np.zeros(n, dtype=np.int64)

@@ -18,6 +18,10 @@ decrements the reference count of each array it is given (an atomic
 operation), and those made up a quarter of the run time. :class:`Pipeline`
 is Numba's nopython pipeline with a pass that removes those copies
 (:class:`CopyPropagation`) added after type inference and rewrites.
+
+The factored learner's kernels (:mod:`decpomdp._kernels.factored`) run on
+:func:`run_chunks` too; they call helpers that are not inlined, so they keep
+Numba's own pipeline.
 """
 
 from __future__ import annotations
