@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections import namedtuple
 
 import numba
@@ -32,13 +33,29 @@ def test_run_chunks_covers_every_index_once(total, threads):
     assert np.array_equal(hits, np.ones(total, dtype=np.int64))
 
 
-def test_run_chunks_raises_the_kernels_error():
-    def kernel(lo, hi):
-        if lo <= 3 < hi:
-            raise ValueError("chunk with 3")
+def test_run_chunks_raises_the_kernels_error_and_skips_the_chunks_not_started():
+    ran = []
 
-    with pytest.raises(ValueError, match="chunk with 3"):
-        run_chunks(kernel, 10)
+    def kernel(lo, hi):
+        ran.append(lo)
+        if lo == 0:
+            raise ValueError("chunk at 0")
+        time.sleep(0.2)  # the other chunks take long enough for the error to be seen first
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        with pytest.raises(ValueError, match="chunk at 0"):
+            run_chunks(kernel, 10)
+        assert ran == [0]
+        if numba.config.NUMBA_NUM_THREADS >= 2:
+            numba.set_num_threads(2)
+            ran.clear()
+            with pytest.raises(ValueError, match="chunk at 0"):
+                run_chunks(kernel, 1000)
+            assert 0 in ran and len(ran) < 8  # 8 chunks; the error stops those not yet started
+    finally:
+        numba.set_num_threads(before)
 
 
 @njit(inline="always")

@@ -22,6 +22,11 @@ is Numba's nopython pipeline with a pass that removes those copies
 The factored learner's kernels (:mod:`decpomdp._kernels.factored`) run on
 :func:`run_chunks` too; they call helpers that are not inlined, so they keep
 Numba's own pipeline.
+
+Maintenance: Numba's cache of a kernel is keyed on the kernel's own source
+file, so a change to :class:`CopyPropagation` does not recompile cached
+kernels; delete ``src/decpomdp/_kernels/__pycache__`` (or point
+``NUMBA_CACHE_DIR`` at an empty folder) after changing it.
 """
 
 from __future__ import annotations
@@ -237,5 +242,10 @@ def run_chunks(kernel: Callable[..., None], total: int, *args: Any) -> None:
     edges = [total * c // n_chunks for c in range(n_chunks + 1)]
     with ThreadPoolExecutor(threads, thread_name_prefix="decpomdp-kernel") as pool:
         futures = [pool.submit(kernel, edges[c], edges[c + 1], *args) for c in range(n_chunks)]
-        for future in futures:
-            future.result()
+        try:
+            for future in futures:
+                future.result()
+        except BaseException:  # an error or Ctrl-C: the chunks not yet started do not run
+            for future in futures:
+                future.cancel()
+            raise
