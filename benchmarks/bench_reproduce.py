@@ -113,11 +113,12 @@ def main(argv: list[str] | None = None) -> int:
 
         out = folder("out")
         rc = args.result_cache or folder("rc")
+        keep = args.keep or out  # where the first run's tables go
         runs = []
         if args.result_cache is None:
-            runs.append(("first", run_once(args, folder("nb1"), rc, args.keep or out)))
-        kept = (args.keep or out) if runs == [] else out  # the first run's tables are kept
-        runs.append(("cold", run_once(args, folder("nb2"), rc, kept)))
+            runs.append(("first", run_once(args, folder("nb1"), rc, keep)))
+            keep = out
+        runs.append(("cold", run_once(args, folder("nb2"), rc, keep)))
         runs += [(f"warm {i + 1}", run_once(args, folder("nb2"), rc, out))
                  for i in range(args.repeats)]
     print(f"decpomdp reproduce, {args.trials} trials x {args.steps} steps per problem, "

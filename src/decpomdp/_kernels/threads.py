@@ -10,7 +10,7 @@ its own inputs, so the numbers do not depend on the number of threads.
 Why not ``parallel=True`` and ``prange``: for these kernels (some thousand
 lines once every helper is inlined) Numba's parfor passes, which type and
 lower the loop's body a second time, made up over two thirds of the compile
-time (``learn_block`` 183 s of CPU cold with ``prange``, 65 s without, on the
+time (``learn_block`` 183 s of CPU cold with ``prange``, 49 s without, on the
 2-core CI machine). What the parfor passes did that the kernels need is the
 copy propagation that removes the variables ``inline="always"`` binds to
 each helper's array arguments: without it every inlined call increments and
@@ -45,6 +45,12 @@ __all__ = ["Pipeline", "run_chunks"]
 
 #: Chunks per thread: enough that a thread slowed by a busy machine does not hold up the rest.
 CHUNKS_PER_THREAD = 4
+
+
+def _rename(func_ir: Any, rename: dict[str, str]) -> None:
+    """Read ``rename[x]`` wherever ``x`` is read, and rebuild the definitions table."""
+    ir_utils.replace_var_names(func_ir.blocks, rename)
+    func_ir._definitions = ir_utils.build_definitions(func_ir.blocks)
 
 
 def _used(stmt: Any) -> list[Any]:
@@ -98,15 +104,10 @@ class CopyPropagation(FunctionPass):
         func_ir, typemap = state.func_ir, state.typemap
         blocks = func_ir.blocks
         entry = ir_utils.compute_cfg_from_blocks(blocks).entry_point()
-        args: set[str] = set()
-        defined: dict[str, int] = {}
-        for block in blocks.values():
-            for stmt in block.body:
-                if isinstance(stmt, ir.Assign):
-                    defined[stmt.target.name] = defined.get(stmt.target.name, 0) + 1
-                    if isinstance(stmt.value, ir.Arg):
-                        args.add(stmt.target.name)
-        args = {a for a in args if defined[a] == 1 and isinstance(typemap[a], types.BaseTuple)}
+        defs = ir_utils.build_definitions(blocks)
+        args = {name for name, values in defs.items()
+                if len(values) == 1 and isinstance(values[0], ir.Arg)
+                and isinstance(typemap[name], types.BaseTuple)}
         first: dict[tuple[str, str], Any] = {}
         rename: dict[str, str] = {}
         for block in blocks.values():
@@ -114,7 +115,7 @@ class CopyPropagation(FunctionPass):
             for stmt in block.body:
                 value = stmt.value if isinstance(stmt, ir.Assign) else None
                 if (isinstance(value, ir.Expr) and value.op == "getattr"
-                        and value.value.name in args and defined[stmt.target.name] == 1):
+                        and value.value.name in args and len(defs[stmt.target.name]) == 1):
                     key = (value.value.name, value.attr)
                     if key in first:
                         rename[stmt.target.name] = first[key].target.name
@@ -129,9 +130,7 @@ class CopyPropagation(FunctionPass):
         at = max((i + 1 for i, stmt in enumerate(body)
                   if isinstance(stmt, ir.Assign) and stmt.target.name in args), default=0)
         blocks[entry].body = body[:at] + list(first.values()) + body[at:]
-        if rename:
-            ir_utils.replace_var_names(blocks, rename)
-        func_ir._definitions = ir_utils.build_definitions(blocks)
+        _rename(func_ir, rename)
         return True
 
     def _one_round(self, state: Any) -> bool:
@@ -171,8 +170,7 @@ class CopyPropagation(FunctionPass):
                 for stmt in block.body
                 if not (isinstance(stmt, ir.Assign) and stmt.target.name in rename)
             ]
-        ir_utils.replace_var_names(blocks, rename)
-        state.func_ir._definitions = ir_utils.build_definitions(blocks)
+        _rename(state.func_ir, rename)
         return True
 
     @staticmethod
