@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from decpomdp._atomic import atomic_write_text
 from decpomdp.commands._common import (
@@ -15,6 +16,9 @@ from decpomdp.commands._common import (
     use_progress,
 )
 from decpomdp.errors import ConfigError
+
+if TYPE_CHECKING:
+    from decpomdp.evaluation.protocol import AblationRow
 
 TABLE_FILES = ("table1.md", "table1.csv", "table1.json", "figure3.png", "learning_curves.png")
 ABLATION_FILES = ("ablations.md", "ablations.csv", "ablations.json")
@@ -57,6 +61,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
+
+
+def _ablation_line(row: AblationRow) -> str:
+    """What the progress lines say of an ablation row: its score and time, or its note."""
+    if row.summary is None:
+        return row.note
+    return f"{row.summary} ({row.note or f'{row.seconds:.1f} s'})"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -106,7 +117,14 @@ def run(args: argparse.Namespace) -> int:
     ablations = None
     if args.ablations:
         say("Ablations (same seeds) ...")
-        ablations = run_ablations(protocol, learner, problems=args.problems, progress=progress)
+        ablations = run_ablations(
+            protocol,
+            learner,
+            problems=args.problems,
+            progress=progress,
+            reuse={row.problem: row.scores for row in rep.rows},
+            on_row=lambda r: say(f"  {r.problem}, {r.label}: {_ablation_line(r)}"),
+        )
 
     atomic_write_text(out / "table1.md", report.table1_markdown(rep))
     atomic_write_text(out / "table1.csv", report.table1_csv(rep))

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -273,6 +273,32 @@ def _planner_row(model: Model, config: ProtocolConfig) -> tuple[float | None, di
     return best["score"], {"method": names[best["method"]], "best": best, "tried": tried}
 
 
+def _learn_and_test(
+    model: Model,
+    learner: LearnerConfig,
+    config: ProtocolConfig,
+    progress: bool,
+    record_rewards: bool = False,
+) -> tuple[LearnResult, np.ndarray, float]:
+    """One cell of the protocol: learn (one trial per test run, or one policy), then test.
+
+    Returns the learning result, the test scores and the seconds the tests took.
+    """
+    learn_trials = 1 if config.reading == "one-policy" else config.trials
+    result = learn(
+        model,
+        config=learner,
+        steps=config.steps,
+        trials=learn_trials,
+        seed=config.seed,
+        record_rewards=record_rewards,
+        progress=progress,
+    )
+    tick = time.perf_counter()
+    scores = _evaluate(model, result, config)
+    return result, scores, time.perf_counter() - tick
+
+
 def _evaluate(model: Model, result: LearnResult, config: ProtocolConfig) -> np.ndarray:
     from decpomdp.evaluation import evaluate
 
@@ -424,19 +450,9 @@ def run_problem(
     model = load(problem, discount=config.discount) if isinstance(problem, str) else problem
     model = model.with_discount(config.discount)
     learner = dataclasses.replace(learner or LearnerConfig(), discount=config.discount)
-    learn_trials = 1 if config.reading == "one-policy" else config.trials
-    result = learn(
-        model,
-        config=learner,
-        steps=config.steps,
-        trials=learn_trials,
-        seed=config.seed,
-        record_rewards=config.record_curves,
-        progress=progress,
+    result, scores, evaluate_seconds = _learn_and_test(
+        model, learner, config, progress, record_rewards=config.record_curves
     )
-    tick = time.perf_counter()
-    scores = _evaluate(model, result, config)
-    evaluate_seconds = time.perf_counter() - tick
     tick = time.perf_counter()
     refs = reference_rows(model, config, learner, cache, say)
     reference_seconds = time.perf_counter() - tick
@@ -537,18 +553,23 @@ ABLATIONS: tuple[tuple[str, dict], ...] = (
 
 @dataclass
 class AblationRow:
-    """One ablation on one problem: its score, or why it does not apply."""
+    """One ablation on one problem: its score, or why it does not apply.
+
+    ``seconds``: the time its learning and tests took (0 for a row that repeats another).
+    """
 
     label: str
     problem: str
     overrides: dict
     summary: Summary | None
     note: str = ""
+    seconds: float = 0.0
 
     def to_dict(self) -> dict:
         out: dict = {"label": self.label, "problem": self.problem, "overrides": self.overrides}
         out.update(self.summary.to_dict() if self.summary else {"mean": None})
         out["note"] = self.note
+        out["seconds"] = self.seconds
         return out
 
 
@@ -557,29 +578,50 @@ def run_ablations(
     learner: LearnerConfig | None = None,
     problems: Sequence[str] = ("paper-grid", "dectiger"),
     progress: bool = False,
+    reuse: Mapping[str, np.ndarray] | None = None,
+    on_row: Callable[[AblationRow], None] | None = None,
 ) -> list[AblationRow]:
-    """Each ablation of :data:`ABLATIONS` on each problem, all on the same seeds."""
+    """Each ablation of :data:`ABLATIONS` on each problem, all on the same seeds.
+
+    Each is run as the protocol runs Table 1's learned row (:func:`run_problem`,
+    the same reading). Ablations that come to the same learner on a problem (with
+    ``tracking="auto"`` resolved to the model's kind: independent tracking is the
+    full algorithm on a transition-independent model, joint tracking on a flat
+    one) are run once: the same seeds give the same scores, and the repeated
+    row's note names the row it repeats. ``reuse`` maps a problem to the test
+    scores of the full algorithm already run on the same settings (Table 1's
+    learned row, :attr:`ProblemRow.scores`), so that row is not run again.
+    ``on_row`` is called with each row as it is done.
+    """
     from decpomdp.errors import ConfigError
+    from decpomdp.learning.arrays import resolve_tracking
 
     base = dataclasses.replace(learner or LearnerConfig(), discount=config.discount)
     rows = []
     for name in problems:
         model = load(name, discount=config.discount)
+        done: dict[LearnerConfig, tuple[str, np.ndarray]] = {}
+        if reuse is not None and name in reuse:
+            full = dataclasses.replace(base, tracking=resolve_tracking(model, base))
+            done[full] = ("Table 1's learned row", np.asarray(reuse[name]))
         for label, overrides in ABLATIONS:
             try:
                 cfg = dataclasses.replace(base, **overrides)
-                result = learn(
-                    model,
-                    config=cfg,
-                    steps=config.steps,
-                    trials=config.trials,
-                    seed=config.seed,
-                    progress=progress,
-                )
+                key = dataclasses.replace(cfg, tracking=resolve_tracking(model, cfg))
             except ConfigError as error:  # e.g. independent tracking on a flat model
-                rows.append(AblationRow(label, name, overrides, None, f"n/a: {error}"))
-                continue
-            rows.append(
-                AblationRow(label, name, overrides, Summary.of(_evaluate(model, result, config)))
-            )
+                row = AblationRow(label, name, overrides, None, f"n/a: {error}")
+            else:
+                if key in done:
+                    source, scores = done[key]
+                    row = AblationRow(label, name, overrides, Summary.of(scores),
+                                      f"the same learner as {source}: not run again")
+                else:
+                    start = time.perf_counter()
+                    scores = _learn_and_test(model, cfg, config, progress)[1]
+                    done[key] = (f"{label!r}", scores)
+                    row = AblationRow(label, name, overrides, Summary.of(scores),
+                                      seconds=time.perf_counter() - start)
+            rows.append(row)
+            if on_row is not None:
+                on_row(row)
     return rows

@@ -18,7 +18,7 @@ from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index, n_joint
 from decpomdp.planning.mmdp import solve_mmdp
 
-__all__ = ["LearnerArrays", "prepare", "resolve_discount", "n_extra_features"]
+__all__ = ["LearnerArrays", "prepare", "resolve_discount", "resolve_tracking", "n_extra_features"]
 
 _ESTIMATES = {
     "optimistic": Estimate.OPTIMISTIC,
@@ -74,15 +74,27 @@ def resolve_discount(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> flo
     return gamma
 
 
-def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArrays:
-    """Precompute everything the engines need from ``model`` and ``config``."""
-    gamma = resolve_discount(model, config)
+def resolve_tracking(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> str:
+    """The belief tracking ``config`` asks for on ``model``: ``"joint"`` or ``"independent"``.
+
+    ``"auto"`` is independent tracking on transition-independent models and joint
+    tracking otherwise (SPEC 5); independent tracking on a flat model is an error.
+    """
     ti = bool(model.is_transition_independent)
     if config.tracking == "independent" and not ti:
         raise ConfigError(
             f"tracking: 'independent' needs a transition-independent model; {model.name!r} is flat"
         )
-    independent = config.tracking == "independent" or (config.tracking == "auto" and ti)
+    if config.tracking == "auto":
+        return "independent" if ti else "joint"
+    return config.tracking
+
+
+def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArrays:
+    """Precompute everything the engines need from ``model`` and ``config``."""
+    gamma = resolve_discount(model, config)
+    ti = bool(model.is_transition_independent)
+    independent = resolve_tracking(model, config) == "independent"
     flat = model.flatten()
     n = model.n_agents
     n_actions = np.asarray(model.n_actions, dtype=np.int64)
