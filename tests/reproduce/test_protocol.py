@@ -135,3 +135,15 @@ def test_bad_planner_sizes_are_refused():
 
     with pytest.raises(ConfigError, match="planner_sizes"):
         ProtocolConfig(planner_sizes="2,x")
+
+
+@pytest.mark.parametrize("steps, window", [(7, 3), (5, 10), (1, 1), (12, 1), (9, 4), (30, 30)])
+def test_moving_average_is_the_mean_of_the_trailing_window(steps, window):
+    x = np.random.default_rng(steps).normal(size=(3, steps))
+    w = min(window, steps)
+    plain = np.array([[x[i, max(0, t - w + 1) : t + 1].mean() for t in range(steps)]
+                      for i in range(3)])
+    assert np.allclose(report.moving_average(x, window), plain, rtol=0, atol=1e-12)
+    at = np.unique([0, steps // 2, steps - 1])
+    every = report.moving_average(x, window)
+    assert np.array_equal(report.moving_average(x, window, at), every[:, at])

@@ -59,16 +59,28 @@ def figure3(rep: Reproduction, path: str | os.PathLike) -> None:
     plt.close(fig)
 
 
+#: The most steps a learning curve is drawn at (about one per pixel of its panel).
+CURVE_POINTS = 1000
+
+
 def learning_curves(rep: Reproduction, path: str | os.PathLike, window: int = 200) -> None:
-    """Reward per learning step, moving average over ``window`` steps: mean and band over trials."""
+    """Reward per learning step, moving average over ``window`` steps: mean and band over trials.
+
+    The curves are drawn at every step up to :data:`CURVE_POINTS` steps, and at
+    evenly spaced steps beyond (the mean and quartiles over 2,000 trials at each of
+    10,000 steps would take seconds to form for no visible difference).
+    """
     plt = _pyplot()
     rows = [r for r in rep.rows if r.curve is not None]
     fig, axes = plt.subplots(
         1, max(1, len(rows)), figsize=(5.5 * max(1, len(rows)), 4), squeeze=False
     )
     for ax, row in zip(axes[0], rows):
-        smooth = moving_average(np.asarray(row.curve, dtype=np.float64), window)
-        steps = np.arange(1, smooth.shape[1] + 1)
+        curve = np.asarray(row.curve, dtype=np.float64)
+        every = -(-curve.shape[1] // CURVE_POINTS)
+        at = np.arange(curve.shape[1] - 1, -1, -every)[::-1]  # ends at the last step
+        smooth = moving_average(curve, window, at)
+        steps = at + 1
         mean = smooth.mean(axis=0)
         lo, hi = np.percentile(smooth, [25, 75], axis=0)
         ax.fill_between(steps, lo, hi, color="C0", alpha=0.25, label="25-75% of trials")

@@ -171,10 +171,18 @@ def ablations_csv(rows: Sequence[AblationRow]) -> str:
     return out.getvalue()
 
 
-def moving_average(x: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average over the last axis (``window`` clipped to the length)."""
-    window = max(1, min(window, x.shape[-1]))
+def moving_average(x: np.ndarray, window: int, at: np.ndarray | None = None) -> np.ndarray:
+    """Trailing moving average over the last axis (``window`` clipped to the length).
+
+    Entry ``t`` is the mean of ``x[..., max(0, t - window + 1) : t + 1]``. ``at``: the
+    steps ``t`` to return (increasing indices), all of them by default.
+    """
+    steps = x.shape[-1]
+    window = max(1, min(window, steps))
+    t = np.arange(steps) if at is None else np.asarray(at, dtype=np.int64)
     c = np.cumsum(x, axis=-1, dtype=np.float64)
-    c[..., window:] = c[..., window:] - c[..., :-window]
-    counts = np.minimum(np.arange(1, x.shape[-1] + 1), window)
-    return c / counts
+    total = c[..., t]
+    early = t - window  # the prefix to take off: x[..., : t - window + 1]
+    late = early >= 0
+    total[..., late] -= c[..., early[late]]
+    return total / np.minimum(t + 1, window)
