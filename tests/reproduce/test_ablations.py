@@ -1,10 +1,12 @@
 """The ablation table (``reproduce --ablations``): same seeds, each distinct learner run once."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
+from decpomdp.cli import main
 from decpomdp.evaluation import protocol
 from decpomdp.evaluation.protocol import ProtocolConfig, run_ablations, run_problem
 from decpomdp.learning import LearnerConfig
@@ -67,10 +69,6 @@ def test_the_one_policy_reading_tests_one_learner_trials_times(tracking_only):
 
 
 def test_the_cli_says_each_row_and_writes_its_seconds(tmp_path, capsys, tracking_only):
-    import json
-
-    from decpomdp.cli import main
-
     out = tmp_path / "res"
     argv = ["reproduce", "--problems", "dectiger", "--trials", "4", "--steps", "100",
             "--planner-sizes", "0", "--bound-time-limit", "1", "--mbdp-max-trees", "1",

@@ -573,6 +573,13 @@ class AblationRow:
         return out
 
 
+def _resolved(model: Model, learner: LearnerConfig) -> LearnerConfig:
+    """``learner`` with ``tracking="auto"`` made the model's kind: one learner, one config."""
+    from decpomdp.learning.arrays import resolve_tracking
+
+    return dataclasses.replace(learner, tracking=resolve_tracking(model, learner))
+
+
 def run_ablations(
     config: ProtocolConfig = ProtocolConfig(),
     learner: LearnerConfig | None = None,
@@ -594,31 +601,29 @@ def run_ablations(
     ``on_row`` is called with each row as it is done.
     """
     from decpomdp.errors import ConfigError
-    from decpomdp.learning.arrays import resolve_tracking
 
     base = dataclasses.replace(learner or LearnerConfig(), discount=config.discount)
     rows = []
     for name in problems:
         model = load(name, discount=config.discount)
+        # the learners run so far on this problem, their tracking resolved: what each row was
         done: dict[LearnerConfig, tuple[str, np.ndarray]] = {}
         if reuse is not None and name in reuse:
-            full = dataclasses.replace(base, tracking=resolve_tracking(model, base))
-            done[full] = ("Table 1's learned row", np.asarray(reuse[name]))
+            done[_resolved(model, base)] = ("Table 1's learned row", np.asarray(reuse[name]))
         for label, overrides in ABLATIONS:
             try:
-                cfg = dataclasses.replace(base, **overrides)
-                key = dataclasses.replace(cfg, tracking=resolve_tracking(model, cfg))
+                cfg = _resolved(model, dataclasses.replace(base, **overrides))
             except ConfigError as error:  # e.g. independent tracking on a flat model
                 row = AblationRow(label, name, overrides, None, f"n/a: {error}")
             else:
-                if key in done:
-                    source, scores = done[key]
+                if cfg in done:
+                    source, scores = done[cfg]
                     row = AblationRow(label, name, overrides, Summary.of(scores),
                                       f"the same learner as {source}: not run again")
                 else:
                     start = time.perf_counter()
                     scores = _learn_and_test(model, cfg, config, progress)[1]
-                    done[key] = (f"{label!r}", scores)
+                    done[cfg] = (f"{label!r}", scores)
                     row = AblationRow(label, name, overrides, Summary.of(scores),
                                       seconds=time.perf_counter() - start)
             rows.append(row)

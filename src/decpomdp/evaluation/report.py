@@ -181,7 +181,7 @@ def moving_average(x: np.ndarray, window: int, at: np.ndarray | None = None) -> 
     window = max(1, min(window, steps))
     t = np.arange(steps) if at is None else np.asarray(at, dtype=np.int64)
     c = np.cumsum(x, axis=-1, dtype=np.float64)
-    total = c[..., t]
+    total = c if at is None else c[..., t]  # (the prefixes below are gathered before the -=)
     early = t - window  # the prefix to take off: x[..., : t - window + 1]
     late = early >= 0
     total[..., late] -= c[..., early[late]]
