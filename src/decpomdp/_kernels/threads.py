@@ -23,28 +23,61 @@ The factored learner's kernels (:mod:`decpomdp._kernels.factored`) run on
 :func:`run_chunks` too; they call helpers that are not inlined, so they keep
 Numba's own pipeline.
 
-Maintenance: Numba's cache of a kernel is keyed on the kernel's own source
-file, so a change to :class:`CopyPropagation` does not recompile cached
-kernels; delete ``src/decpomdp/_kernels/__pycache__`` (or point
-``NUMBA_CACHE_DIR`` at an empty folder) after changing it.
+Switch: ``DECPOMDP_NO_COPY_PROPAGATION=1`` (any value but empty or ``0``), set
+before :mod:`decpomdp` is imported, compiles the kernels without
+:class:`CopyPropagation`: the same numbers, bit for bit (tested), only slower.
+It is there to tell whether a fault or a timing is the pass's.
+
+Cache: Numba keys a cached kernel on its own source file and Numba's version,
+not on the pipeline that compiled it, so a change to :class:`CopyPropagation`
+alone would leave the kernels cached with the old pass in use. The name of
+each cached kernel of this package carries :func:`cache_tag` (``cp`` and
+:data:`PASS_VERSION`, or ``nocp`` with the switch on; :class:`_PassCacheLocator`):
+bump :data:`PASS_VERSION` whenever the pass or :class:`Pipeline` changes, and
+those kernels compile again. The kernels compiled with and without the pass
+are cached side by side. (With ``NUMBA_CACHE_LOCATOR_CLASSES`` set, Numba's
+list of locators replaces this package's and the tag is not there.)
+
+Numba is bounded above in ``pyproject.toml`` because the pass reads the shape
+of Numba's IR: a release that changes it could leave the pass doing nothing
+(a quarter slower, nothing fails). ``tests/kernels/test_threads.py`` checks
+that it still removes copies; raise the bound when it passes on the newer Numba.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba
-from numba.core import ir, ir_utils, types
+from numba.core import caching, ir, ir_utils, types
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import FunctionPass, register_pass
 from numba.core.typed_passes import NopythonRewrites
 
-__all__ = ["Pipeline", "run_chunks"]
+__all__ = ["COPY_PROPAGATION", "METADATA_KEY", "NO_COPY_PROPAGATION", "PASS_VERSION",
+           "Pipeline", "cache_tag", "run_chunks"]
 
 #: Chunks per thread: enough that a thread slowed by a busy machine does not hold up the rest.
 CHUNKS_PER_THREAD = 4
+
+#: Version of :class:`CopyPropagation` and :class:`Pipeline`, in the name of every cached kernel
+#: of this package (:func:`cache_tag`): bump it whenever either changes what a kernel compiles to.
+PASS_VERSION = 1
+
+#: The environment variable that turns :class:`CopyPropagation` off (any value but "" or "0").
+NO_COPY_PROPAGATION = "DECPOMDP_NO_COPY_PROPAGATION"
+
+#: Whether :class:`Pipeline` runs :class:`CopyPropagation`. Read once, at import: a kernel
+#: compiled later and the cache name given to it at definition must agree.
+COPY_PROPAGATION = os.environ.get(NO_COPY_PROPAGATION, "") in ("", "0")
+
+#: Where :class:`CopyPropagation` records what it removed, in the metadata of each overload it
+#: compiled (``dispatcher.overloads[sig].metadata``; not kept by Numba's cache):
+#: ``{"copies": copies dropped, "field_reads": tuple field reads replaced by the hoisted one}``.
+METADATA_KEY = "decpomdp_copy_propagation"
 
 
 def _rename(func_ir: Any, rename: dict[str, str]) -> None:
@@ -85,21 +118,25 @@ class CopyPropagation(FunctionPass):
         FunctionPass.__init__(self)
 
     def run_pass(self, state: Any) -> bool:
-        changed = False
-        while self._one_round(state):  # nested helpers: a round per level of inlining
-            changed = True
-        changed |= self._hoist_fields(state)
-        return changed
+        copies = 0
+        while removed := self._one_round(state):  # nested helpers: a round per level of inlining
+            copies += removed
+        hoisted, field_reads = self._hoist_fields(state)
+        # the count is what tells a pass that still works from one that a change of
+        # Numba's IR left finding nothing (tests/kernels/test_threads.py)
+        state.metadata[METADATA_KEY] = {"copies": copies, "field_reads": field_reads}
+        return bool(copies) or hoisted
 
     @staticmethod
-    def _hoist_fields(state: Any) -> bool:
+    def _hoist_fields(state: Any) -> tuple[bool, int]:
         """Read each field of a tuple argument once, at the entry, instead of at every use.
 
         ``model.act_table`` inside a helper inlined in a loop is a ``getattr``
         per iteration, and for an array field a reference count increment and
         decrement. A tuple is immutable and an argument is assigned once, in
         the entry block (which comes before every other), so one read there,
-        of each (argument, field), gives every later read's value.
+        of each (argument, field), gives every later read's value. Returns
+        whether any read moved, and how many reads went (replaced by the first).
         """
         func_ir, typemap = state.func_ir, state.typemap
         blocks = func_ir.blocks
@@ -125,15 +162,16 @@ class CopyPropagation(FunctionPass):
                 kept.append(stmt)
             block.body = kept
         if not first:
-            return False
+            return False, 0
         body = blocks[entry].body
         at = max((i + 1 for i, stmt in enumerate(body)
                   if isinstance(stmt, ir.Assign) and stmt.target.name in args), default=0)
         blocks[entry].body = body[:at] + list(first.values()) + body[at:]
         _rename(func_ir, rename)
-        return True
+        return True, len(rename)
 
-    def _one_round(self, state: Any) -> bool:
+    def _one_round(self, state: Any) -> int:
+        """Drop the copies that can go now; returns how many went."""
         blocks = state.func_ir.blocks
         typemap = state.typemap
         defs: dict[str, list[tuple[int, int]]] = {}
@@ -163,7 +201,7 @@ class CopyPropagation(FunctionPass):
             and self._unchanged(cfg, in_loops, defs[x][0], defs[y][0], uses.get(x, []))
         }
         if not rename:
-            return False
+            return 0
         for block in blocks.values():
             block.body = [
                 stmt
@@ -171,7 +209,7 @@ class CopyPropagation(FunctionPass):
                 if not (isinstance(stmt, ir.Assign) and stmt.target.name in rename)
             ]
         _rename(state.func_ir, rename)
-        return True
+        return len(rename)
 
     @staticmethod
     def _unchanged(cfg: Any, in_loops: set[int], copy_at: tuple[int, int],
@@ -217,13 +255,85 @@ class CopyPropagation(FunctionPass):
 
 
 class Pipeline(CompilerBase):
-    """Numba's nopython pipeline plus :class:`CopyPropagation` (``njit(pipeline_class=...)``)."""
+    """Numba's nopython pipeline plus :class:`CopyPropagation` (``njit(pipeline_class=...)``).
+
+    Without the pass where :data:`COPY_PROPAGATION` is False (``DECPOMDP_NO_COPY_PROPAGATION``).
+    """
 
     def define_pipelines(self) -> list[Any]:
         pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
-        pm.add_pass_after(CopyPropagation, NopythonRewrites)
+        if COPY_PROPAGATION:
+            pm.add_pass_after(CopyPropagation, NopythonRewrites)
         pm.finalize()
         return [pm]
+
+
+def cache_tag() -> str:
+    """The pass's version, or that it is off: what this package's cached kernels are named with."""
+    return f"cp{PASS_VERSION}" if COPY_PROPAGATION else "nocp"
+
+
+#: The folder whose kernels :class:`_PassCacheLocator` tags: this package's.
+_PACKAGE_DIR = os.path.dirname(os.path.realpath(__file__))
+
+#: Numba's list of cache locators, tried in order (``CacheImpl``; ``_CacheImpl`` in older Numba).
+_CACHE_IMPL: Any = vars(caching).get("CacheImpl") or vars(caching)["_CacheImpl"]
+_LOCATORS: list[Any] = _CACHE_IMPL._locator_classes
+
+
+class _PassCacheLocator(caching._CacheLocator):
+    """Numba's own cache locator for a kernel of this package, with :func:`cache_tag` in its names.
+
+    A cached kernel's index and data files are named
+    ``<module>.<function>-<disambiguator>.pyXY``, the disambiguator being the
+    function's first line; this locator appends the tag to it, so a kernel
+    cached by another :data:`PASS_VERSION`, or with the pass off, is not read
+    (nor overwritten). Everything else (the folder, the source stamp) is that
+    of the locator Numba would have used. Every cached kernel of the package
+    is tagged, those compiled without :class:`Pipeline` too: they compile again
+    when the version changes, which is simpler than telling them apart (the
+    locator sees the Python function, not the dispatcher).
+    """
+
+    def __init__(self, inner: Any, tag: str) -> None:
+        self._inner = inner
+        self._tag = tag
+
+    def __getattr__(self, name: str) -> Any:
+        # Numba reads the locator's private attributes too (``_py_file`` for its warnings)
+        if name.startswith("__") or name in ("_inner", "_tag"):
+            raise AttributeError(name)
+        return getattr(self._inner, name)
+
+    def ensure_cache_path(self) -> None:
+        self._inner.ensure_cache_path()
+
+    def get_cache_path(self) -> str:
+        return self._inner.get_cache_path()
+
+    def get_source_stamp(self) -> Any:
+        return self._inner.get_source_stamp()
+
+    def get_disambiguator(self) -> str:
+        return f"{self._inner.get_disambiguator()}-{self._tag}"
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> _PassCacheLocator | None:
+        if os.path.dirname(os.path.realpath(py_file)) != _PACKAGE_DIR:
+            return None
+        for other in _LOCATORS:
+            if other is not cls:
+                inner = other.from_function(py_func, py_file)
+                if inner is not None:
+                    return cls(inner, cache_tag())
+        return None
+
+
+# First in Numba's list, once (a reload of this module replaces the earlier class)
+_LOCATORS[:] = [_PassCacheLocator] + [
+    c for c in _LOCATORS
+    if (c.__module__, c.__qualname__) != (__name__, _PassCacheLocator.__qualname__)
+]
 
 
 def run_chunks(kernel: Callable[..., None], total: int, *args: Any) -> None:
