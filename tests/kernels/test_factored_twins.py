@@ -39,6 +39,30 @@ def test_engines_agree(n, config):
     assert ref.wins.sum() > 0 and ref.losses.sum() > 0
 
 
+def test_kernels_read_typed_records_with_the_joint_learners_codes():
+    import importlib
+
+    from decpomdp._kernels.inputs import Estimate, RobotObservation, StepRule
+    from decpomdp.learning import arrays
+
+    config = F.FactoredConfig(action_estimate="uniform", step_rule="lose", reward_signal="own")
+    fa = F.prepare_factored(robot_grid(4), config)
+    params = fa.params()
+    assert params.estimate is Estimate.UNIFORM and params.step_rule is StepRule.LOSE
+    assert params.own_reward is True and params.interactions is True
+    assert params.gamma == fa.gamma and params.alpha_lose == config.alpha_lose
+    model = fa.model_arrays()
+    assert model.reach_bits is fa.reach_bits and model.n_cells == fa.n_cells
+    # the option names mean what they mean to the joint learner, with the same codes
+    for names, factored, joint in ((("optimistic", "uniform"), F._ESTIMATES, arrays._ESTIMATES),
+                                   (("wolf", "win", "lose"), F._RULES, arrays._RULES)):
+        assert [factored[n] for n in names] == [joint[n] for n in names]
+    # the kernels' observation codes are the model's
+    grid = importlib.import_module("decpomdp.problems.robot_grid")
+    assert (RobotObservation.NULL, RobotObservation.GOAL, RobotObservation.CRASH) == (
+        grid._NULL, grid._GOAL, grid._CRASH)
+
+
 def test_a_trial_alone_equals_it_in_a_batch():
     model = robot_grid(4)
     batch = F.learn_factored(model, steps=300, trials=3, seed=5)

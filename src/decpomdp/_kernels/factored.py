@@ -3,7 +3,12 @@
 Twin, tested equal to 1e-9: :mod:`decpomdp.learning.factored` (``learning_step``,
 ``test_run``). Pure functions of arrays and scalars; randomness comes in as
 pre-drawn uniforms ``U[trial, step, :] = (u_1 .. u_n, u'_1 .. u'_n)`` (actions,
-then each robot's move). The trials are shared among threads
+then each robot's move). The kernels take typed records
+(:mod:`decpomdp._kernels.inputs`), as the joint learner's do: the model
+(``FactoredModel``), the config's scalars (``FactoredParams``, discrete options
+as the joint learner's IntEnum codes) and the trials' state
+(``FactoredTrialArrays``); they unpack them once, so the helpers, which are not
+inlined, still take plain arrays. The trials are shared among threads
 (:func:`decpomdp._kernels.threads.run_chunks`, kernels compiled ``nogil``); each agent of each trial
 keeps its marginals (slot 0 its own, slot ``1 + m`` candidate ``m``), its local
 and pairwise parameters and its critic. Every product with a marginal runs over
@@ -20,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from decpomdp._kernels.inputs import Estimate, RobotObservation, StepRule
 from decpomdp._kernels.threads import run_chunks
 
 __all__ = ["learn_block", "test_block", "finish_lazy", "CODES"]
@@ -160,14 +166,14 @@ def _predict(k, marg, own, P, P_mix, Q, cand, n_cand, estimate, pred, tmp):
     _combine(marg[0], P[k, own], pred[0])
     for m in range(n_cand[k]):
         j = cand[k, m]
-        if estimate == 0:
+        if estimate == Estimate.OPTIMISTIC:
             _combine(marg[1 + m], Q[j], tmp)
             best = 0
             for c in range(1, A):
                 if tmp[c] > tmp[best]:
                     best = c
             _combine(marg[1 + m], P[j, best], pred[1 + m])
-        else:
+        else:  # Estimate.UNIFORM
             _combine(marg[1 + m], P_mix[j], pred[1 + m])
 
 
@@ -194,9 +200,9 @@ def _observe(k, pred, z, goals, n_cand, match, inv, out, free, E, like, h):
         E[y] = e
     g_goal = goals[k]
     for y in range(X):
-        if z == 2:
+        if z == RobotObservation.CRASH:
             like[y] = 1.0 - E[y]
-        elif z == 1:
+        elif z == RobotObservation.GOAL:
             like[y] = E[y] if y == g_goal else 0.0
         else:
             like[y] = E[y] if y != g_goal else 0.0
@@ -221,7 +227,7 @@ def _observe(k, pred, z, goals, n_cand, match, inv, out, free, E, like, h):
                 else:
                     e *= free[i, y]
             like[y] = e
-        if z == 2:
+        if z == RobotObservation.CRASH:
             base = 0.0
             for y in range(X):
                 base += pred[0, y] * (1.0 - like[y])
@@ -237,7 +243,7 @@ def _observe(k, pred, z, goals, n_cand, match, inv, out, free, E, like, h):
         else:
             H = 0.0
             for y in range(X):
-                gy = (y == g_goal) if z == 1 else (y != g_goal)
+                gy = (y == g_goal) if z == RobotObservation.GOAL else (y != g_goal)
                 E[y] = pred[0, y] * (1.0 if gy else 0.0) * like[y]
                 H += E[y]
             s = 0.0
@@ -277,11 +283,11 @@ def _environment(x, a, u, off, P, Rl, cells, goals, collision, count, y, z, own)
         ck = cells[k, y[k]]
         own[k] += 0.5 * collision * (count[ck] - 1)
         if count[ck] > 1:
-            z[k] = 2
+            z[k] = RobotObservation.CRASH
         elif y[k] == goals[k]:
-            z[k] = 1
+            z[k] = RobotObservation.GOAL
         else:
-            z[k] = 0
+            z[k] = RobotObservation.NULL
     for k in range(n):
         count[cells[k, y[k]]] = 0
     return r
@@ -316,8 +322,11 @@ def _sync(t, theta, bar, w, last, cl, dl, c_t, d_t):
 
 
 @njit(cache=True)
-def finish_lazy(t, theta_pair, bar_pair, w_pair, last, cl, dl, cacc, dacc):
-    """Bring every pairwise slot of every trial up to step ``t`` (after the last block)."""
+def finish_lazy(t, trial):
+    """Bring every pairwise slot of every trial (``FactoredTrialArrays``) up to step ``t``
+    (after the last block)."""
+    theta_pair, bar_pair, w_pair = trial.theta_pair, trial.bar_pair, trial.w_pair
+    last, cl, dl, cacc, dacc = trial.last, trial.cl, trial.dl, trial.cacc, trial.dacc
     K, n, M = theta_pair.shape[0], theta_pair.shape[1], theta_pair.shape[2]
     for i in range(K):
         for k in range(n):
@@ -327,28 +336,64 @@ def finish_lazy(t, theta_pair, bar_pair, w_pair, last, cl, dl, cacc, dacc):
                       cacc[i, k], dacc[i, k])
 
 
-def learn_block(t0, U, *args):
-    """Run ``U.shape[1]`` learning steps of every trial on threads; arguments of `_learn_trials`."""
-    run_chunks(_learn_trials, U.shape[0], t0, U, *args)
+def learn_block(t0, U, trial, rewards, model, params):
+    """Run ``U.shape[1]`` learning steps from step ``t0`` of every trial, on threads.
+
+    Parameters
+    ----------
+    t0 : int
+        The step of ``U[:, 0]``.
+    U : (K, B, 2n) float64
+        Each step's uniforms.
+    trial : FactoredTrialArrays
+        The trials' state, updated in place.
+    rewards : (K, >= B) float64
+        Receives each step's shared reward.
+    model : FactoredModel
+    params : FactoredParams
+    """
+    run_chunks(_learn_trials, U.shape[0], t0, U, trial, rewards, model, params)
 
 
-def test_block(U, *args):
-    """One test run per trial of frozen parameters, on threads (arguments: :func:`_test_trials`)."""
-    run_chunks(_test_trials, U.shape[0], U, *args)
+def test_block(U, theta_loc, theta_pair, out, model, params):
+    """One test run per trial of frozen parameters, on threads.
+
+    Parameters
+    ----------
+    U : (K, n + 2n T) float64
+        Each run's uniforms: ``n`` for the start, then ``2n`` per step (``T`` steps).
+    theta_loc : (K, n, X, A) float64
+    theta_pair : (K, n, M, X, X, A) float64
+    out : (K,) float64
+        Receives each run's discounted score.
+    model : FactoredModel
+    params : FactoredParams
+    """
+    run_chunks(_test_trials, U.shape[0], U, theta_loc, theta_pair, out, model, params)
 
 
 @njit(nogil=True, cache=True)
-def _learn_trials(lo, hi, t0, U, x, marg, theta_loc, theta_pair, bar_loc, bar_pair, w_loc,
-                  w_pair, v_loc, v_pair, wins, losses, impossible, buf, status, last, cl, dl,
-                  cacc, dacc, P, P_mix, Rl, cells, goals, b0, cand, n_cand, match, inv, bits, Q,
-                  collision, n_cells, gamma, estimate, interactions, own_reward, beta, alpha_win,
-                  alpha_lose, step_rule):
+def _learn_trials(lo, hi, t0, U, trial, rewards, model, params):
     """Learning steps of trials ``lo .. hi - 1`` (reference: ``learning_step``).
 
     The actor step of a pairwise slot outside ``N_k(b)`` (its ``w`` unchanged) is
     deferred (:func:`_sync`), so an agent's work per step is its own terms and
     those of the robots it may meet now; :func:`finish_lazy` completes it.
     """
+    x, marg, status = trial.x, trial.marg, trial.status
+    theta_loc, theta_pair, bar_loc, bar_pair = (trial.theta_loc, trial.theta_pair,
+                                                trial.bar_loc, trial.bar_pair)
+    w_loc, w_pair, v_loc, v_pair = trial.w_loc, trial.w_pair, trial.v_loc, trial.v_pair
+    last, cl, dl, cacc, dacc = trial.last, trial.cl, trial.dl, trial.cacc, trial.dacc
+    wins, losses, impossible = trial.wins, trial.losses, trial.impossible
+    P, P_mix, Rl, Q = model.P, model.P_mix, model.Rl, model.Q
+    cells, goals, collision, n_cells = model.cells, model.goals, model.collision, model.n_cells
+    cand, n_cand, match, inv, bits = (model.cand, model.n_cand, model.match, model.inv,
+                                      model.reach_bits)
+    gamma, beta, alpha_win, alpha_lose = (params.gamma, params.beta, params.alpha_win,
+                                          params.alpha_lose)
+    estimate, step_rule = params.estimate, params.step_rule
+    interactions, own_reward = params.interactions, params.own_reward
     B = U.shape[1]
     n, Ms, X = marg.shape[1], marg.shape[2], marg.shape[3]
     M, A = Ms - 1, theta_loc.shape[3]
@@ -479,9 +524,9 @@ def _learn_trials(lo, hi, t0, U, x, marg, theta_loc, theta_pair, bar_loc, bar_pa
                     wins[i, k] += 1
                 else:
                     losses[i, k] += 1
-                if step_rule == 0:
+                if step_rule == StepRule.WOLF:
                     alpha = alpha_win if win else alpha_lose
-                elif step_rule == 1:
+                elif step_rule == StepRule.WIN:
                     alpha = alpha_win
                 else:
                     alpha = alpha_lose
@@ -517,14 +562,20 @@ def _learn_trials(lo, hi, t0, U, x, marg, theta_loc, theta_pair, bar_loc, bar_pa
                 break
             for k in range(n):
                 x[i, k] = y[k]
-            buf[i, s] = r
+            rewards[i, s] = r
 
 
 @njit(nogil=True, cache=True)
-def _test_trials(lo, hi, U, theta_loc, theta_pair, out, P, P_mix, Rl, cells, goals, b0, cand,
-                 n_cand, match, inv, bits, Q, collision, n_cells, gamma, estimate, interactions,
-                 own_reward):
-    """One test run for each of trials ``lo .. hi - 1`` (reference: ``test_run``)."""
+def _test_trials(lo, hi, U, theta_loc, theta_pair, out, model, params):
+    """One test run for each of trials ``lo .. hi - 1`` (reference: ``test_run``).
+
+    ``U[i]``: ``n`` uniforms for the start, then ``2n`` per step.
+    """
+    P, P_mix, Rl, Q, b0 = model.P, model.P_mix, model.Rl, model.Q, model.b0
+    cells, goals, collision, n_cells = model.cells, model.goals, model.collision, model.n_cells
+    cand, n_cand, match, inv, bits = (model.cand, model.n_cand, model.match, model.inv,
+                                      model.reach_bits)
+    gamma, estimate, interactions = params.gamma, params.estimate, params.interactions
     n, X, A = theta_loc.shape[1], theta_loc.shape[2], theta_loc.shape[3]
     M = theta_pair.shape[2]
     steps = (U.shape[1] - n) // (2 * n)

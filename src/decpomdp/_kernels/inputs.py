@@ -9,6 +9,13 @@ config's scalars, with the discrete options as :class:`~enum.IntEnum` codes
 name everywhere, so two swapped step sizes cannot go unnoticed as two swapped
 positional arguments would.
 
+The factored learner's kernels (:mod:`decpomdp._kernels.factored`) take
+records of the same kind: :class:`FactoredModel` (the robots' local and
+pairwise pieces), :class:`FactoredParams` (the config's scalars, with the
+joint learner's :class:`Estimate` and :class:`StepRule` codes) and
+:class:`FactoredTrialArrays` (the trials' state); a robot's observation is a
+:class:`RobotObservation` code.
+
 This module sits below :mod:`decpomdp.beliefs` and :mod:`decpomdp.learning`
 (it imports neither), so both can use it.
 """
@@ -30,6 +37,10 @@ __all__ = [
     "LearnerParams",
     "LearnerArrays",
     "TrialArrays",
+    "RobotObservation",
+    "FactoredModel",
+    "FactoredParams",
+    "FactoredTrialArrays",
 ]
 
 
@@ -341,3 +352,95 @@ class TrialArrays(NamedTuple):
     impossible: np.ndarray
     status: np.ndarray
     nonfinite: np.ndarray
+
+
+# -- the factored learner (SPEC 9) ---------------------------------------------------
+
+
+class RobotObservation(IntEnum):
+    """A robot's observation of its new state (SPEC 3): the codes of ``problems.robot_grid``."""
+
+    NULL = 0
+    GOAL = 1
+    CRASH = 2
+
+
+class FactoredModel(NamedTuple):
+    """A factored model as the factored kernels read it (``n`` robots, ``X`` local states,
+    ``A`` actions, ``M`` candidate slots).
+
+    ``P``, ``Rl (n, A, X, X)`` local transitions and rewards ``[a, x, y]``; ``P_mix (n, X, X)``
+    the prediction under the uniform estimate; ``cells (n, X)`` the global cell of each local
+    state; ``goals (n,)``; ``b0 (n, X)`` start marginals; ``cand (n, M)`` the candidates
+    ``C_k`` (``-1`` pads) and ``n_cand (n,)``; ``match``, ``inv (n, M, X)`` a candidate's local
+    state in the cell of ``k``'s and back (``-1``: none); ``reach_bits (n, X)`` int64 bit sets
+    of the local states one move can reach; ``Q (n, X, A)`` single-agent ``Q*``;
+    ``collision`` the pairwise reward of two robots in one cell; ``n_cells`` the map's cells.
+    (:class:`decpomdp.learning.factored.FactoredArrays` documents them at length.)
+    """
+
+    P: np.ndarray
+    P_mix: np.ndarray
+    Rl: np.ndarray
+    cells: np.ndarray
+    goals: np.ndarray
+    b0: np.ndarray
+    cand: np.ndarray
+    n_cand: np.ndarray
+    match: np.ndarray
+    inv: np.ndarray
+    reach_bits: np.ndarray
+    Q: np.ndarray
+    collision: float
+    n_cells: int
+
+
+class FactoredParams(NamedTuple):
+    """The factored learner's scalar settings (SPEC 9), as its kernels read them.
+
+    ``estimate`` is :attr:`Estimate.OPTIMISTIC` or :attr:`Estimate.UNIFORM` (the factored
+    learner has no paper-literal estimate); ``interactions``: pairwise terms ``theta_kj``;
+    ``own_reward``: each agent's TD error sees its own share, not the shared reward.
+    """
+
+    gamma: float
+    beta: float
+    alpha_win: float
+    alpha_lose: float
+    estimate: Estimate
+    step_rule: StepRule
+    interactions: bool
+    own_reward: bool
+
+
+class FactoredTrialArrays(NamedTuple):
+    """The state of ``K`` factored learning trials, updated in place by their ``learn_block``.
+
+    ``x (K, n)`` int64 local states; ``marg (K, n, M + 1, X)`` each agent's marginals (slot 0
+    its own, slot ``1 + m`` candidate ``m``); ``theta_loc``, ``bar_loc`` (theta_bar),
+    ``w_loc (K, n, X, A)`` and ``theta_pair``, ``bar_pair``, ``w_pair (K, n, M, X, X, A)``;
+    ``v_loc (K, n, X)``, ``v_pair (K, n, M, X, X)``; the lazy actor's ``last`` (int64),
+    ``cl``, ``dl (K, n, M)`` and ``cacc``, ``dacc (K, n)``; counters ``wins``, ``losses``,
+    ``impossible (K, n)`` int64; ``status (K, 3)`` int64 (``step, agent, code`` of a
+    non-finite quantity, ``step = -1`` while healthy).
+    """
+
+    x: np.ndarray
+    marg: np.ndarray
+    theta_loc: np.ndarray
+    theta_pair: np.ndarray
+    bar_loc: np.ndarray
+    bar_pair: np.ndarray
+    w_loc: np.ndarray
+    w_pair: np.ndarray
+    v_loc: np.ndarray
+    v_pair: np.ndarray
+    last: np.ndarray
+    cl: np.ndarray
+    dl: np.ndarray
+    cacc: np.ndarray
+    dacc: np.ndarray
+    wins: np.ndarray
+    losses: np.ndarray
+    impossible: np.ndarray
+    status: np.ndarray

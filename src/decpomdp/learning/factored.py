@@ -55,6 +55,14 @@ from typing import Literal
 
 import numpy as np
 
+from decpomdp._kernels.inputs import (
+    Estimate,
+    FactoredModel,
+    FactoredParams,
+    FactoredTrialArrays,
+    RobotObservation,
+    StepRule,
+)
 from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
@@ -79,9 +87,9 @@ __all__ = [
     "upper_bound",
 ]
 
-_ESTIMATES = {"optimistic": 0, "uniform": 1}
-_RULES = {"wolf": 0, "win": 1, "lose": 2}
-_CRASH, _GOAL = 2, 1
+# the joint learner's codes (decpomdp.learning.arrays), of which the factored learner has a subset
+_ESTIMATES = {"optimistic": Estimate.OPTIMISTIC, "uniform": Estimate.UNIFORM}
+_RULES = {"wolf": StepRule.WOLF, "win": StepRule.WIN, "lose": StepRule.LOSE}
 
 
 @dataclass(frozen=True)
@@ -163,6 +171,9 @@ class FactoredArrays:
         reach_bits : (n, X) int64, the same as bit sets (bit ``y`` of ``reach_bits[j, x]``).
     P_mix : (n, X, X) ``Σ_c P^j[c] / A``, the prediction under the uniform estimate.
     Q : (n, X, A) single-agent ``Q*``; theta_loc0 : (n, X, A), theta_pair0 : (n, M, X, X, A).
+    gamma, beta, alpha_win, alpha_lose : float.
+    estimate : Estimate (``OPTIMISTIC`` or ``UNIFORM``); step_rule : StepRule.
+    interactions : bool, pairwise terms; own_reward : bool, each agent's own reward share.
     """
 
     P: np.ndarray
@@ -186,8 +197,8 @@ class FactoredArrays:
     beta: float
     alpha_win: float
     alpha_lose: float
-    estimate: int
-    step_rule: int
+    estimate: Estimate
+    step_rule: StepRule
     interactions: bool
     own_reward: bool
 
@@ -211,6 +222,24 @@ class FactoredArrays:
     def draws_per_step(self) -> int:
         """``2n``: one uniform per agent's action, then one per robot's move."""
         return 2 * self.n_agents
+
+    def model_arrays(self) -> FactoredModel:
+        """The kernels' :class:`~decpomdp._kernels.inputs.FactoredModel` (no copies)."""
+        return FactoredModel(
+            P=self.P, P_mix=self.P_mix, Rl=self.Rl, cells=self.cells, goals=self.goals,
+            b0=self.b0, cand=self.cand, n_cand=self.n_cand, match=self.match, inv=self.inv,
+            reach_bits=self.reach_bits, Q=self.Q, collision=float(self.collision),
+            n_cells=int(self.n_cells),
+        )
+
+    def params(self) -> FactoredParams:
+        """The kernels' :class:`~decpomdp._kernels.inputs.FactoredParams`."""
+        return FactoredParams(
+            gamma=float(self.gamma), beta=float(self.beta), alpha_win=float(self.alpha_win),
+            alpha_lose=float(self.alpha_lose), estimate=Estimate(self.estimate),
+            step_rule=StepRule(self.step_rule), interactions=bool(self.interactions),
+            own_reward=bool(self.own_reward),
+        )
 
 
 def _check_model(model) -> None:
@@ -410,7 +439,7 @@ def predict(fa: FactoredArrays, k: int, marg: np.ndarray, own: int) -> np.ndarra
     pred[0] = belief_combination(marg[0], fa.P[k, own])
     for m in range(fa.n_cand[k]):
         j = fa.cand[k, m]
-        if fa.estimate == 0:
+        if fa.estimate == Estimate.OPTIMISTIC:
             pred[1 + m] = belief_combination(marg[1 + m], fa.P[j, other_action(fa, j, marg[1 + m])])
         else:  # uniform: the mixture over the other's actions
             pred[1 + m] = belief_combination(marg[1 + m], fa.P_mix[j])
@@ -439,10 +468,11 @@ def observe(fa: FactoredArrays, k: int, pred: np.ndarray, z: int) -> tuple[np.nd
         q[m, hit] = pred[1 + m, fa.match[k, m, hit]]
     free = 1.0 - q  # (nc, X)
     E = np.prod(free, axis=0) if nc else np.ones(X)
-    if z == _CRASH:
+    if z == RobotObservation.CRASH:
         like = 1.0 - E
     else:
-        g = (np.arange(X) == fa.goals[k]) if z == _GOAL else (np.arange(X) != fa.goals[k])
+        g = ((np.arange(X) == fa.goals[k]) if z == RobotObservation.GOAL
+             else (np.arange(X) != fa.goals[k]))
         like = g * E
     own = pred[0] * like
     total = sequential_sum(own)
@@ -454,7 +484,7 @@ def observe(fa: FactoredArrays, k: int, pred: np.ndarray, z: int) -> tuple[np.nd
         E_m = np.prod(np.delete(free, m, axis=0), axis=0) if nc > 1 else np.ones(X)
         star = fa.inv[k, m]  # (X',) k's local state in the cell of m's y', -1 if none
         at = np.where(star >= 0, star, 0)
-        if z == _CRASH:
+        if z == RobotObservation.CRASH:
             base = sequential_sum(pred[0] * (1.0 - E_m))
             extra = np.where(star >= 0, pred[0, at] * E_m[at], 0.0)
             f = pred[1 + m] * (base + extra)
@@ -484,7 +514,9 @@ def environment(fa: FactoredArrays, x: np.ndarray, a: np.ndarray, u: np.ndarray
     for k in range(n):  # each pair once: robot k against the earlier robots in its cell
         r += fa.collision * float(np.sum(where[:k] == where[k]))
     own += 0.5 * fa.collision * (count[where] - 1)
-    z = np.where(count[where] > 1, _CRASH, np.where(y == fa.goals, _GOAL, 0)).astype(np.int64)
+    z = np.where(count[where] > 1, RobotObservation.CRASH,
+                 np.where(y == fa.goals, RobotObservation.GOAL, RobotObservation.NULL)
+                 ).astype(np.int64)
     return y, z, float(r), own
 
 
@@ -540,10 +572,10 @@ def learning_step(fa: FactoredArrays, trial: FactoredTrial, U: np.ndarray) -> No
         win = float(np.sum((pi - pi_bar) * A_hat)) > 0.0
         ag.wins += int(win)
         ag.losses += int(not win)
-        if fa.step_rule == 0:
+        if fa.step_rule == StepRule.WOLF:
             alpha = fa.alpha_win if win else fa.alpha_lose
         else:
-            alpha = fa.alpha_win if fa.step_rule == 1 else fa.alpha_lose
+            alpha = fa.alpha_win if fa.step_rule == StepRule.WIN else fa.alpha_lose
 
         # 7. actor: natural gradient theta += alpha w; running mean theta_bar
         ag.theta_loc = ag.theta_loc + alpha * ag.w_loc
@@ -647,13 +679,6 @@ def _check_arguments(steps, trials, seed, first_trial, engine, test_steps) -> No
         raise ConfigError(f"engine must be compiled or reference, got {engine!r}")
 
 
-def kernel_model(fa: FactoredArrays) -> tuple:
-    """The model arrays and scalars in the order the kernels take them."""
-    return (fa.P, fa.P_mix, fa.Rl, fa.cells, fa.goals, fa.b0, fa.cand, fa.n_cand, fa.match,
-            fa.inv, fa.reach_bits, fa.Q, fa.collision, fa.n_cells, fa.gamma, fa.estimate,
-            fa.interactions, fa.own_reward)
-
-
 def learn_factored(
     model,
     config: FactoredConfig | None = None,
@@ -688,72 +713,12 @@ def learn_factored(
         raise ConfigError(f"config must be a FactoredConfig, got {type(config).__name__}")
     _check_arguments(steps, trials, seed, first_trial, engine, test_steps)
     fa = prepare_factored(model, config)
-    n, X, A, M = fa.n_agents, fa.n_local, fa.n_act, fa.slots
-    m = fa.draws_per_step
     gens = trial_streams(seed, trials, first_trial, child=0)
-    u_start = np.array([g.random(n) for g in gens])
+    u_start = np.array([g.random(fa.n_agents) for g in gens])
     rewards = np.zeros((trials, steps), dtype=np.float32) if record_rewards else None
     start = time.perf_counter()
-    if engine == "reference":
-        done = []
-        for i, g in enumerate(gens):
-            trial = new_trial(fa, u_start[i])
-            B = block_steps(1, m)
-            for t0 in range(0, steps, B):
-                for row in g.random((min(B, steps - t0), m)):
-                    try:
-                        learning_step(fa, trial, row)
-                    except NonFiniteError as error:
-                        raise NonFiniteError(error.quantity, error.step, error.agent,
-                                             first_trial + i) from None
-            done.append(trial)
-            if rewards is not None:
-                rewards[i] = trial.rewards
-        get = lambda a: np.array([[getattr(ag, a) for ag in tr.agents] for tr in done])  # noqa: E731
-        state = {a: get(a) for a in ("theta_loc", "theta_pair", "bar_loc", "bar_pair", "w_loc",
-                                     "w_pair", "v_loc", "v_pair", "wins", "losses", "impossible")}
-    else:
-        from decpomdp._kernels.factored import CODES, finish_lazy, learn_block
-
-        state = {
-            "theta_loc": np.broadcast_to(fa.theta_loc0, (trials, n, X, A)).copy(),
-            "theta_pair": np.broadcast_to(fa.theta_pair0, (trials, n, M, X, X, A)).copy(),
-            "w_loc": np.zeros((trials, n, X, A)),
-            "w_pair": np.zeros((trials, n, M, X, X, A)),
-            "v_loc": np.zeros((trials, n, X)),
-            "v_pair": np.zeros((trials, n, M, X, X)),
-        }
-        state["bar_loc"] = state["theta_loc"].copy()
-        state["bar_pair"] = state["theta_pair"].copy()
-        marg = np.stack([np.stack([start_marginals(fa, k) for k in range(n)])] * trials)
-        x = np.array([[_sample(fa.b0[k], u_start[i, k]) for k in range(n)]
-                      for i in range(trials)], dtype=np.int64)
-        counts = {c: np.zeros((trials, n), dtype=np.int64) for c in ("wins", "losses",
-                                                                      "impossible")}
-        status = np.full((trials, 3), -1, dtype=np.int64)
-        lazy = (np.zeros((trials, n, M), dtype=np.int64), np.zeros((trials, n, M)),
-                np.zeros((trials, n, M)), np.zeros((trials, n)), np.zeros((trials, n)))
-        B = block_steps(trials, m)
-        buf = np.zeros((trials, B))
-        for t0 in range(0, steps, B):
-            Bc = min(B, steps - t0)
-            U = np.empty((trials, Bc, m))
-            for i, g in enumerate(gens):
-                g.random(out=U[i])
-            learn_block(t0, U, x, marg, state["theta_loc"], state["theta_pair"],  # type: ignore[call-arg]
-                        state["bar_loc"], state["bar_pair"], state["w_loc"], state["w_pair"],
-                        state["v_loc"], state["v_pair"], counts["wins"], counts["losses"],
-                        counts["impossible"], buf, status, *lazy, *kernel_model(fa), fa.beta,
-                        fa.alpha_win, fa.alpha_lose, fa.step_rule)
-            failed = np.flatnonzero(status[:, 0] >= 0)
-            if len(failed):
-                i = int(failed[0])
-                raise NonFiniteError(CODES[int(status[i, 2])], int(status[i, 0]),
-                                     int(status[i, 1]), first_trial + i)
-            if rewards is not None:
-                rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
-        finish_lazy(steps, state["theta_pair"], state["bar_pair"], state["w_pair"], *lazy)
-        state.update(counts)
+    learn = _learn_reference if engine == "reference" else _learn_compiled
+    state = learn(fa, gens, u_start, steps, first_trial, rewards)
     seconds = time.perf_counter() - start
     tick = time.perf_counter()
     test = evaluate_factored(fa, state["theta_loc"], state["theta_pair"], seed, first_trial,
@@ -773,6 +738,92 @@ def learn_factored(
     )
 
 
+def _learn_reference(fa: FactoredArrays, gens: list, u_start: np.ndarray, steps: int,
+                     first_trial: int, rewards: np.ndarray | None) -> dict:
+    """The reference engine's learning: every trial in turn, step by step (``learning_step``).
+
+    ``gens`` are the trials' learning streams, ``u_start (K, n)`` their start draws. Returns
+    the learned state by name (``theta_loc`` .. ``impossible``, as :class:`FactoredResult`'s
+    but ``bar_loc``, ``bar_pair`` for theta_bar); fills ``rewards (K, steps)`` if given.
+    """
+    done = []
+    for i, g in enumerate(gens):
+        trial = new_trial(fa, u_start[i])
+        B = block_steps(1, fa.draws_per_step)
+        for t0 in range(0, steps, B):
+            for row in g.random((min(B, steps - t0), fa.draws_per_step)):
+                try:
+                    learning_step(fa, trial, row)
+                except NonFiniteError as error:
+                    raise NonFiniteError(error.quantity, error.step, error.agent,
+                                         first_trial + i) from None
+        done.append(trial)
+        if rewards is not None:
+            rewards[i] = trial.rewards
+    get = lambda a: np.array([[getattr(ag, a) for ag in tr.agents] for tr in done])  # noqa: E731
+    return {a: get(a) for a in ("theta_loc", "theta_pair", "bar_loc", "bar_pair", "w_loc",
+                                "w_pair", "v_loc", "v_pair", "wins", "losses", "impossible")}
+
+
+def _start_state(fa: FactoredArrays, u_start: np.ndarray) -> FactoredTrialArrays:
+    """The compiled engine's trials at their initialisation (``u_start (K, n)``: the starts)."""
+    K, n, X, A, M = len(u_start), fa.n_agents, fa.n_local, fa.n_act, fa.slots
+    theta_loc = np.broadcast_to(fa.theta_loc0, (K, n, X, A)).copy()
+    theta_pair = np.broadcast_to(fa.theta_pair0, (K, n, M, X, X, A)).copy()
+    return FactoredTrialArrays(
+        x=np.array([[_sample(fa.b0[k], u_start[i, k]) for k in range(n)] for i in range(K)],
+                   dtype=np.int64),
+        marg=np.stack([np.stack([start_marginals(fa, k) for k in range(n)])] * K),
+        theta_loc=theta_loc,
+        theta_pair=theta_pair,
+        bar_loc=theta_loc.copy(),
+        bar_pair=theta_pair.copy(),
+        w_loc=np.zeros((K, n, X, A)),
+        w_pair=np.zeros((K, n, M, X, X, A)),
+        v_loc=np.zeros((K, n, X)),
+        v_pair=np.zeros((K, n, M, X, X)),
+        last=np.zeros((K, n, M), dtype=np.int64),
+        cl=np.zeros((K, n, M)),
+        dl=np.zeros((K, n, M)),
+        cacc=np.zeros((K, n)),
+        dacc=np.zeros((K, n)),
+        wins=np.zeros((K, n), dtype=np.int64),
+        losses=np.zeros((K, n), dtype=np.int64),
+        impossible=np.zeros((K, n), dtype=np.int64),
+        status=np.full((K, 3), -1, dtype=np.int64),
+    )
+
+
+def _learn_compiled(fa: FactoredArrays, gens: list, u_start: np.ndarray, steps: int,
+                    first_trial: int, rewards: np.ndarray | None) -> dict:
+    """The compiled engine's learning: all trials, a block of steps per kernel call.
+
+    Arguments and result as :func:`_learn_reference`'s.
+    """
+    from decpomdp._kernels.factored import CODES, finish_lazy, learn_block
+
+    trial = _start_state(fa, u_start)
+    model, params = fa.model_arrays(), fa.params()
+    K, m = len(gens), fa.draws_per_step
+    B = block_steps(K, m)
+    buf = np.zeros((K, B))
+    for t0 in range(0, steps, B):
+        Bc = min(B, steps - t0)
+        U = np.empty((K, Bc, m))
+        for i, g in enumerate(gens):
+            g.random(out=U[i])
+        learn_block(t0, U, trial, buf, model, params)
+        failed = np.flatnonzero(trial.status[:, 0] >= 0)
+        if len(failed):
+            i = int(failed[0])
+            step, agent, code = (int(v) for v in trial.status[i])
+            raise NonFiniteError(CODES[code], step, agent, first_trial + i)
+        if rewards is not None:
+            rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
+    finish_lazy(steps, trial)
+    return trial._asdict()
+
+
 def evaluate_factored(
     fa: FactoredArrays, theta_loc: np.ndarray, theta_pair: np.ndarray, seed: int,
     first_trial: int = 0, test_steps: int = 50, engine: str = "compiled",
@@ -790,7 +841,7 @@ def evaluate_factored(
 
     out = np.zeros(K)
     test_block(U, np.ascontiguousarray(theta_loc), np.ascontiguousarray(theta_pair), out,
-               *kernel_model(fa))
+               fa.model_arrays(), fa.params())
     return out
 
 
