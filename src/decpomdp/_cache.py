@@ -56,6 +56,7 @@ class ResultCache:
         self.folder = Path(folder) if folder is not None else cache_dir()
         self.hits = 0
         self.misses = 0
+        self.incomplete = 0  # computed values not stored: a safety stop ended them
 
     def _path(self, kind: str, key: dict[str, Any]) -> Path:
         digest = hashlib.sha256(f"{kind}\n{_canonical(key)}".encode()).hexdigest()
@@ -84,8 +85,19 @@ class ResultCache:
         except OSError:  # a read-only or full cache folder only costs a recomputation
             pass
 
-    def get_or_compute(self, kind: str, key: dict[str, Any], compute: Callable[[], Any]) -> Any:
-        """The cached value, or ``compute()`` stored and returned (as its JSON form)."""
+    def get_or_compute(
+        self,
+        kind: str,
+        key: dict[str, Any],
+        compute: Callable[[], Any],
+        complete: Callable[[Any], bool] | None = None,
+    ) -> Any:
+        """The cached value, or ``compute()`` stored and returned (as its JSON form).
+
+        ``complete(value)`` False (a time or memory safety stop ended the computation, so
+        the value depends on the machine) returns the value without storing it: only
+        results that are a function of ``key`` are cached.
+        """
         key = {**key, "version": __version__, "schema": SCHEMA}
         value = self.get(kind, key)
         if value is not None:
@@ -93,5 +105,8 @@ class ResultCache:
             return value
         self.misses += 1
         value = to_jsonable(compute())
-        self.put(kind, key, value)
+        if complete is None or complete(value):
+            self.put(kind, key, value)
+        else:
+            self.incomplete += 1
         return value

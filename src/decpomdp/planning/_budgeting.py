@@ -1,9 +1,11 @@
 """How the planners use :mod:`decpomdp.budget`: one budget per call, checked cheaply in loops.
 
-Every planner takes ``time_limit`` (seconds), ``memory_limit`` (bytes) or a ready
-``budget``; :func:`resolve_budget` turns them into one :class:`~decpomdp.budget.Budget`.
-Inner loops call :meth:`Meter.tick`, which checks the clock every call and the
-process's resident memory every ``every`` calls (reading it costs a file read);
+Every planner takes ``work_limit`` (units of its own work), ``time_limit`` (seconds),
+``memory_limit`` (bytes) or a ready ``budget``; :func:`decpomdp.budget.resolve_budget`
+turns them into one :class:`~decpomdp.budget.Budget`. Inner loops call
+:meth:`Meter.tick`, which spends one unit of work (when the meter counts work), checks
+the clock every call and the process's resident memory every ``every`` calls (reading
+it costs a file read);
 large allocations call ``budget.reserve(array_bytes(...))`` first. Both raise
 :class:`~decpomdp.budget.BudgetExceeded`, which each planner catches where it still
 holds its best policy; :func:`guarded` also turns a stray ``MemoryError`` into a
@@ -15,46 +17,32 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
-from decpomdp.budget import Budget, BudgetExceeded
-from decpomdp.errors import ConfigError
+from decpomdp.budget import Budget, BudgetExceeded, resolve_budget
 
 __all__ = ["resolve_budget", "Meter", "guarded"]
 
 
-def resolve_budget(
-    budget: Budget | None, time_limit: float | None, memory_limit: int | None
-) -> Budget:
-    """``budget`` if given (then no ``time_limit`` / ``memory_limit``), else a new Budget.
-
-    Raises :class:`~decpomdp.errors.ConfigError` (a ``ValueError``) for a non-positive
-    limit or for both forms at once.
-    """
-    if budget is not None:
-        if time_limit is not None or memory_limit is not None:
-            raise ConfigError("give either budget or time_limit / memory_limit, not both")
-        return budget
-    if time_limit is not None and not float(time_limit) > 0:
-        raise ConfigError(f"time_limit must be a positive number of seconds, got {time_limit}")
-    if memory_limit is not None and not int(memory_limit) > 0:
-        raise ConfigError(f"memory_limit must be a positive number of bytes, got {memory_limit}")
-    return Budget(
-        None if time_limit is None else float(time_limit),
-        None if memory_limit is None else int(memory_limit),
-    )
-
-
 class Meter:
-    """Checks ``budget`` in a loop: the time on every tick, the memory every ``every`` ticks."""
+    """Checks ``budget`` in a loop: ``work`` units spent and the time on every tick, the
+    memory every ``every`` ticks.
 
-    __slots__ = ("budget", "every", "count")
+    ``work`` is the units of the algorithm's work one tick stands for (0: the loop is not
+    the one the work budget counts); work is checked before time, so that a run that
+    a work budget ends stops at the same tick on every machine.
+    """
 
-    def __init__(self, budget: Budget | None, every: int = 256):
-        self.budget, self.every, self.count = budget, int(every), 0
+    __slots__ = ("budget", "every", "count", "work")
+
+    def __init__(self, budget: Budget | None, every: int = 256, work: int = 0):
+        self.budget, self.every, self.count, self.work = budget, int(every), 0, int(work)
 
     def tick(self, doing: str = "") -> None:
-        """Raise :class:`BudgetExceeded` when time is up or (now and then) memory is full."""
+        """Raise :class:`BudgetExceeded` when work or time is up or (now and then) memory is
+        full."""
         if self.budget is None:
             return
+        if self.work:
+            self.budget.spend(self.work, doing)
         self.budget.check_time(doing)
         self.count += 1
         if self.count % self.every == 0:
