@@ -15,6 +15,13 @@ vocabulary: a policy *acts*, it is told what it *observes*):
   observation ``observations[k]`` and the shared reward; an implementation
   must not let agent ``k``'s state depend on another agent's entries.
 
+A *centralized* policy of a relaxation may read more than one agent's entries:
+the centralized POMDP bound's policy uses the joint observation, and the MMDP's
+policy sees the state itself. The latter announces it with a class attribute
+``sees_state = True`` and a method ``see_state(state)``, which the simulator calls
+with the current state before every :meth:`Policy.act`. Their scores bound, and are
+not reachable by, any team whose agents see only their own observations.
+
 The policy kinds (learned policies, policy trees, finite-state controllers,
 MBDP policies, hand-written controllers) implement it in their own modules;
 :func:`decpomdp.evaluation.evaluate` evaluates any of them with the one

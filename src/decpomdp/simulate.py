@@ -186,10 +186,13 @@ def run_episode(
     strides = np.array([n_joint(n_actions[k + 1 :]) for k in range(n)], dtype=np.int64)
     obs_table = component_table(tuple(int(z) for z in n_observations))
     policy.reset(rng)
+    sees_state = getattr(policy, "sees_state", False)  # a fully observable (MMDP) policy
     s = sample_start(b0, U[0])
     score, disc = 0.0, 1.0
     for t in range((len(U) - 1) // (n + 2)):
         row = U[1 + t * (n + 2) : 1 + (t + 1) * (n + 2)]
+        if sees_state:
+            policy.see_state(s)  # type: ignore[attr-defined]
         acts = np.asarray(policy.act(row[:n]), dtype=np.int64)
         y, z, r = step(T, O, reward, s, int(acts @ strides), row[n], row[n + 1])
         score += disc * r

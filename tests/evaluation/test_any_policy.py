@@ -20,6 +20,7 @@ from decpomdp.planning.acting import (
 )
 from decpomdp.planning.controllers import controller_system
 from decpomdp.planning.jesp import random_policy
+from decpomdp.planning.policy_tree import JointPolicy
 from decpomdp.policy import Policy
 from decpomdp.statistics import Summary
 
@@ -111,7 +112,8 @@ def test_policy_files_round_trip_every_kind(tiger, tmp_path):
         path = tmp_path / f"{type(policy).__name__}.json"
         save_policy_file(path, policy, tiger)
         again = load_policy_file(path, tiger)
-        assert type(again) is type(policy)
+        # a tree file loads as the tables themselves (a Policy), not as the old wrapper
+        assert type(again) is (JointPolicy if isinstance(policy, TreePolicy) else type(policy))
         a = evaluate(tiger, policy, test_steps=3, episodes=50, seed=4)
         b = evaluate(tiger, again, test_steps=3, episodes=50, seed=4)
         np.testing.assert_array_equal(a, b)
@@ -132,7 +134,7 @@ def test_evaluate_rejects_what_is_not_a_policy(tiger):
 def test_mbdp_policy_file_round_trip_and_exact_value(tiger, tmp_path):
     from decpomdp.planning.mbdp import evaluate_mbdp, mbdp
 
-    result = mbdp(tiger, 5, 0.95, max_trees=2, rng=0)
+    result = mbdp(tiger, 5, discount=0.95, max_trees=2, seed=0)
     path = tmp_path / "mbdp.json"
     save_policy_file(path, result.policy, tiger)
     again = load_policy_file(path, tiger)

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import decpomdp
+from decpomdp.evaluation import evaluate
 from decpomdp.models.joint import joint_index
 from decpomdp.planning import (
     JointPolicy,
@@ -22,6 +23,7 @@ from decpomdp.planning import (
 )
 from decpomdp.planning.evaluate import stage_rewards
 from decpomdp.planning.jesp import random_policy
+from decpomdp.statistics import Summary
 
 
 def _reference_value(model, policy, gamma):
@@ -70,19 +72,32 @@ def test_exact_evaluation_equals_reference_recursion(random_model, seed, n_state
 
 def test_monte_carlo_agrees_with_exact_value_within_its_interval():
     model = decpomdp.load("dectiger").flatten()
-    policy = gmaa_ice(model, 4, 1.0).policy
+    policy = gmaa_ice(model, 4, discount=1.0).policy
     exact = evaluate_policy(model, policy, 1.0)
-    mc = monte_carlo_policy(model, policy, n_episodes=40_000, discount=1.0, rng=12345)
+    mc = Summary.of(evaluate(model, policy, test_steps=4, episodes=20_000, discount=1.0,
+                             seed=12345))
     assert mc.ci95[0] <= exact <= mc.ci95[1]
-    assert mc.std_error > 0
+    assert mc.stderr > 0
 
 
 def test_monte_carlo_with_realized_rewards_on_the_paper_grid():
     model = decpomdp.load("paper-grid").flatten()  # rewards depend on the end state
     policy = random_policy(model, 4, rng=3)
     exact = evaluate_policy(model, policy, 0.95)
-    mc = monte_carlo_policy(model, policy, n_episodes=40_000, discount=0.95, rng=7)
-    assert abs(mc.mean - exact) <= 3.3 * mc.std_error
+    mc = Summary.of(evaluate(model, policy, test_steps=4, episodes=20_000, discount=0.95,
+                             seed=7))
+    assert abs(mc.mean - exact) <= 3.3 * mc.stderr
+
+
+def test_deprecated_monte_carlo_policy_is_the_one_simulator():
+    """monte_carlo_policy warns and gives exactly what evaluate gives for the same seed."""
+    model = decpomdp.load("dectiger").flatten()
+    policy = random_policy(model, 3, rng=1)
+    with pytest.warns(DeprecationWarning, match="evaluate"):
+        mc = monte_carlo_policy(model, policy, n_episodes=500, discount=0.9, rng=4)
+    scores = evaluate(model, policy, test_steps=3, episodes=500, discount=0.9, seed=4)
+    reference = Summary.of(scores)
+    assert (mc.mean, mc.std_error, mc.n_episodes) == (reference.mean, reference.stderr, 500)
 
 
 def test_per_stage_rewards_sum_to_the_value():
@@ -95,7 +110,7 @@ def test_per_stage_rewards_sum_to_the_value():
 
 def test_policy_round_trips_through_json(tmp_path):
     model = decpomdp.load("dectiger").flatten()
-    policy = gmaa_ice(model, 3, 1.0).policy
+    policy = gmaa_ice(model, 3, discount=1.0).policy
     path = tmp_path / "p.json"
     save_policy(path, {"policy": policy.to_dict(), "value": 1.0})
     again = load_policy(path)

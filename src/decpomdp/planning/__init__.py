@@ -1,5 +1,24 @@
-"""Planners: the MMDP bound, exact finite-horizon planners, JESP, controllers."""
+"""Planners (SPEC 10): one vocabulary, ``planner(model, horizon, *, discount=None, seed=0,
+budget=None, **options) -> PlanResult``, and a registry that runs any of them by name.
 
+- exact: :func:`gmaa_ice` (GMAA*-ICE), :func:`brute_force`;
+- approximate: :func:`jesp`, :func:`mbdp` (and IMBDP), finite-state controllers
+  (:func:`decpomdp.planning.controllers.controllers`, method ``"controllers"``);
+- relaxations (upper bounds on decentralized play): :func:`pomdp_bound` (the
+  centralized POMDP), :func:`finite_horizon_mmdp` (the fully observable MMDP);
+- :func:`plan` runs any of them by its method name (:data:`PLANNERS`).
+
+Every result's ``.policy`` is a :class:`decpomdp.policy.Policy`, which
+:func:`decpomdp.evaluation.evaluate` scores.
+"""
+
+from decpomdp.planning.acting import (
+    ControllerPolicy,
+    CountingPolicy,
+    TreePolicy,
+    load_policy_file,
+    save_policy_file,
+)
 from decpomdp.planning.best_response import best_response
 from decpomdp.planning.bruteforce import brute_force
 from decpomdp.planning.controllers import (
@@ -11,35 +30,57 @@ from decpomdp.planning.evaluate import MonteCarloResult, evaluate_policy, monte_
 from decpomdp.planning.gmaa import gmaa_ice
 from decpomdp.planning.jesp import jesp
 from decpomdp.planning.mbdp import MBDPPolicy, MBDPResult, evaluate_mbdp, mbdp, monte_carlo_mbdp
-from decpomdp.planning.mmdp import FiniteHorizonMMDP, MMDPSolution, solve_mmdp, solve_mmdp_finite
+from decpomdp.planning.mmdp import (
+    FiniteHorizonMMDP,
+    MMDPPolicy,
+    MMDPSolution,
+    finite_horizon_mmdp,
+    solve_mmdp,
+    solve_mmdp_finite,
+)
 from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph, load_policy, save_policy
 from decpomdp.planning.pomdp import CentralizedPolicy, PomdpBound, pomdp_bound
+from decpomdp.planning.registry import PLANNERS, Planner, get_planner, plan
 from decpomdp.planning.result import PlanResult
 
 __all__ = [
+    "plan",
+    "PLANNERS",
+    "Planner",
+    "get_planner",
+    "PlanResult",
+    "gmaa_ice",
+    "brute_force",
+    "jesp",
+    "mbdp",
+    "pomdp_bound",
+    "finite_horizon_mmdp",
+    "best_response",
     "MMDPSolution",
     "solve_mmdp",
     "FiniteHorizonMMDP",
     "solve_mmdp_finite",
+    "MMDPPolicy",
     "JointPolicy",
     "PolicyGraph",
-    "PlanResult",
-    "evaluate_policy",
-    "monte_carlo_policy",
-    "MonteCarloResult",
-    "brute_force",
-    "best_response",
-    "gmaa_ice",
-    "jesp",
-    "optimize_controllers",
-    "ControllerResult",
-    "monte_carlo_controllers",
-    "save_policy",
-    "load_policy",
-    "mbdp",
+    "TreePolicy",
+    "ControllerPolicy",
+    "CountingPolicy",
     "MBDPPolicy",
     "MBDPResult",
+    "PomdpBound",
+    "CentralizedPolicy",
+    "ControllerResult",
+    "optimize_controllers",
+    "evaluate_policy",
     "evaluate_mbdp",
+    "save_policy_file",
+    "load_policy_file",
+    "save_policy",
+    "load_policy",
+    # deprecated (one release): decpomdp.evaluation.evaluate is the one Monte Carlo path
+    "monte_carlo_policy",
+    "MonteCarloResult",
+    "monte_carlo_controllers",
     "monte_carlo_mbdp",
-    "pomdp_bound", "PomdpBound", "CentralizedPolicy",
 ]

@@ -22,6 +22,7 @@ the kinds other planning modules register with :func:`register_kind`.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from collections.abc import Callable
@@ -31,12 +32,7 @@ import numpy as np
 
 from decpomdp._atomic import atomic_write_text
 from decpomdp.errors import ConfigError
-from decpomdp.planning.policy_tree import (
-    JointPolicy,
-    PolicyGraph,
-    extend_history,
-    history_offsets,
-)
+from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph
 from decpomdp.simulate import sample_index
 
 __all__ = [
@@ -55,20 +51,18 @@ __all__ = [
 class TreePolicy:
     """A deterministic finite-horizon joint policy (action tables or a policy graph) as a Policy.
 
-    Agent ``k`` keeps its observation history (or its node, for a graph) and
-    acts by the table; acting past the horizon is an error.
+    :class:`~decpomdp.planning.policy_tree.JointPolicy` and
+    :class:`~decpomdp.planning.policy_tree.PolicyGraph` are Policies themselves; this
+    wrapper is kept so that code written for earlier releases runs unchanged. Its
+    episode state is its own (the wrapped policy's is not touched), so two wrappers of
+    one policy can run side by side.
     """
 
     def __init__(self, policy: JointPolicy | PolicyGraph):
         if not isinstance(policy, JointPolicy | PolicyGraph):
             raise ConfigError(f"TreePolicy needs a JointPolicy or PolicyGraph, got {policy!r}")
         self.policy = policy
-        self._graph = isinstance(policy, PolicyGraph)
-        self._offsets = (
-            None
-            if self._graph
-            else [history_offsets(z, policy.horizon) for z in policy.n_observations]
-        )
+        self._cursor = dataclasses.replace(policy)  # a copy with its own episode state
         self.reset()
 
     @property
@@ -76,35 +70,13 @@ class TreePolicy:
         return self.policy.n_agents
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
-        self._t = 0
-        self._where = [0] * self.n_agents  # history index (tables) or node (graph)
+        self._cursor.reset(rng)
 
     def act(self, u: np.ndarray) -> np.ndarray:
-        if self._t >= self.policy.horizon:
-            raise ConfigError(
-                f"a policy of horizon {self.policy.horizon} cannot act at step {self._t}; "
-                f"evaluate it for at most {self.policy.horizon} steps"
-            )
-        out = np.empty(self.n_agents, dtype=np.int64)
-        for k in range(self.n_agents):
-            if self._graph:
-                out[k] = self.policy.actions[k][self._t][self._where[k]]
-            else:
-                assert self._offsets is not None
-                out[k] = self.policy.actions[k][self._offsets[k][self._t] + self._where[k]]
-        return out
+        return self._cursor.act(u)
 
     def observe(self, actions: np.ndarray, observations: np.ndarray, reward: float) -> None:
-        for k in range(self.n_agents):
-            z = int(observations[k])
-            if self._graph:
-                if self._t + 1 < self.policy.horizon:
-                    self._where[k] = int(self.policy.successors[k][self._t][self._where[k], z])
-            else:
-                self._where[k] = int(
-                    extend_history(self._where[k], z, self.policy.n_observations[k])
-                )
-        self._t += 1
+        self._cursor.observe(actions, observations, reward)
 
 
 class ControllerPolicy:
@@ -245,15 +217,16 @@ def register_kind(
     _READERS[kind] = from_record
 
 
-register_kind(
-    "policy-tree",
-    TreePolicy,
-    lambda p: {"policy": p.policy.to_dict()},
-    lambda rec, model: TreePolicy(
-        PolicyGraph.from_dict(rec["policy"]) if "graph" in rec["policy"]
-        else JointPolicy.from_dict(rec["policy"])
-    ),
-)
+def _tree_from_record(record: dict[str, Any], model: Any) -> JointPolicy | PolicyGraph:
+    data = record["policy"]
+    return PolicyGraph.from_dict(data) if "graph" in data else JointPolicy.from_dict(data)
+
+
+register_kind("policy-tree", TreePolicy, lambda p: {"policy": p.policy.to_dict()},
+              _tree_from_record)
+# planners return the tables and graphs themselves (they are Policies): the same kind
+for _cls in (JointPolicy, PolicyGraph):
+    register_kind("policy-tree", _cls, lambda p: {"policy": p.to_dict()}, _tree_from_record)
 register_kind(
     "controllers",
     ControllerPolicy,
@@ -272,6 +245,20 @@ register_kind(
     lambda p: {"margin": p.margin, "reward_aware": p.reward_aware},
     lambda rec, model: CountingPolicy(model, rec["margin"], rec["reward_aware"]),
 )
+
+
+def _register_mmdp() -> None:
+    from decpomdp.planning.mmdp import MMDPPolicy
+
+    register_kind(
+        "mmdp",
+        MMDPPolicy,
+        lambda p: {"table": p.table.tolist(), "n_actions": list(p.n_actions)},
+        lambda rec, model: MMDPPolicy(np.asarray(rec["table"], np.int64), rec["n_actions"]),
+    )
+
+
+_register_mmdp()
 
 
 def _register_mbdp() -> None:

@@ -1,4 +1,7 @@
-"""Exact and Monte Carlo evaluation of a deterministic joint policy over a finite horizon.
+"""Exact evaluation of a deterministic joint policy over a finite horizon.
+
+(Monte Carlo evaluation of any policy is :func:`decpomdp.evaluation.evaluate`; the
+:func:`monte_carlo_policy` kept here is a deprecated wrapper of the same simulator.)
 
 The value of joint policy ``pi`` from ``b0`` is ``V(pi) = E[sum_{t<H} gamma^t R(a_t, s_t)]``
 (Oliehoek, Spaan and Vlassis, JAIR 2008, eq. 2.6). The exact evaluator propagates the
@@ -11,6 +14,8 @@ distinguishes rather than ``prod_k |Z^k|^t`` joint histories.
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +23,7 @@ import numpy as np
 from decpomdp import simulate
 from decpomdp._rng import RngLike, resolve_rng
 from decpomdp.budget import Budget, array_bytes
+from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
 from decpomdp.planning._budgeting import Meter
@@ -49,13 +55,13 @@ def joint_action_table(sizes: tuple[int, ...]) -> np.ndarray:
 def _discount(model: DecPOMDP, discount: float | None) -> float:
     gamma = model.discount if discount is None else float(discount)
     if not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"discount must lie in [0, 1], got {gamma}")
+        raise ConfigError(f"discount must lie in [0, 1], got {gamma}")
     return gamma
 
 
 def _check(model: DecPOMDP, policy: JointPolicy | PolicyGraph) -> None:
     if policy.n_actions != model.n_actions or policy.n_observations != model.n_observations:
-        raise ValueError(
+        raise ConfigError(
             f"policy for actions {policy.n_actions} / observations {policy.n_observations} "
             f"does not fit model {model.name!r} ({model.n_actions} / {model.n_observations})"
         )
@@ -176,7 +182,8 @@ def _stage_rewards_by_histories(model: DecPOMDP, policy: JointPolicy) -> np.ndar
 
 @dataclass(frozen=True)
 class MonteCarloResult:
-    """A Monte Carlo estimate of a policy's value.
+    """A Monte Carlo estimate of a policy's value (deprecated: use
+    :class:`decpomdp.statistics.Summary` from :func:`decpomdp.evaluation.evaluate`).
 
     Attributes
     ----------
@@ -208,44 +215,26 @@ def monte_carlo_policy(
     discount: float | None = None,
     rng: RngLike = None,
 ) -> MonteCarloResult:
-    """Simulate ``n_episodes`` independent runs of ``policy`` from ``s_0 ~ b0``.
+    """Deprecated: ``decpomdp.evaluation.evaluate(model, policy, test_steps=H,
+    episodes=n_episodes, discount=discount, seed=rng)``, the one Monte Carlo path.
 
-    Each run samples ``s_{t+1} ~ T[a_t, s_t]``, ``z_{t+1} ~ O[a_t, s_{t+1}]`` and
-    collects the realized reward (end-state and observation dependent where the
-    model defines it), discounted by ``gamma^t``; the agents act on their own
-    observation histories only.
-
-    Parameters
-    ----------
-    model, policy, discount : as in :func:`evaluate_policy`.
-    n_episodes : number of runs (simulated side by side).
-    rng : ``Generator | int | None``.
+    Kept for one release. Its runs are now those of :func:`decpomdp.simulate.run_episodes`
+    (one row of ``1 + H (n + 2)`` uniforms per episode), so a seed gives other draws
+    than the side-by-side simulation of earlier releases did.
     """
+    warnings.warn(
+        "monte_carlo_policy is deprecated and will be removed in the next release; use "
+        "decpomdp.evaluation.evaluate(model, policy, test_steps=H, episodes=N, discount=g, "
+        "seed=s)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
     model = model.flatten()
     _check(model, policy)
     if n_episodes < 2:
-        raise ValueError(f"n_episodes must be at least 2, got {n_episodes}")
-    gamma = _discount(model, discount)
-    gen = resolve_rng(rng)
-    graph = PolicyGraph.from_policy(policy)
-    n = model.n_agents
-    ja = joint_action_table(model.n_actions)
-    zc = component_table(model.n_observations)
-    reward = simulate.realized_reward_table(model)
-    s = simulate.sample_rows(np.broadcast_to(model.b0, (n_episodes, model.n_states)),
-                             gen.random(n_episodes))
-    node = np.zeros((n_episodes, n), dtype=np.int64)
-    total = np.zeros(n_episodes)
-    for t in range(graph.horizon):
-        acts = np.stack([graph.actions[k][t][node[:, k]] for k in range(n)], axis=1)
-        a = ja[tuple(acts.T)]
-        # the one simulator's step, for every run side by side
-        s2, z, r = simulate.step_rows(model.T, model.O, reward, s, a, gen.random(n_episodes),
-                                      gen.random(n_episodes))
-        total += gamma**t * r
-        if t + 1 < graph.horizon:
-            node = np.stack(
-                [graph.successors[k][t][node[:, k], zc[z, k]] for k in range(n)], axis=1
-            )
-        s = s2
-    return MonteCarloResult.of(total)
+        raise ConfigError(f"n_episodes must be at least 2, got {n_episodes}")
+    scores = simulate.run_episodes(
+        model, dataclasses.replace(policy), test_steps=policy.horizon, episodes=int(n_episodes),
+        discount=_discount(model, discount), rng=resolve_rng(rng),
+    )
+    return MonteCarloResult.of(scores)

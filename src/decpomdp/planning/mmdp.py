@@ -3,13 +3,26 @@
 from __future__ import annotations
 
 import functools
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from decpomdp.budget import Budget
+from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
+from decpomdp.planning.result import PlanResult
 
-__all__ = ["MMDPSolution", "solve_mmdp"]
+__all__ = [
+    "MMDPSolution",
+    "solve_mmdp",
+    "FiniteHorizonMMDP",
+    "solve_mmdp_finite",
+    "MMDPPolicy",
+    "finite_horizon_mmdp",
+]
 
 
 @dataclass(frozen=True)
@@ -136,8 +149,8 @@ def solve_mmdp_finite(
     Any decentralized policy scores at most ``value`` on the same measure.
     """
     gamma = model.discount if discount is None else float(discount)
-    if horizon < 1:
-        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
     V = np.zeros(model.n_states)
     Q = np.empty((horizon, model.n_states, model.n_joint_actions))
     for t in range(horizon - 1, -1, -1):
@@ -145,4 +158,116 @@ def solve_mmdp_finite(
         V = Q[t].max(axis=1)
     return FiniteHorizonMMDP(
         Q=Q, policy=Q.argmax(axis=2), discount=gamma, value=float(model.b0 @ V)
+    )
+
+
+class MMDPPolicy:
+    """The finite-horizon MMDP's optimal policy ``policy[t, s]``, as a centralized Policy.
+
+    It is **not** a decentralized policy: it sees the *state*. The simulator tells it
+    the current state before every :meth:`act` (:meth:`see_state`, the extension of
+    :class:`decpomdp.policy.Policy` for fully observable policies, announced by
+    ``sees_state = True``); its scores bound what any team of agents that see only
+    their own observations can reach, and are not achievable by one.
+    """
+
+    sees_state = True
+
+    def __init__(self, table: np.ndarray, n_actions: tuple[int, ...]):
+        from decpomdp.models.joint import component_table
+
+        self.table = np.asarray(table, dtype=np.int64)
+        self.n_actions = tuple(int(a) for a in n_actions)
+        self._components = component_table(self.n_actions)
+        if self.table.ndim != 2 or (
+            self.table.size and not 0 <= self.table.min() <= self.table.max()
+            < len(self._components)
+        ):
+            raise ConfigError(
+                f"an MMDP policy table is (H, S) joint actions in [0, {len(self._components)}),"
+                f" got shape {self.table.shape}"
+            )
+        self.reset()
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents."""
+        return int(self._components.shape[1])
+
+    @property
+    def horizon(self) -> int:
+        """``H``: the steps the table covers."""
+        return int(self.table.shape[0])
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Back to step 0 (``rng`` unused: the policy is deterministic)."""
+        self._t, self._s = 0, -1
+
+    def see_state(self, state: int) -> None:
+        """The current state (called by the simulator before every :meth:`act`)."""
+        self._s = int(state)
+
+    def act(self, u: np.ndarray | None = None) -> np.ndarray:
+        """Every agent's component of the joint action ``policy[t, s]``."""
+        if self._s < 0:
+            raise ConfigError("the MMDP policy sees the state: run it with decpomdp.evaluation."
+                              "evaluate (the simulator calls see_state before every act)")
+        if self._t >= self.horizon:
+            raise ConfigError(f"the MMDP policy covers {self.horizon} steps; it cannot act at "
+                              f"step {self._t}")
+        return self._components[self.table[self._t, self._s]].copy()
+
+    def observe(self, actions: np.ndarray, observations: np.ndarray, reward: float) -> None:
+        """Move on one step (the next state comes through :meth:`see_state`)."""
+        self._t += 1
+
+
+def finite_horizon_mmdp(
+    model: DecPOMDP | TIDecPOMDP,
+    horizon: int,
+    *,
+    discount: float | None = None,
+    seed: Any = 0,
+    budget: Budget | None = None,
+    work_limit: int | None = None,
+    time_limit: float | None = None,
+    memory_limit: int | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+) -> PlanResult:
+    """The finite-horizon MMDP in the planner vocabulary (SPEC 10): an upper bound on every
+    decentralized policy's ``sum_{t<H} gamma^t E[r_t]``.
+
+    Backward induction (:func:`solve_mmdp_finite`). ``value == upper`` is the MMDP's
+    optimum, ``optimal`` True for the relaxation, and ``policy`` the centralized
+    :class:`MMDPPolicy` that attains it (it sees the state). The work unit is one stage
+    of backward induction; ``seed`` is accepted for the vocabulary (the method is
+    deterministic).
+    """
+    from decpomdp.budget import array_bytes, budget_record, resolve_budget
+    from decpomdp.planning.result import check_problem
+
+    start = time.perf_counter()
+    flat, H, gamma = check_problem(model, horizon, discount)
+    assert H is not None
+    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
+    shape = (H, flat.n_states, flat.n_joint_actions)
+    if progress is not None:
+        progress({"building": "Q-values", "shape": shape, "bytes": array_bytes(shape)})
+    budget.reserve(2 * array_bytes(shape), "the MMDP's Q-values and policy")
+    budget.spend(H, "backward induction")  # all stages or none: the values need every one
+    solution = solve_mmdp_finite(flat, H, gamma)
+    return PlanResult(
+        policy=MMDPPolicy(solution.policy, flat.n_actions),
+        value=solution.value,
+        upper=solution.value,
+        horizon=H,
+        discount=gamma,
+        method="mmdp",
+        optimal=True,
+        seconds=time.perf_counter() - start,
+        stats={"relaxation": "mmdp", **budget_record(budget, None, "stages")},
+        budget=None,
+        work=budget.work,
+        work_unit="stages",
+        settings={"relaxation": "mmdp"},
     )

@@ -16,6 +16,11 @@ identical subtrees shared: per agent and stage, a list of nodes, each with an
 action and, per observation, the node it moves to (the form GMAA*-ICE's clustered
 types give directly, and the one the evaluator propagates over). It reaches
 horizons whose tables could never be written out (broadcastChannel at 100).
+
+Both implement :class:`decpomdp.policy.Policy` (reset / act / observe): agent ``k``
+keeps its own history index (tables) or node (graph) and moves on with its own
+observation only, so a planner's policy is scored by :func:`decpomdp.evaluation.evaluate`
+as it is.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from decpomdp._atomic import atomic_write_text
+from decpomdp.errors import ConfigError
 
 __all__ = [
     "JointPolicy",
@@ -59,8 +65,61 @@ def extend_history(history: np.ndarray | int, obs: np.ndarray | int, n_obs: int)
     return np.asarray(history, dtype=np.int64) * int(n_obs) + np.asarray(obs, dtype=np.int64)
 
 
+class _FollowsTree:
+    """The :class:`~decpomdp.policy.Policy` methods of a deterministic finite-horizon policy.
+
+    The episode's position lives in ``_t`` (the step) and ``_where`` (per agent, the
+    history index of a table or the node of a graph), set on the frozen dataclass with
+    ``object.__setattr__``: it is scratch state of the episode being run, not part of
+    the policy (equality is identity: ``eq=False``).
+    """
+
+    horizon: int
+    n_observations: tuple[int, ...]
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents."""
+        return len(self.n_observations)
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Every agent back to the empty history (``rng`` unused: the policy is deterministic)."""
+        object.__setattr__(self, "_t", 0)
+        object.__setattr__(self, "_where", [0] * self.n_agents)
+
+    def _position(self) -> tuple[int, list[int]]:
+        if "_t" not in self.__dict__:
+            self.reset()
+        return self.__dict__["_t"], self.__dict__["_where"]
+
+    def act(self, u: np.ndarray | None = None) -> np.ndarray:
+        """Each agent's action at its history, ``(n_agents,)`` (``u`` unused)."""
+        t, where = self._position()
+        if t >= self.horizon:
+            raise ConfigError(
+                f"a policy of horizon {self.horizon} cannot act at step {t}; "
+                f"evaluate it for at most {self.horizon} steps"
+            )
+        return np.array(
+            [self._action_at(k, t, where[k]) for k in range(self.n_agents)], dtype=np.int64
+        )
+
+    def observe(self, actions: np.ndarray, observations: np.ndarray, reward: float) -> None:
+        """Agent ``k`` extends its own history by ``observations[k]``."""
+        t, where = self._position()
+        for k in range(self.n_agents):
+            where[k] = self._next_at(k, t, where[k], int(observations[k]))
+        object.__setattr__(self, "_t", t + 1)
+
+    def _action_at(self, k: int, t: int, where: int) -> int:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _next_at(self, k: int, t: int, where: int, z: int) -> int:  # pragma: no cover
+        raise NotImplementedError
+
+
 @dataclass(frozen=True, eq=False)
-class JointPolicy:
+class JointPolicy(_FollowsTree):
     """A deterministic joint policy for horizon ``H``: one action table per agent.
 
     Attributes
@@ -110,6 +169,16 @@ class JointPolicy:
         """Agent ``agent``'s actions for every history of length ``t``: ``(|Z^k|^t,)``."""
         off = history_offsets(self.n_observations[agent], self.horizon)
         return self.actions[agent][off[t] : off[t + 1]]
+
+    def _action_at(self, k: int, t: int, where: int) -> int:
+        offsets = self.__dict__.get("_offsets")
+        if offsets is None:
+            offsets = [history_offsets(z, self.horizon) for z in self.n_observations]
+            object.__setattr__(self, "_offsets", offsets)
+        return int(self.actions[k][offsets[k][t] + where])
+
+    def _next_at(self, k: int, t: int, where: int, z: int) -> int:
+        return int(extend_history(where, z, self.n_observations[k]))
 
     def action(self, agent: int, observations: tuple[int, ...] | list[int]) -> int:
         """Agent ``agent``'s action after the observation sequence ``observations``."""
@@ -166,7 +235,7 @@ class JointPolicy:
 
 
 @dataclass(frozen=True, eq=False)
-class PolicyGraph:
+class PolicyGraph(_FollowsTree):
     """A deterministic joint policy for horizon ``H`` with shared subtrees (a layered graph).
 
     Attributes
@@ -239,6 +308,14 @@ class PolicyGraph:
     def table_size(self) -> int:
         """Entries the action tables of :meth:`to_policy` would hold (Python int, exact)."""
         return sum(sum(int(z) ** t for t in range(self.horizon)) for z in self.n_observations)
+
+    def _action_at(self, k: int, t: int, where: int) -> int:
+        return int(self.actions[k][t][where])
+
+    def _next_at(self, k: int, t: int, where: int, z: int) -> int:
+        if t + 1 < self.horizon:
+            return int(self.successors[k][t][where, z])
+        return where
 
     def action(self, agent: int, observations: tuple[int, ...] | list[int]) -> int:
         """Agent ``agent``'s action after the observation sequence ``observations``."""

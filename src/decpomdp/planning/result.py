@@ -1,53 +1,190 @@
-"""The result object every finite-horizon planner returns."""
+"""The planner vocabulary (SPEC 10): the one result every planner returns, and the checks
+and call forms they share.
+
+Every planner is ``planner(model, horizon, *, discount=None, seed=0, budget=None,
+**its own options)`` (with ``work_limit``, ``time_limit`` and ``memory_limit`` as the
+parts of a budget, :func:`decpomdp.budget.resolve_budget`) and returns a
+:class:`PlanResult`. :func:`check_problem` validates the shared arguments the same way
+in every planner; :func:`legacy_positional` keeps the call forms of earlier releases
+working for one release, with a :class:`DeprecationWarning`.
+"""
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
-from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph
+import numpy as np
 
-__all__ = ["PlanResult"]
+from decpomdp.budget import is_complete
+from decpomdp.errors import ConfigError
+from decpomdp.policy import Policy
+
+__all__ = ["PlanResult", "check_problem", "legacy_positional", "legacy_rng"]
 
 
 @dataclass(frozen=True)
 class PlanResult:
-    """A joint policy found by a planner, with its exact value and what is known about optimality.
+    """A policy found by a planner, with its exact value and what is known about optimality.
 
     Attributes
     ----------
-    policy : JointPolicy or PolicyGraph
-        The best joint policy found (horizon ``H``): action tables, or a policy graph
-        where the tables would be too large (exact planner, long horizons).
+    policy : Policy
+        The best policy found, a :class:`decpomdp.policy.Policy` that
+        :func:`decpomdp.evaluation.evaluate` scores: a
+        :class:`~decpomdp.planning.policy_tree.JointPolicy` (action tables) or
+        :class:`~decpomdp.planning.policy_tree.PolicyGraph` (shared subtrees), an MBDP
+        policy, finite-state controllers; for the relaxations (``mmdp``, ``bound``) a
+        *centralized* policy, which no team of agents that see only their own
+        observations can run.
     value : float
-        Its exact value from ``b0``, ``sum_{t<H} gamma^t E[r_t]``.
-    upper_bound : float
-        An upper bound on the optimal value: equal to ``value`` when ``optimal``;
-        the best remaining heuristic bound when a budget stopped an exact
-        search; ``nan`` where there is none (JESP, an interrupted brute force).
-    horizon : int
+        The exact value of ``policy`` from ``b0``, ``sum_{t<H} gamma^t E[r_t]``.
+    upper : float
+        An upper bound on the optimal value: equal to ``value`` when ``optimal``; the
+        best remaining heuristic bound when a budget stopped an exact search; ``nan``
+        where the method has none (JESP, MBDP, controllers).
+    horizon : int or None
+        ``H`` (``None``: the infinite-horizon discounted criterion of controllers).
     discount : float
     method : str
-        ``"exact"``, ``"jesp"`` or ``"bruteforce"``.
+        The registry's name of the method (:data:`decpomdp.planning.PLANNERS`).
     optimal : bool
-        True when ``value`` is proven optimal.
+        True when ``value`` is proven optimal (for a relaxation: optimal for it).
     seconds : float
-        Wall-clock time of the search.
+        Wall-clock time of the search (reported, never part of a result's identity).
     stats : dict
         Method-specific counters (nodes expanded, restarts, ...); ``stats["budget"]``
         repeats ``budget``.
     budget : str or None
-        ``"time"`` or ``"memory"`` when that budget ended the run (then ``optimal`` is
-        False and ``policy`` is the best found so far), ``None`` when none ran out.
+        ``"work"``, ``"time"`` or ``"memory"`` when that budget ended the run (then
+        ``optimal`` is False and ``policy`` is the best found so far), ``None`` when
+        none ran out. A result that ``"time"`` or ``"memory"`` ended depends on the
+        machine (:attr:`complete` is False) and is never cached as complete.
+    work : int
+        Units of work spent (``work_unit``: expansions, evaluations, backups, ...).
+    work_unit : str
+    settings : dict
+        The method's own options as run (seed, trees, restarts, ...): keys of its JSON.
     """
 
-    policy: JointPolicy | PolicyGraph
+    policy: Policy
     value: float
-    upper_bound: float
-    horizon: int
+    upper: float
+    horizon: int | None
     discount: float
     method: str
     optimal: bool
     seconds: float
     stats: dict[str, Any] = field(default_factory=dict)
     budget: str | None = None
+    work: int = 0
+    work_unit: str = ""
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def upper_bound(self) -> float:
+        """:attr:`upper` under its earlier name (and JSON key)."""
+        return self.upper
+
+    @property
+    def complete(self) -> bool:
+        """Whether the result is a function of the model, the settings and the seed only
+        (no time or memory stop ended it)."""
+        return is_complete(self.budget)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The plan keys of ``decpomdp plan --json`` (the policy itself excluded)."""
+        return {
+            "method": self.method,
+            "horizon": self.horizon,
+            "discount": self.discount,
+            "value": self.value,
+            "optimal": self.optimal,
+            "upper_bound": self.upper,
+            "upper": self.upper,
+            "seconds": self.seconds,
+            "budget": self.budget,
+            "complete": self.complete,
+            "work": self.work,
+            "work_unit": self.work_unit,
+            **self.settings,
+        }
+
+
+def check_problem(
+    model: Any,
+    horizon: Any,
+    discount: float | None,
+    *,
+    max_discount: float = 1.0,
+    allow_infinite: bool = False,
+) -> tuple[Any, int | None, float]:
+    """The flat model, ``H`` and ``gamma`` of a planner call, or a :class:`ConfigError`.
+
+    ``horizon`` must be an integer >= 1 (``None`` too when ``allow_infinite``);
+    ``discount`` (default: the model's) must lie in ``[0, max_discount]`` (``max_discount``
+    below 1 means the half-open ``[0, 1)`` of infinite-horizon criteria).
+    """
+    if not hasattr(model, "flatten"):
+        raise ConfigError(f"model must be a DecPOMDP or TIDecPOMDP, got {type(model).__name__}")
+    if horizon is None and allow_infinite:
+        H = None
+    elif (
+        isinstance(horizon, bool)
+        or not isinstance(horizon, int | np.integer)
+        or int(horizon) < 1
+    ):
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
+    else:
+        H = int(horizon)
+    gamma = float(model.discount if discount is None else discount)
+    high_ok = gamma <= max_discount if max_discount >= 1.0 else gamma < 1.0
+    if not (math.isfinite(gamma) and gamma >= 0.0 and high_ok):
+        interval = "[0, 1]" if max_discount >= 1.0 else "[0, 1)"
+        raise ConfigError(f"discount must lie in {interval}, got {gamma}")
+    return model.flatten(), H, gamma
+
+
+def legacy_positional(
+    planner: str, args: tuple[Any, ...], names: tuple[str, ...], given: dict[str, Any]
+) -> tuple[Any, ...]:
+    """The values of ``names`` from an old positional call form, with a DeprecationWarning.
+
+    ``args`` are the positional arguments after ``(model, horizon)``; ``given`` the
+    keyword values (a keyword left at its default is overridden by the positional one).
+    """
+    if not args:
+        return tuple(given[n] for n in names)
+    if len(args) > len(names):
+        raise ConfigError(
+            f"{planner}() takes model and horizon positionally and the rest by keyword "
+            f"({', '.join(names)}, ...); got {2 + len(args)} positional arguments"
+        )
+    used = names[: len(args)]
+    warnings.warn(
+        f"{planner}(model, horizon, {', '.join(used)}) with {', '.join(used)} positional is "
+        f"deprecated and will stop working in the next release; pass "
+        f"{', '.join(n + '=...' for n in used)} by keyword",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    values = dict(given)
+    values.update(zip(used, args))
+    return tuple(values[n] for n in names)
+
+
+def legacy_rng(planner: str, seed: Any, rng: Any, default_seed: Any = 0) -> Any:
+    """``seed``, or the deprecated ``rng=`` keyword's value (with a DeprecationWarning)."""
+    if rng is None:
+        return seed
+    if seed is not default_seed and seed != default_seed:
+        raise ConfigError(f"{planner}(): give seed= only (rng= is its deprecated name)")
+    warnings.warn(
+        f"{planner}(rng=...) is deprecated and will stop working in the next release; "
+        "pass seed=... (an int, SeedSequence or Generator)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return rng
