@@ -1,4 +1,5 @@
-"""Every planner keeps its time and memory budget and returns the best policy found so far."""
+"""Every planner keeps its work, time and memory budget and returns the best policy found so
+far; a work budget stops at the same place on every machine (SPEC 10)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import decpomdp
 import decpomdp.budget as budget_module
 from decpomdp.budget import Budget, BudgetExceeded, resident_memory
 from decpomdp.cli import main
+from decpomdp.errors import ConfigError
 from decpomdp.planning import (
     brute_force,
     evaluate_policy,
@@ -54,7 +56,7 @@ def _check_lower_bound(model, result, discount):
 
 def test_exact_planner_below_its_memory_need_names_the_budget():
     model = _model("dectiger")
-    result = gmaa_ice(model, 6, 1.0, memory_limit=resident_memory() // 2)
+    result = gmaa_ice(model, 6, discount=1.0, memory_limit=resident_memory() // 2)
     assert result.budget == "memory" and result.stats["budget"] == "memory"
     assert not result.optimal
     _check_lower_bound(model, result, 1.0)
@@ -63,7 +65,7 @@ def test_exact_planner_below_its_memory_need_names_the_budget():
 
 def test_exact_planner_keeps_its_incumbent_when_memory_runs_out_mid_search(growing_memory):
     model = _model("dectiger")
-    result = gmaa_ice(model, 6, 1.0, memory_limit=growing_memory(200))
+    result = gmaa_ice(model, 6, discount=1.0, memory_limit=growing_memory(200))
     assert result.budget == "memory" and not result.optimal
     _check_lower_bound(model, result, 1.0)
     # the dive found a real policy before the budget ended the search
@@ -77,7 +79,7 @@ def test_memory_error_inside_the_search_becomes_a_memory_budget(monkeypatch):
 
     monkeypatch.setattr(gmaa_module, "cluster_types", boom)
     model = _model("dectiger")
-    result = gmaa_ice(model, 4, 1.0)
+    result = gmaa_ice(model, 4, discount=1.0)
     assert result.budget == "memory" and not result.optimal
     _check_lower_bound(model, result, 1.0)
     assert np.isfinite(result.upper_bound) and result.upper_bound >= 4.80275515625
@@ -85,7 +87,7 @@ def test_memory_error_inside_the_search_becomes_a_memory_budget(monkeypatch):
 
 def test_jesp_keeps_its_best_policy_when_memory_runs_out(growing_memory):
     model = _model("dectiger")
-    result = jesp(model, 4, 1.0, restarts=50, rng=0, memory_limit=growing_memory(40))
+    result = jesp(model, 4, discount=1.0, restarts=50, seed=0, memory_limit=growing_memory(40))
     assert result.budget == "memory"
     assert result.stats["restarts"] < 50
     _check_lower_bound(model, result, 1.0)
@@ -93,7 +95,7 @@ def test_jesp_keeps_its_best_policy_when_memory_runs_out(growing_memory):
 
 def test_brute_force_below_its_memory_need_is_not_optimal():
     model = _model("dectiger")
-    result = brute_force(model, 3, 1.0, memory_limit=resident_memory() // 2)
+    result = brute_force(model, 3, discount=1.0, memory_limit=resident_memory() // 2)
     assert result.budget == "memory" and not result.optimal
     _check_lower_bound(model, result, 1.0)
 
@@ -124,10 +126,10 @@ def _within(limit: float, elapsed: float) -> bool:
 @pytest.mark.parametrize(
     "run",
     [
-        lambda m, b: gmaa_ice(m["dectiger"], 8, 1.0, budget=b),
-        lambda m, b: gmaa_ice(m["GridSmall"], 8, 1.0, budget=b),
-        lambda m, b: jesp(m["GridSmall"], 7, 1.0, restarts=1000, rng=0, budget=b),
-        lambda m, b: brute_force(m["dectiger"], 3, 1.0, budget=b),
+        lambda m, b: gmaa_ice(m["dectiger"], 8, discount=1.0, budget=b),
+        lambda m, b: gmaa_ice(m["GridSmall"], 8, discount=1.0, budget=b),
+        lambda m, b: jesp(m["GridSmall"], 7, discount=1.0, restarts=1000, seed=0, budget=b),
+        lambda m, b: brute_force(m["dectiger"], 3, discount=1.0, exhaustive=True, budget=b),
     ],
     ids=["exact-dectiger-8", "exact-gridsmall-8", "jesp", "bruteforce"],
 )
@@ -145,7 +147,7 @@ def test_a_tiny_time_limit_returns_within_the_limit(run):
 
 def test_time_limited_results_carry_the_exact_value_of_their_policy():
     model = _model("dectiger")
-    result = gmaa_ice(model, 7, 1.0, time_limit=1.0)
+    result = gmaa_ice(model, 7, discount=1.0, time_limit=1.0)
     assert result.budget == "time"
     _check_lower_bound(model, result, 1.0)
     assert result.upper_bound >= result.value
@@ -161,17 +163,140 @@ def test_controllers_time_limit():
 
 def test_budget_and_limits_are_exclusive_and_checked():
     model = _model("dectiger")
-    with pytest.raises(ValueError, match="either budget"):
+    with pytest.raises(ConfigError, match="either budget"):
         gmaa_ice(model, 2, budget=Budget(time_limit=1.0), time_limit=2.0)
-    with pytest.raises(ValueError, match="time_limit"):
+    with pytest.raises(ConfigError, match="either budget"):
+        brute_force(model, 2, budget=Budget(), work_limit=5)
+    with pytest.raises(ConfigError, match="time_limit"):
         jesp(model, 2, time_limit=-1.0)
-    with pytest.raises(ValueError, match="memory_limit"):
+    with pytest.raises(ConfigError, match="memory_limit"):
         brute_force(model, 2, memory_limit=0)
+    with pytest.raises(ConfigError, match="work_limit"):
+        gmaa_ice(model, 2, work_limit=2.5)
 
 
 def test_no_budget_reached_reports_none():
-    result = gmaa_ice(_model("dectiger"), 3, 1.0, time_limit=60.0)
+    result = gmaa_ice(_model("dectiger"), 3, discount=1.0, time_limit=60.0)
     assert result.optimal and result.budget is None and result.stats["budget"] is None
+
+
+# -- work ----------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def fast_clock(monkeypatch):
+    """The budgets' clock running 100 times fast: the machine looks 100 times slower."""
+    real = budget_module._clock
+    monkeypatch.setattr(budget_module, "_clock", lambda: 100.0 * real())
+
+
+def _fingerprint(result) -> tuple:
+    """Everything of a result but its seconds: value, upper bound, policy, counters, work."""
+    policy = json.dumps(result.policy.to_dict(), sort_keys=True)
+    return (result.value, repr(result.upper), result.budget, result.work, policy,
+            json.dumps(result.stats, sort_keys=True, default=str))
+
+
+def test_a_binding_work_limit_gives_the_same_result_on_a_slow_machine(monkeypatch):
+    model = _model("dectiger")
+    full = gmaa_ice(model, 6, discount=1.0)
+    assert full.optimal and full.work > 50
+    limit = full.work // 3  # binds: the search needs three times as much
+    first = gmaa_ice(model, 6, discount=1.0, work_limit=limit)
+    second = gmaa_ice(model, 6, discount=1.0, work_limit=limit)
+    real = budget_module._clock
+    monkeypatch.setattr(budget_module, "_clock", lambda: 100.0 * real())
+    slow = gmaa_ice(model, 6, discount=1.0, work_limit=limit)
+    assert first.budget == "work" and first.work == limit and not first.optimal
+    assert first.complete  # a work stop is deterministic: fit for a cache
+    assert _fingerprint(first) == _fingerprint(second) == _fingerprint(slow)
+    assert first.value <= full.value <= first.upper
+    _check_lower_bound(model, first, 1.0)
+
+
+def test_a_time_limit_on_a_slow_machine_cuts_the_search(fast_clock):
+    model = _model("dectiger")
+    # 5 s on the budget's clock, 0.05 s of real time: far less than the optimal search of
+    # horizon 7 takes (its optimum, 9.9935 at masplan.org, needs minutes)
+    start = time.perf_counter()
+    result = gmaa_ice(model, 7, discount=1.0, time_limit=5.0)
+    assert time.perf_counter() - start < 5.0
+    assert result.budget == "time" and not result.optimal and not result.complete
+    assert result.upper >= 9.9935 - 1e-4 and result.upper >= result.value
+    _check_lower_bound(model, result, 1.0)
+
+
+def test_more_work_never_gives_a_worse_result():
+    """A work-limited run is a prefix of the unlimited one: the incumbent only rises and
+    the open bound only falls as the limit grows, and the exact limit does not bind."""
+    model = _model("dectiger")
+    full = gmaa_ice(model, 5, discount=1.0)
+    optimum = 7.026450983203114  # golden value (MADP)
+    assert full.value == pytest.approx(optimum, abs=1e-9)
+    runs = [gmaa_ice(model, 5, discount=1.0, work_limit=k) for k in range(1, full.work + 1)]
+    for k, run in enumerate(runs[:-1], start=1):
+        assert run.budget == "work" and run.work == k
+        assert run.value <= optimum + 1e-9 <= run.upper + 2e-9
+    assert all(a.value <= b.value for a, b in zip(runs, runs[1:]))
+    assert all(a.upper >= b.upper - 1e-12 for a, b in zip(runs, runs[1:]))
+    assert runs[-1].optimal and runs[-1].budget is None
+    assert _fingerprint(runs[-1]) == _fingerprint(full)
+
+
+def test_work_is_checked_before_time():
+    """Out of work and out of time at once, the planners name the work budget, the one
+    that stops a run at the same place on every machine."""
+    model = _model("dectiger")
+
+    def spent() -> Budget:
+        budget = Budget(time_limit=1.0, work_limit=3)
+        budget.start -= 10.0  # its time ran out long ago
+        budget.work = 3  # and so did its work
+        return budget
+
+    for run in (
+        lambda b: gmaa_ice(model, 3, discount=1.0, budget=b),
+        lambda b: jesp(model, 3, discount=1.0, restarts=2, budget=b),
+        lambda b: brute_force(model, 2, discount=1.0, budget=b),
+    ):
+        result = run(spent())
+        assert result.budget == "work" and result.work == 0
+        _check_lower_bound(model, result, 1.0)
+
+
+def test_jesp_work_limit_is_deterministic_and_counts_best_responses(fast_clock):
+    model = _model("dectiger")
+    full = jesp(model, 4, discount=1.0, restarts=6, seed=3)
+    assert full.work == 2 * sum(full.stats["rounds"])
+    limit = full.work // 2
+    a = jesp(model, 4, discount=1.0, restarts=6, seed=3, work_limit=limit)
+    b = jesp(model, 4, discount=1.0, restarts=6, seed=3, work_limit=limit)
+    assert a.budget == "work" and a.work == limit and a.stats["restarts"] < 6
+    assert _fingerprint(a) == _fingerprint(b)
+    # the finished restarts are the unlimited run's first ones
+    done = a.stats["restarts"]
+    assert a.stats["restart_values"] == full.stats["restart_values"][:done]
+    assert a.value <= full.value
+    _check_lower_bound(model, a, 1.0)
+
+
+def test_brute_force_work_limit_is_deterministic(fast_clock):
+    model = _model("dectiger")
+    a = brute_force(model, 3, discount=1.0, work_limit=300)
+    b = brute_force(model, 3, discount=1.0, max_evaluations=300)
+    assert a.budget == b.budget == "work" and a.work == a.stats["evaluated"] == 300
+    assert _fingerprint(a) == _fingerprint(b)
+    _check_lower_bound(model, a, 1.0)
+
+
+def test_work_spent_from_a_shared_budget_is_what_this_call_spent():
+    model = _model("dectiger")
+    budget = Budget(work_limit=10_000)
+    first = gmaa_ice(model, 4, discount=1.0, budget=budget)
+    second = jesp(model, 3, discount=1.0, restarts=2, seed=0, budget=budget)
+    assert first.optimal and second.budget is None
+    assert budget.work == first.work + second.work
+    assert second.work == 2 * sum(second.stats["rounds"])
 
 
 # -- the CLI --------------------------------------------------------------------------------

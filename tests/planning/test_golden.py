@@ -65,8 +65,9 @@ def test_table_has_the_required_rows():
 @pytest.mark.parametrize("row", ROWS, ids=_id)
 def test_exact_planner_matches_golden_value(row):
     problem, discount, horizon, value, _ = row
-    result = gmaa_ice(_model(problem), horizon, discount)
-    assert result.optimal
+    result = gmaa_ice(_model(problem), horizon, discount=discount)
+    assert result.optimal and result.budget is None and result.upper == result.value
+    assert result.work >= horizon  # the first dive alone steps once per stage
     assert result.value == pytest.approx(value, abs=1e-6)
     # the reported value is the exact value of the returned policy trees
     assert evaluate_policy(_model(problem), result.policy, discount) == pytest.approx(
@@ -77,7 +78,7 @@ def test_exact_planner_matches_golden_value(row):
 @pytest.mark.parametrize("row", [r for r in ROWS if "bruteforce" in _sources(r)], ids=_id)
 def test_brute_force_confirms_golden_value(row):
     problem, discount, horizon, value, _ = row
-    result = brute_force(_model(problem), horizon, discount)
+    result = brute_force(_model(problem), horizon, discount=discount)
     assert result.value == pytest.approx(value, abs=1e-6)
 
 
@@ -109,6 +110,6 @@ def test_analytic_value_is_an_mmdp_bound_met_by_staying_put(row):
 def test_every_heuristic_gives_the_same_optimum(heuristic):
     model = _model("dectiger")
     for horizon, value in ((3, 5.1908125), (4, 4.80275515625)):
-        assert gmaa_ice(model, horizon, 1.0, heuristic=heuristic).value == pytest.approx(
+        assert gmaa_ice(model, horizon, discount=1.0, heuristic=heuristic).value == pytest.approx(
             value, abs=1e-6
         )

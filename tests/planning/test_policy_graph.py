@@ -15,11 +15,11 @@ from decpomdp.planning import (
     evaluate_policy,
     gmaa_ice,
     load_policy,
-    monte_carlo_policy,
     save_policy,
 )
 from decpomdp.planning.evaluate import _stage_rewards_by_histories, stage_rewards
 from decpomdp.planning.jesp import random_policy
+from decpomdp.policy import Policy
 
 
 def _repetitive_policy(model, horizon, rng):
@@ -64,7 +64,7 @@ def test_clustered_evaluation_equals_enumerating_one(
 @pytest.mark.parametrize("problem,horizon", [("dectiger", 5), ("GridSmall", 4), ("recycling", 6)])
 def test_clustered_evaluation_of_optimal_policies(problem, horizon):
     model = decpomdp.load(problem).flatten()
-    result = gmaa_ice(model, horizon, 1.0)
+    result = gmaa_ice(model, horizon, discount=1.0)
     reference = _stage_rewards_by_histories(model, result.policy)
     np.testing.assert_allclose(stage_rewards(model, result.policy), reference, atol=1e-12)
     assert float(reference.sum()) == pytest.approx(result.value, abs=1e-9)
@@ -98,7 +98,7 @@ def test_repetitive_policies_share_subtrees():
 
 def test_graph_json_round_trip(tmp_path):
     model = decpomdp.load("broadcastChannel").flatten()
-    result = gmaa_ice(model, 30, 1.0)
+    result = gmaa_ice(model, 30, discount=1.0)
     assert isinstance(result.policy, PolicyGraph)  # 2^30 histories: no tables
     path = tmp_path / "g.json"
     save_policy(path, {"policy": result.policy.to_dict()})
@@ -107,19 +107,34 @@ def test_graph_json_round_trip(tmp_path):
     assert evaluate_policy(model, again, 1.0) == pytest.approx(result.value, abs=1e-12)
 
 
+def test_a_graph_policy_runs_in_the_one_simulator():
+    """GMAA*'s PolicyGraph is a Policy: decpomdp.evaluation.evaluate runs it, and the mean
+    of 2000 episodes is within its 99.9% interval of the graph's exact value."""
+    from decpomdp.evaluation import evaluate
+
+    model = decpomdp.load("broadcastChannel")
+    result = gmaa_ice(model, 30, discount=1.0)
+    assert isinstance(result.policy, PolicyGraph) and isinstance(result.policy, Policy)
+    scores = evaluate(model, result.policy, episodes=2000, test_steps=30, discount=1.0, seed=1)
+    half = 3.2905 * scores.std(ddof=1) / np.sqrt(scores.size)
+    assert abs(scores.mean() - result.value) <= half
+
+
 def test_monte_carlo_is_the_same_for_tables_and_graph():
+    from decpomdp.evaluation import evaluate
+
     model = decpomdp.load("dectiger").flatten()
-    policy = gmaa_ice(model, 4, 1.0).policy
-    a = monte_carlo_policy(model, policy, n_episodes=500, discount=1.0, rng=3)
-    b = monte_carlo_policy(model, PolicyGraph.from_policy(policy), n_episodes=500, discount=1.0,
-                           rng=3)
-    assert a.mean == b.mean and a.std_error == b.std_error
+    policy = gmaa_ice(model, 4, discount=1.0).policy
+    graph = PolicyGraph.from_policy(policy)
+    a = evaluate(model, policy, episodes=500, test_steps=4, discount=1.0, seed=3)
+    b = evaluate(model, graph, episodes=500, test_steps=4, discount=1.0, seed=3)
+    np.testing.assert_array_equal(a, b)  # the same actions on the same draws
 
 
 def test_long_horizon_evaluation_is_cheap():
     # broadcastChannel h = 16 needed 8 GiB (all 2^15 x 2^15 joint histories); 15: masplan.org
     model = decpomdp.load("broadcastChannel").flatten()
-    result = gmaa_ice(model, 15, 1.0)
+    result = gmaa_ice(model, 15, discount=1.0)
     assert result.optimal and result.stats["policy_nodes"] == [1, 1]
     assert result.value == pytest.approx(13.79, abs=1e-6)
 
@@ -144,7 +159,7 @@ def test_graph_validation():
 def test_broadcast_channel_reaches_the_published_optima(horizon, published):
     # masplan.org/optimal_values (OWS2009 at 20, SOA2011 at 50), six decimals
     model = decpomdp.load("broadcastChannel").flatten()
-    result = gmaa_ice(model, horizon, 1.0)
+    result = gmaa_ice(model, horizon, discount=1.0)
     assert result.optimal and result.budget is None
     assert result.value == pytest.approx(published, abs=1e-6)
     assert evaluate_policy(model, result.policy, 1.0) == pytest.approx(result.value, abs=1e-9)

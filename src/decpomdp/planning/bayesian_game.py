@@ -21,6 +21,7 @@ import itertools
 
 import numpy as np
 
+from decpomdp.errors import ConfigError
 from decpomdp.models.joint import component_table
 from decpomdp.planning._budgeting import Meter
 
@@ -41,6 +42,12 @@ class BGEnumerator:
         individual types (most probable first); default: ``max_a |u|``.
     meter : optional budget meter, ticked per partial assignment expanded (raises
         ``BudgetExceeded`` when a time or memory budget runs out).
+
+    Raises
+    ------
+    ConfigError
+        ``u``'s shape is not ``(prod(type_sizes), prod(action_sizes))``, or a size is
+        below 1.
     """
 
     def __init__(
@@ -56,6 +63,7 @@ class BGEnumerator:
         self.type_sizes = tuple(int(n) for n in type_sizes)
         self.action_sizes = tuple(int(n) for n in action_sizes)
         self.n = len(self.type_sizes)
+        _check_game(self.u, self.type_sizes, self.action_sizes)
         self.tcomp = component_table(self.type_sizes)  # (Theta, n)
         self.acomp = component_table(self.action_sizes)  # (A, n)
         self.joint_action = np.empty(self.action_sizes, dtype=np.int64)
@@ -258,3 +266,20 @@ class BGEnumerator:
             if not improved:
                 break
         return x
+
+
+def _check_game(u: np.ndarray, type_sizes: tuple[int, ...], action_sizes: tuple[int, ...]) -> None:
+    """A :class:`ConfigError` unless ``u`` is a payoff table of these sizes without NaN."""
+    if len(type_sizes) != len(action_sizes) or not type_sizes:
+        raise ConfigError(
+            f"one type count and one action count per agent, got {len(type_sizes)} "
+            f"and {len(action_sizes)}"
+        )
+    if min(type_sizes) < 1 or min(action_sizes) < 1:
+        raise ConfigError(f"type and action counts must be >= 1, got {type_sizes}, {action_sizes}")
+    shape = (int(np.prod(type_sizes)), int(np.prod(action_sizes)))
+    if u.shape != shape:
+        raise ConfigError(f"payoffs must have shape {shape} (joint types, joint actions), got "
+                          f"{u.shape}")
+    if np.isnan(u).any():
+        raise ConfigError("payoffs must not be NaN")

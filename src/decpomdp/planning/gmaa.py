@@ -23,13 +23,16 @@ expansion for faster optimal planning in Dec-POMDPs", JAIR 46 (2013):
   bound) and nodes whose bound does not exceed it are pruned.
 
 The search stops when no open node can beat the incumbent (optimal), or when its
-time or memory budget runs out (:mod:`decpomdp.budget`), returning the incumbent and
-the best open bound. Everything is kept in clustered types, never in observation
-histories: a node's BG is built from its parent's distribution over (types, state),
-the incumbent's policy comes out as a :class:`PolicyGraph` whose nodes are the types,
-and its value is computed over (state, joint node); so the cost of a stage is set by
-the number of types, which on broadcastChannel stays at one or two for hundreds of
-stages.
+work, time or memory budget runs out (:mod:`decpomdp.budget`), returning the incumbent
+and the best open bound. Work is counted in BG solutions, one per step of the search
+(a node's next-best child, or a last-stage node's best completion), so a work limit
+stops the search at the same step on every machine; time and memory are safety stops.
+
+Everything is kept in clustered types, never in observation histories: a node's BG is
+built from its parent's distribution over (types, state), the incumbent's policy comes
+out as a :class:`PolicyGraph` whose nodes are the types, and its value is computed over
+(state, joint node); so the cost of a stage is set by the number of types, which on
+broadcastChannel stays at one or two for hundreds of stages.
 """
 
 from __future__ import annotations
@@ -42,16 +45,19 @@ from typing import Any
 
 import numpy as np
 
+from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
+from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
-from decpomdp.planning._blas import blas_single_threaded
+from decpomdp.planning._blas import single_threaded_blas
 from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.bayesian_game import BGEnumerator
 from decpomdp.planning.evaluate import evaluate_policy, joint_action_table
-from decpomdp.planning.heuristics import Heuristic, choose_heuristic
+from decpomdp.planning.heuristics import HEURISTICS, Heuristic, choose_heuristic
+from decpomdp.planning.jesp import seed_setting
 from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph
-from decpomdp.planning.result import PlanResult
+from decpomdp.planning.result import PlanResult, check_problem, legacy_positional
 
 __all__ = ["gmaa_ice", "cluster_types"]
 
@@ -130,18 +136,35 @@ class _Node:
 
 
 class _Search:
-    def __init__(
-        self, model: DecPOMDP, horizon: int, gamma: float, heuristic: str, budget: Budget
-    ):
+    """The state of one GMAA*-ICE search: the open list, the incumbent and the counters.
+
+    Parameters
+    ----------
+    model : flat Dec-POMDP.
+    horizon : ``H``.
+    gamma : discount.
+    kind : the heuristic, resolved (``"qbg"``, ``"qpomdp"`` or ``"qmdp"``).
+    budget : the call's budget; one unit of work is one BG solution (:meth:`step`: a
+        node's next-best child, or the best completion of a last-stage node).
+    """
+
+    def __init__(self, model: DecPOMDP, horizon: int, gamma: float, kind: str, budget: Budget):
         self.m, self.H, self.gamma = model, horizon, gamma
         self.budget = budget
+        # time and memory in the inner loops (heuristic backups, BG branch and bound)
         self.meter = Meter(budget)
-        self.kind = choose_heuristic(model) if heuristic == "auto" else heuristic
+        # the work budget: one unit per BG solution (a step of the search), spent first
+        self.solutions = Meter(budget, work=1)
+        self.kind = kind
         self.Q = Heuristic(model, gamma, self.kind, meter=self.meter)
         self.ja = joint_action_table(model.n_actions)
         self.n = model.n_agents
         self.incumbent = -np.inf
         self.best: Any = None  # (last-stage node, its BG policy) of the incumbent
+        self.open: list[tuple[float, int, _Node]] = []  # (-bound, tie-break, node)
+        self.counter = itertools.count()
+        # the bound of the node being stepped when a budget ran out (it is off the open list)
+        self.stepping = -np.inf
         self.stats: dict[str, Any] = {
             "nodes_expanded": 0,
             "children_generated": 0,
@@ -285,138 +308,176 @@ class _Search:
             H,
         )
 
+    # -- the search ------------------------------------------------------------
+    def run(self, progress: Callable[[dict[str, Any]], None] | None) -> str | None:
+        """Search until no open node can beat the incumbent; the name of the budget that
+        ended the search first (``None``: it ran to the end, the incumbent is optimal)."""
+        try:
+            with guarded("searching"):
+                self._dive()
+                self._best_first(progress)
+        except BudgetExceeded as error:
+            self.stats["budget_message"] = error.message
+            return error.budget
+        return None
+
+    def _beats_incumbent(self, bound: float) -> bool:
+        inc = self.incumbent
+        return bound > inc + 1e-12 * max(1.0, abs(inc)) if np.isfinite(inc) else bound > inc
+
+    def _push(self, node: _Node) -> None:
+        if self._beats_incumbent(node.bound):
+            heapq.heappush(self.open, (-node.bound, next(self.counter), node))
+
+    def _step(self, node: _Node, bound: float) -> _Node | None:
+        """:meth:`step` as one unit of work, ``node`` back on the open list after it.
+
+        The unit is spent (work first, then the clock) before the step; when a budget
+        refuses it, ``node`` is off the open list, so its ``bound`` is kept in
+        ``stepping`` for the upper bound.
+        """
+        self.stepping = bound
+        self.solutions.tick("solving a Bayesian game")
+        child = self.step(node)
+        self.stepping = -np.inf
+        self._push(node)
+        return child
+
+    def _dive(self) -> None:
+        """Depth-first from the root to a complete policy, so that the incumbent prunes
+        from the start."""
+        node: _Node | None = _Node(0, 0.0, np.inf, None, None)
+        while node is not None:
+            node = self._step(node, node.bound)
+
+    def _best_first(self, progress: Callable[[dict[str, Any]], None] | None) -> None:
+        """A* over the open list (ICE: a node stays open with its next child's bound)."""
+        last_report = time.perf_counter()
+        while self.open:
+            neg, _, node = heapq.heappop(self.open)
+            if not self._beats_incumbent(-neg):
+                self.open.clear()
+                break
+            if node.bound < -neg:  # stale entry: the node was re-queued with a lower bound
+                self._push(node)
+                continue
+            child = self._step(node, -neg)
+            if child is not None:
+                self._push(child)
+            self.stats["max_open"] = max(self.stats["max_open"], len(self.open))
+            if progress is not None and time.perf_counter() - last_report > 0.5:
+                last_report = time.perf_counter()
+                progress(self._report())
+
+    def _report(self) -> dict[str, Any]:
+        """The progress callback's dict: the bounds, the open list's size, the expansions."""
+        upper = max(self.incumbent, -self.open[0][0]) if self.open else self.incumbent
+        return {
+            "lower": self.incumbent,
+            "upper": upper,
+            "open": len(self.open),
+            "expanded": self.stats["nodes_expanded"],
+        }
+
+    def outcome(self, ended: str | None) -> tuple[JointPolicy | PolicyGraph, float, float]:
+        """The incumbent's policy (tables while they are small enough), its exact value and
+        the upper bound, after :meth:`run`; the last counters go into ``stats``."""
+        # a budget before the first complete policy: fall back to the open-loop zero policy
+        graph = _constant_graph(self.m, self.H) if self.best is None else self.graph()
+        value = float(evaluate_policy(self.m, graph, self.gamma))
+        upper = float(self.upper(ended, value))
+        policy: JointPolicy | PolicyGraph = graph
+        if graph.table_size() <= _TABLE_LIMIT:
+            policy = graph.to_policy()
+        self.stats["heuristic_beliefs"] = len(self.Q.memo)
+        self.stats["heuristic_fallbacks"] = self.Q.fallbacks
+        self.stats["budget"] = ended
+        self.stats["policy_nodes"] = [max(graph.n_nodes(k)) for k in range(self.n)]
+        return policy, value, upper
+
+    def upper(self, ended: str | None, value: float) -> float:
+        """The upper bound on the optimum: ``value`` (the incumbent's) when the search
+        ended, else the best open bound (the MDP bound when nothing is open yet)."""
+        if ended is None:
+            return value
+        top = -self.open[0][0] if self.open else -np.inf
+        upper = max(self.incumbent, self.stepping, top)
+        return upper if np.isfinite(upper) else self.mdp_bound()
+
     def mdp_bound(self) -> float:
         """``max_a Q_MDP^H(b0, a)``: an upper bound on the optimum that needs no search."""
         return float((self.m.b0 @ self.Q.qmdp(self.H).T).max())
 
 
-@blas_single_threaded
 def gmaa_ice(
     model: DecPOMDP,
     horizon: int,
+    *legacy: Any,
     discount: float | None = None,
-    *,
-    heuristic: str = "auto",
-    time_limit: float | None = None,
-    memory_limit: int | None = None,
+    seed: RngLike = 0,
     budget: Budget | None = None,
+    work_limit: int | None = None,
+    time_limit: float | None = None,
+    memory_limit: int | str | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    heuristic: str = "auto",
 ) -> PlanResult:
     """The optimal joint policy for horizon ``H`` by GMAA*-ICE (JAIR 2013, Alg. 1 and 3).
 
     Parameters
     ----------
-    model : flat Dec-POMDP (TI models: pass ``model.flatten()``).
-    horizon : ``H >= 1``.
-    discount : ``gamma`` in ``[0, 1]`` (default: the model's); 1 gives the
-        undiscounted values reported in the literature.
-    heuristic : ``"auto"`` (``qbg`` for two agents with small one-step BGs, else
-        ``qpomdp``), ``"qbg"``, ``"qpomdp"`` or ``"qmdp"``.
-    time_limit : seconds; memory_limit : bytes of resident memory (default: half of
-        the machine's); or ``budget``, a ready :class:`~decpomdp.budget.Budget`. When
-        one runs out the search stops with the best policy found so far,
-        ``optimal=False``, ``upper_bound`` the best open bound and ``budget`` naming it.
-    progress : called now and then with ``{"lower", "upper", "open", "expanded"}``.
+    model : DecPOMDP or TIDecPOMDP
+        The model (a TI model is flattened).
+    horizon : int
+        ``H >= 1``.
+    *legacy
+        ``discount`` given positionally, the call form of earlier releases (deprecated).
+    discount : float, optional
+        ``gamma`` in ``[0, 1]`` (default: the model's); 1 gives the undiscounted values
+        reported in the literature.
+    seed : int, SeedSequence or Generator
+        Recorded in ``settings``; unused (the search is deterministic).
+    budget, work_limit, time_limit, memory_limit
+        The budget (:func:`decpomdp.budget.resolve_budget`): a ready
+        :class:`~decpomdp.budget.Budget`, or limits in BG solutions (steps of the
+        search; deterministic), seconds and bytes (default: half of the machine's).
+        When one runs out the search stops with the best policy found so far,
+        ``optimal=False``, ``upper`` the best open bound and ``budget`` naming it.
+    progress : callable, optional
+        Called at most every 0.5 s with ``{"lower", "upper", "open", "expanded"}``.
+    heuristic : str
+        ``"auto"`` (``qbg`` for two agents with small one-step BGs, else ``qpomdp``),
+        ``"qbg"``, ``"qpomdp"`` or ``"qmdp"``.
 
-    The returned policy is a :class:`JointPolicy` (action tables) while its tables
-    hold at most ``2**22`` entries, else a :class:`PolicyGraph` over the clustered
-    types; its value is computed by forward propagation over (state, joint node).
+    Returns
+    -------
+    PlanResult
+        ``method="exact"``; ``policy`` a :class:`JointPolicy` while its tables hold at
+        most ``2**22`` entries, else a :class:`PolicyGraph` over the clustered types;
+        ``work`` in ``"BG solutions"``; ``settings`` ``{"heuristic"`` (the one that ran),
+        ``"seed"}``.
+
+    Raises
+    ------
+    ConfigError
+        A bad horizon, discount, heuristic, seed or budget.
     """
-    model = model.flatten()
-    if int(horizon) < 1:
-        raise ValueError(f"horizon must be >= 1, got {horizon}")
-    H = int(horizon)
-    gamma = model.discount if discount is None else float(discount)
-    if not 0.0 <= gamma <= 1.0:
-        raise ValueError(f"discount must lie in [0, 1], got {gamma}")
-    budget = resolve_budget(budget, time_limit, memory_limit)
+    (discount,) = legacy_positional("gmaa_ice", legacy, ("discount",), {"discount": discount})
+    flat, H, gamma = check_problem(model, horizon, discount)
+    assert H is not None
+    seed_value = seed_setting(seed)
+    kind = _check_heuristic(flat, heuristic)
+    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
+    spent_before = budget.work
     start = time.perf_counter()
-    search = _Search(model, H, gamma, heuristic, budget)
-    counter = itertools.count()
-    open_list: list[tuple[float, int, _Node]] = []
-
-    def beats_incumbent(bound: float) -> bool:
-        inc = search.incumbent
-        return bound > inc + 1e-12 * max(1.0, abs(inc)) if np.isfinite(inc) else bound > inc
-
-    def push(node: _Node) -> None:
-        if beats_incumbent(node.bound):
-            heapq.heappush(open_list, (-node.bound, next(counter), node))
-
-    ended: str | None = None  # the budget that stopped the search
-    stepping = -np.inf  # bound of the node being stepped when a budget ran out
-    try:
-        with guarded("searching"):
-            # a depth-first dive first, so that the incumbent prunes from the start
-            node: _Node | None = _Node(0, 0.0, np.inf, None, None)
-            while node is not None:
-                if budget.out_of_time() and node.parent is not None:
-                    push(node)
-                    ended = "time"
-                    break
-                stepping = node.bound
-                child = search.step(node)
-                stepping = -np.inf
-                push(node)
-                node = child
-            last_report = time.perf_counter()
-            while open_list and ended is None:
-                neg, _, node = heapq.heappop(open_list)
-                if not beats_incumbent(-neg):
-                    open_list.clear()
-                    break
-                if budget.out_of_time():
-                    heapq.heappush(open_list, (neg, next(counter), node))
-                    ended = "time"
-                    break
-                if node.bound < -neg:  # stale entry: the node was re-queued with a lower bound
-                    push(node)
-                    continue
-                stepping = -neg
-                child = search.step(node)
-                stepping = -np.inf
-                push(node)
-                if child is not None:
-                    push(child)
-                search.meter.tick("searching")
-                search.stats["max_open"] = max(search.stats["max_open"], len(open_list))
-                if progress is not None and time.perf_counter() - last_report > 0.5:
-                    last_report = time.perf_counter()
-                    progress(
-                        {
-                            "lower": search.incumbent,
-                            "upper": max(search.incumbent, -open_list[0][0])
-                            if open_list
-                            else search.incumbent,
-                            "open": len(open_list),
-                            "expanded": search.stats["nodes_expanded"],
-                        }
-                    )
-    except BudgetExceeded as error:
-        ended = error.budget
-        search.stats["budget_message"] = error.message
-    upper = search.incumbent
-    if ended is not None:
-        upper = max(upper, stepping, -open_list[0][0] if open_list else -np.inf)
-        if not np.isfinite(upper):
-            upper = search.mdp_bound()
-    if search.best is None:
-        # a budget before the first complete policy: fall back to the open-loop zero policy
-        graph = _constant_graph(model, H)
-    else:
-        graph = search.graph()
-    value = evaluate_policy(model, graph, gamma)
-    policy: JointPolicy | PolicyGraph = graph
-    if graph.table_size() <= _TABLE_LIMIT:
-        policy = graph.to_policy()
-    search.stats["heuristic_beliefs"] = len(search.Q.memo)
-    search.stats["heuristic_fallbacks"] = search.Q.fallbacks
-    search.stats["budget"] = ended
-    search.stats["policy_nodes"] = [max(graph.n_nodes(k)) for k in range(model.n_agents)]
+    with single_threaded_blas():
+        search = _Search(flat, H, gamma, kind, budget)
+        ended = search.run(progress)
+        policy, value, upper = search.outcome(ended)
     return PlanResult(
         policy=policy,
-        value=float(value),
-        upper_bound=float(upper if ended is not None else value),
+        value=value,
+        upper=upper,
         horizon=H,
         discount=gamma,
         method="exact",
@@ -424,7 +485,23 @@ def gmaa_ice(
         seconds=time.perf_counter() - start,
         stats=search.stats,
         budget=ended,
+        work=budget.work - spent_before,
+        work_unit="BG solutions",
+        settings={"heuristic": kind, "seed": seed_value},
     )
+
+
+def _check_heuristic(model: DecPOMDP, heuristic: Any) -> str:
+    """The heuristic to run (``"auto"`` resolved), or a :class:`ConfigError`."""
+    if heuristic == "auto":
+        return choose_heuristic(model)
+    if heuristic not in HEURISTICS:
+        raise ConfigError(
+            f"unknown heuristic {heuristic!r}; choose auto, {', '.join(HEURISTICS)}"
+        )
+    if heuristic == "qbg" and model.n_agents != 2:
+        raise ConfigError("the Q_BG heuristic is implemented for two agents; use qpomdp")
+    return str(heuristic)
 
 
 def _constant_graph(model: DecPOMDP, horizon: int) -> PolicyGraph:

@@ -24,10 +24,14 @@ import itertools
 
 import numpy as np
 
+from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.planning._budgeting import Meter
 
-__all__ = ["Heuristic", "choose_heuristic"]
+__all__ = ["Heuristic", "choose_heuristic", "HEURISTICS"]
+
+#: The heuristics :class:`Heuristic` computes (``"auto"`` is :func:`choose_heuristic`'s).
+HEURISTICS = ("qbg", "qpomdp", "qmdp")
 
 _BG_ENUM_LIMIT = 4096
 
@@ -54,6 +58,12 @@ class Heuristic:
     kind : ``"qbg"``, ``"qpomdp"`` or ``"qmdp"``.
     max_beliefs : memo size beyond which deeper backups use ``Q_MDP``.
     meter : optional budget meter, ticked per backup (raises ``BudgetExceeded``).
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``kind``, ``"qbg"`` for other than two agents, or a discount
+        outside ``[0, 1]``.
     """
 
     def __init__(
@@ -64,10 +74,12 @@ class Heuristic:
         max_beliefs: int = 200_000,
         meter: Meter | None = None,
     ):
-        if kind not in ("qbg", "qpomdp", "qmdp"):
-            raise ValueError(f"unknown heuristic {kind!r}; choose qbg, qpomdp or qmdp")
+        if kind not in HEURISTICS:
+            raise ConfigError(f"unknown heuristic {kind!r}; choose qbg, qpomdp or qmdp")
         if kind == "qbg" and model.n_agents != 2:
-            raise ValueError("the Q_BG heuristic is implemented for two agents; use qpomdp")
+            raise ConfigError("the Q_BG heuristic is implemented for two agents; use qpomdp")
+        if not 0.0 <= float(discount) <= 1.0:
+            raise ConfigError(f"discount must lie in [0, 1], got {discount}")
         self.model, self.gamma, self.kind = model, float(discount), kind
         self.max_beliefs = int(max_beliefs)
         self.memo: dict[bytes, np.ndarray] = {}
