@@ -3,13 +3,15 @@
 Run: ``.venv/bin/python benchmarks/bench_mbdp.py`` (the issue's targets: ``dectiger`` and
 ``paper-grid`` at horizon 50, gamma 0.95, for a few ``max_trees``), or choose the cases:
 ``--problems dectiger GridSmall --horizons 10 50 --discounts 1 0.95 --max-trees 3 5
-[--imbdp-observations 2] [--passes 3] [--improve-rounds 4] [--time-limit 120] [--seed 0]``.
+[--imbdp-observations 2] [--passes 3] [--improve-rounds 4] [--work-limit N]
+[--time-limit 120] [--seed 0]``.
 
 Prints one row per case: problem, horizon, discount, max_trees, IMBDP's M (``-``: all),
 passes, best-response rounds run (``BR``), the exact value of the returned policy
-(:func:`decpomdp.planning.mbdp.evaluate_mbdp`), the budget that cut it short (``-``: none)
-and the wall-clock seconds. With ``--monte-carlo N`` it also simulates each policy N times
-(mean ± standard error).
+(:func:`decpomdp.planning.mbdp.evaluate_mbdp`), the belief backups spent (the work unit),
+the budget that cut it short (``-``: none) and the wall-clock seconds. With
+``--monte-carlo N`` it also simulates each policy N times through
+:func:`decpomdp.evaluation.evaluate` (mean ± standard error).
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 
 import decpomdp  # noqa: E402
-from decpomdp.planning.mbdp import mbdp, monte_carlo_mbdp  # noqa: E402
+from decpomdp.evaluation import evaluate  # noqa: E402
+from decpomdp.planning.mbdp import mbdp  # noqa: E402
+from decpomdp.statistics import Summary  # noqa: E402
 
 #: The issue's targets (gamma 0.95, horizon 50): the counting controllers' 10.874 on
 #: Dec-Tiger, the hand-written belief-threshold policy's 28 on the grid.
@@ -39,6 +43,7 @@ def main() -> None:
     parser.add_argument("--imbdp-observations", type=int, default=None)
     parser.add_argument("--passes", type=int, default=None)
     parser.add_argument("--improve-rounds", type=int, default=None)
+    parser.add_argument("--work-limit", type=int, default=None, metavar="BACKUPS")
     parser.add_argument("--time-limit", type=float, default=120.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--monte-carlo", type=int, default=0, metavar="N")
@@ -46,7 +51,7 @@ def main() -> None:
 
     head = (
         f"{'problem':<18}{'H':>4}{'discount':>9}{'max_trees':>10}{'M':>4}{'passes':>7}{'BR':>4}"
-        f"{'value':>12}{'target':>9}{'budget':>8}{'seconds':>9}"
+        f"{'value':>12}{'target':>9}{'work':>8}{'budget':>8}{'seconds':>9}"
     )
     print(head)
     for name in args.problems:
@@ -61,10 +66,11 @@ def main() -> None:
                     result = mbdp(
                         model,
                         horizon,
-                        gamma,
-                        K,
+                        discount=gamma,
+                        max_trees=K,
                         max_observations=args.imbdp_observations,
-                        rng=args.seed,
+                        seed=args.seed,
+                        work_limit=args.work_limit,
                         time_limit=args.time_limit,
                         **kwargs,
                     )
@@ -76,10 +82,12 @@ def main() -> None:
                         f"{len(result.stats['pass_values']):>7}{result.stats['improve_rounds']:>4}"
                         f"{result.value:>12.4f}"
                         f"{'-' if target is None else f'{target:g}':>9}"
-                        f"{result.budget or '-':>8}{seconds:>9.2f}"
+                        f"{result.work:>8}{result.budget or '-':>8}{seconds:>9.2f}"
                     )
                     if args.monte_carlo:
-                        mc = monte_carlo_mbdp(model, result.policy, args.monte_carlo, gamma, 1)
+                        scores = evaluate(model, result.policy, test_steps=horizon,
+                                          episodes=args.monte_carlo, discount=gamma, seed=1)
+                        mc = Summary.of(scores)
                         row += f"   MC {mc}"
                     print(row, flush=True)
 
