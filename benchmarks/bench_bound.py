@@ -1,13 +1,15 @@
 """The centralized POMDP bound on the paper's criterion: bracket, gap, time and points per problem.
 
 Run: ``.venv/bin/python benchmarks/bench_bound.py [--problems paper-grid dectiger]
-[--horizon 50] [--discount 0.95] [--gap 0.01] [--time-limit 300] [--seed 0]``.
+[--horizon 50] [--discount 0.95] [--gap 0.01] [--work-limit N] [--time-limit 300] [--seed 0]``.
 Prints one row per problem: the lower bound (the exact value of a centralized
 policy), the upper bound (on every policy, decentralized ones included), the gap
-``(upper - lower) / |upper|`` in percent, the wall time, the number of upper-bound
-belief points, and whether the gap target was reached; then the finite-horizon MMDP
-value beside it (the fully observable bound the POMDP bound tightens) and the
-machine's load average, since the machine may be shared and wall times are noisy.
+``(upper - lower) / |upper|`` in percent, the wall time, the work spent (point
+backups, deterministic: with ``--work-limit`` the bracket is the same on every
+machine), the number of upper-bound belief points, and whether the gap target was
+reached (or which budget stopped the run); then the finite-horizon MMDP value beside
+it (the fully observable bound the POMDP bound tightens) and the machine's load
+average, since the machine may be shared and wall times are noisy.
 """
 
 from __future__ import annotations
@@ -38,15 +40,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=int, default=50)
     parser.add_argument("--discount", type=float, default=0.95)
     parser.add_argument("--gap", type=float, default=0.01)
-    parser.add_argument("--time-limit", type=float, default=300.0)
+    parser.add_argument("--work-limit", type=int, default=None,
+                        help="point backups (deterministic; default: none)")
+    parser.add_argument("--time-limit", type=float, default=300.0,
+                        help="seconds, a safety stop (0: none)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     # warm the compiled sawtooth kernel so that its first compile is not timed
-    pomdp_bound(decpomdp.load("dectiger"), 2, 1.0, gap=0.0)
+    pomdp_bound(decpomdp.load("dectiger"), 2, discount=1.0, gap=0.0)
     print(f"load average before: {_load()}")
     header = (
         f"{'problem':<12} {'H':>3} {'gamma':>5} {'lower':>11} {'upper':>11} {'gap %':>7} "
-        f"{'seconds':>8} {'points':>7} {'target':>6} {'MMDP':>9}"
+        f"{'seconds':>8} {'work':>10} {'points':>7} {'target':>6} {'MMDP':>9}"
     )
     print(header)
     print("-" * len(header))
@@ -54,15 +59,16 @@ def main(argv: list[str] | None = None) -> int:
         model = decpomdp.load(name).flatten()
         start = time.perf_counter()
         result = pomdp_bound(
-            model, args.horizon, args.discount, gap=args.gap, time_limit=args.time_limit,
-            seed=args.seed,
+            model, args.horizon, discount=args.discount, gap=args.gap,
+            work_limit=args.work_limit, time_limit=args.time_limit or None, seed=args.seed,
         )
         seconds = time.perf_counter() - start
         mmdp = solve_mmdp_finite(model, args.horizon, args.discount).value
         print(
             f"{name:<12} {args.horizon:>3} {args.discount:>5g} {result.lower:>11.4f} "
             f"{result.upper:>11.4f} {100 * result.gap:>7.3f} {seconds:>8.1f} "
-            f"{result.n_points:>7} {'met' if result.converged else 'no':>6} {mmdp:>9.3f}",
+            f"{result.work:>10} {result.n_points:>7} "
+            f"{'met' if result.converged else (result.budget or 'no'):>6} {mmdp:>9.3f}",
             flush=True,
         )
     print(f"load average after: {_load()}")

@@ -3,6 +3,12 @@
 All agents sharing their observations make one POMDP; :func:`decpomdp.planning.pomdp_bound`
 brackets its optimal ``H``-step value from ``b0`` by a lower bound (the exact value of a
 centralized policy) and an upper bound (on every policy, decentralized ones included).
+
+``--work-limit`` counts point backups (deterministic: the same numbers on every machine),
+``--time-limit`` and ``--memory-limit`` are safety stops. A factored (transition-
+independent) model is flattened by the bound itself, after its flat size has been
+estimated and reserved: one that does not fit the memory budget is refused at once with
+the estimate, and a large one announces its size on stderr before it is built.
 """
 
 from __future__ import annotations
@@ -10,10 +16,9 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import Any
 
 from decpomdp.budget import parse_memory
-from decpomdp.commands._common import add_problem_argument, print_json, use_progress
+from decpomdp.commands._common import PlannerProgress, add_problem_argument, print_json
 from decpomdp.errors import ConfigError
 from decpomdp.problems import load
 
@@ -42,11 +47,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="stop when upper - lower <= GAP * |upper| (default 0.01; 0: until they meet)",
     )
     p.add_argument(
+        "--work-limit",
+        type=int,
+        default=None,
+        metavar="N",
+        help="stop after N point backups (one-step backups of one belief and joint action; "
+        "the fast informed bound and its tightening count S A per stage) with the bounds "
+        "reached: deterministic, the same result on every machine",
+    )
+    p.add_argument(
         "--time-limit",
         type=float,
         default=None,
         metavar="SECONDS",
-        help="stop after this long with the bounds reached (both stay valid)",
+        help="stop after this long with the bounds reached (both stay valid; a safety stop "
+        "whose result depends on the machine)",
     )
     p.add_argument(
         "--memory-limit",
@@ -72,6 +87,8 @@ def _check_args(args: argparse.Namespace) -> int | None:
         raise ConfigError(
             f"--time-limit must be a positive number of seconds, got {args.time_limit}"
         )
+    if args.work_limit is not None and args.work_limit < 1:
+        raise ConfigError(f"--work-limit must be an integer >= 1, got {args.work_limit}")
     if args.seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {args.seed}")
     if args.memory_limit is None:
@@ -82,42 +99,20 @@ def _check_args(args: argparse.Namespace) -> int | None:
         raise ConfigError(f"--memory-limit: {error}") from None
 
 
-class _Progress:
-    """A tqdm status line on stderr (only on a terminal and without --quiet)."""
-
-    def __init__(self, enabled: bool, desc: str):
-        self.bar = None
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(desc=desc, leave=False, dynamic_ncols=True, unit="batch")
-
-    def update(self, info: dict[str, Any]) -> None:
-        if self.bar is None:
-            return
-        self.bar.n = info.get("done", self.bar.n)
-        self.bar.set_postfix(
-            lower=f"{info['lower']:.4f}", upper=f"{info['upper']:.4f}",
-            gap=f"{100 * info['gap']:.2f}%", refresh=True,
-        )
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def run(args: argparse.Namespace) -> int:
     from decpomdp.planning.pomdp import pomdp_bound
 
     memory_limit = _check_args(args)
-    model = load(args.problem).flatten()
-    progress = _Progress(use_progress(args.quiet), f"bound {model.name}")
+    # not flattened here: the bound estimates the flat size first and refuses what cannot fit
+    model = load(args.problem)
+    progress = PlannerProgress("decpomdp bound", f"bound {model.name}", args.quiet)
     try:
         result = pomdp_bound(
             model,
             args.horizon,
-            args.discount,
+            discount=args.discount,
             gap=args.gap,
+            work_limit=args.work_limit,
             time_limit=args.time_limit,
             memory_limit=memory_limit,
             seed=args.seed,
@@ -126,9 +121,11 @@ def run(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     if result.budget is not None:
+        spent = (f"{result.work} {result.work_unit} ({result.seconds:.1f} s)"
+                 if result.budget == "work" else f"{result.seconds:.1f} s")
         print(
             f"decpomdp bound: the {result.budget} budget ended the run after "
-            f"{result.seconds:.1f} s; the bounds are valid but the gap "
+            f"{spent}; the bounds are valid but the gap "
             f"{100 * result.gap:.3g}% is above the target {100 * args.gap:.3g}%",
             file=sys.stderr,
         )

@@ -190,6 +190,35 @@ class TIDecPOMDP:
         """The joint :class:`DecPOMDP` this factored model implies (computed once, cached)."""
         return self._flat
 
+    @property
+    def is_flattened(self) -> bool:
+        """Whether :meth:`flatten` has already run (then it allocates nothing more)."""
+        return "_flat" in self.__dict__
+
+    def flat_nbytes(self) -> int:
+        """Bytes of the new arrays :meth:`flatten` allocates, computed from the sizes alone.
+
+        The joint ``T (A, S, S)`` and, when the observations are local (``local_O``),
+        the joint ``O (A, S, Z)``; ``R``, ``b0``, ``R_next`` and a joint ``O`` are
+        shared with this model, not copied. Nothing is allocated, so a caller can
+        refuse a flattening that would not fit (``twoCorridors_2``: 3.3 GiB).
+        """
+        A, S, Z = self.n_joint_actions, self.n_states, self.n_joint_observations
+        nbytes = A * S * S * 8
+        if self.O is None:
+            nbytes += A * S * Z * 8
+        return nbytes
+
+    def flatten_peak_nbytes(self) -> int:
+        """The most memory :meth:`flatten` holds at once, in bytes (an estimate from the sizes).
+
+        Twice :meth:`flat_nbytes`, because :class:`DecPOMDP` copies each writeable array
+        it is given when it freezes it while the original is still referenced, plus one
+        action's Kronecker product (``(S, S)`` or ``(S, Z)``) being formed.
+        """
+        S, Z = self.n_states, self.n_joint_observations
+        return 2 * self.flat_nbytes() + max(S * S, S * Z) * 8
+
     def expected_next(self, values: np.ndarray) -> np.ndarray:
         """``E[values(y) | x, a]`` for every ``(a, x)`` without forming the joint ``T``.
 

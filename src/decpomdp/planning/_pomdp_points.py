@@ -30,6 +30,10 @@ Every evaluation is positively homogeneous of degree 1, so it accepts
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from decpomdp.budget import Budget, array_bytes
@@ -142,7 +146,9 @@ class UpperSets:
 
     ``interpolation`` is ``"fib"`` or ``"corner"`` (:mod:`._pomdp_kernels`); ``engine``
     ``"compiled"`` (the Numba kernel) or ``"reference"`` (its NumPy twin); ``budget``,
-    when given, is checked between the stages of the fast informed bound.
+    when given, is charged ``S A`` point backups per stage of the fast informed bound
+    (one per corner ``e_s`` and action, before the stage) and its clock checked;
+    ``progress``, when given, hears each stage with an estimate of the time left.
     """
 
     def __init__(
@@ -155,16 +161,13 @@ class UpperSets:
         interpolation: str = "fib",
         engine: str = "compiled",
         budget: Budget | None = None,
+        progress: Callable[[dict[str, Any]], None] | None = None,
     ):
         A, S = R.shape
         self.n_states, self.n_actions = S, A
         self.fib_mode = interpolation == "fib"
         self.engine = engine
-        self.fib: list[np.ndarray] = [np.zeros((S, A))]
-        for _ in range(horizon):
-            if budget is not None:
-                budget.check_time("computing the fast informed bound")
-            self.fib.append(fast_informed_backup(T, Oz, R, gamma, self.fib[-1]))
+        self.fib = _fast_informed_bound(T, Oz, R, gamma, horizon, budget, progress)
         self.corner = [q.max(axis=1) for q in self.fib]
         self.points: list[np.ndarray] = [np.zeros((0, S)) for _ in range(horizon + 1)]
         self.values: list[np.ndarray] = [np.zeros(0) for _ in range(horizon + 1)]
@@ -252,6 +255,40 @@ class UpperSets:
         width = max(self.n_states, self.n_actions)
         chunk = max(1, _CHUNK_BYTES // (8 * n * width))
         return array_bytes((min(m, chunk), n, width)) * 3 + array_bytes((m, self.n_actions + 3))
+
+
+def _fast_informed_bound(
+    T: np.ndarray,
+    Oz: np.ndarray,
+    R: np.ndarray,
+    gamma: float,
+    horizon: int,
+    budget: Budget | None,
+    progress: Callable[[dict[str, Any]], None] | None,
+) -> list[np.ndarray]:
+    """The FIB Q-values ``(S, A)`` of stages ``0 .. horizon`` (:func:`fast_informed_backup`).
+
+    Each stage is charged to ``budget`` before it is computed (``S A`` point backups, so a
+    work limit stops at a stage boundary on every machine), then the clock is checked.
+    ``progress`` hears each stage with the time left estimated from the stages so far
+    (every stage costs the same: ``A`` products ``(S, S) @ (S, Z A)``).
+    """
+    A, S = R.shape
+    fib = [np.zeros((S, A))]
+    start = time.perf_counter()
+    for k in range(1, horizon + 1):
+        if budget is not None:
+            budget.spend(S * A, "computing the fast informed bound")
+            budget.check_time("computing the fast informed bound")
+        if progress is not None:
+            done = time.perf_counter() - start
+            eta = done / (k - 1) * (horizon - k + 1) if k > 1 else None
+            left = "" if eta is None else f", about {eta:.0f} s left"
+            progress({"building": "fast informed bound", "stage": k, "stages": horizon,
+                      "eta_seconds": eta, "text": f"fast informed bound: stage {k} of "
+                      f"{horizon} ({A} products (S, S) @ (S, Z A), S = {S}){left}"})
+        fib.append(fast_informed_backup(T, Oz, R, gamma, fib[-1]))
+    return fib
 
 
 def fast_informed_backup(

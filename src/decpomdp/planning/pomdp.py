@@ -19,7 +19,7 @@ is bracketed by :func:`pomdp_bound` on the paper's criterion
   ``alpha = R_a + gamma sum_z M_{a,z} alpha_{i(z)}`` (``M_{a,z}[s, y] = T[a, s, y] O[a, y, z]``)
   from the best ``alpha_{i(z)}`` of the stage below, so every vector is the exact
   value of a conditional plan and ``max_i alpha_i . b0`` is the value of a policy
-  (:meth:`PomdpBound.policy`).
+  (:attr:`PomdpBound.policy`).
 - **Upper bound**: the fast informed bound (Hauskrecht, JAIR 2000, section 4.3)
   per stage, tightened by sawtooth interpolation of belief points whose values are
   upper backups (Hauskrecht 2000, section 5.3). Every few batches the FIB vectors
@@ -36,11 +36,27 @@ is bracketed by :func:`pomdp_bound` on the paper's criterion
 The run ends when ``upper - lower <= gap * |upper|`` at ``b0``, or when the
 :class:`~decpomdp.budget.Budget` runs out; then the bounds reached so far (both
 valid at every moment) come back with ``converged=False`` and the budget's name.
+
+**Work** is counted in *point backups* (:data:`WORK_UNIT`): the one-step backup of
+one (belief, joint action) pair, i.e. its ``Z`` successor beliefs formed and bounded.
+The fast informed bound and its tightening back up the ``S`` corners ``e_s`` under
+every action, ``S A`` point backups per stage; exploration and the point updates
+count the pairs they branch on. The count depends on the model, the settings and the
+seed only, so a run that a work limit ends is the same on every machine and under
+any load, while a time limit is a safety stop (:mod:`decpomdp.budget`).
+
+**Memory**: before a :class:`~decpomdp.models.TIDecPOMDP` is flattened, the flat
+arrays' size (:meth:`~decpomdp.models.TIDecPOMDP.flatten_peak_nbytes`) and the bound's
+own arrays (:func:`bound_nbytes`) are estimated from the sizes alone and reserved in
+the budget, so a model whose flat form does not fit (``twoCorridors_2``: 3.3 GiB of
+``T`` and ``O``, twice that while flattening) is refused at once with the estimate.
 """
 
 from __future__ import annotations
 
+import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -48,24 +64,29 @@ from typing import Any, Literal
 import numpy as np
 
 from decpomdp._rng import RngLike, resolve_rng
-from decpomdp.budget import Budget, BudgetExceeded, array_bytes
+from decpomdp.budget import Budget, BudgetExceeded, array_bytes, budget_record, resolve_budget
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index
-from decpomdp.planning._blas import blas_single_threaded
+from decpomdp.planning._blas import single_threaded_blas
+from decpomdp.planning._budgeting import Meter
 from decpomdp.planning._pomdp_points import (
     LowerSets,
     UpperSets,
     belief_key,
     distinct_rows,
 )
-from decpomdp.planning.evaluate import joint_action_table
 from decpomdp.planning.mmdp import solve_mmdp_finite
-from decpomdp.simulate import realized_reward_table, sample_start, step
+from decpomdp.planning.result import PlanResult, check_problem, legacy_positional
+from decpomdp.simulate import run_episodes
 
-__all__ = ["PomdpBound", "CentralizedPolicy", "pomdp_bound", "RELAXATION"]
+__all__ = ["PomdpBound", "CentralizedPolicy", "pomdp_bound", "bound_nbytes", "RELAXATION",
+           "WORK_UNIT"]
 
 RELAXATION = "centralized-pomdp"
+
+#: What the bound's work budget counts (module docstring).
+WORK_UNIT = "point backups"
 
 #: HSVI explores toward this fraction of the target width (below 1: past the target, so that
 #: the last stretch to the target is not explored by ever narrower trajectories).
@@ -94,20 +115,28 @@ class _Plans:
 
 
 @dataclass(frozen=True)
-class PomdpBound:
+class PomdpBound(PlanResult):
     """Lower and upper bounds on the centralized POMDP's optimal value from ``b0``.
+
+    A :class:`~decpomdp.planning.result.PlanResult` of method ``"bound"``: ``value`` is
+    the lower bound, the exact value of the centralized :attr:`policy`; ``upper`` the
+    upper bound; ``optimal`` True when the two meet (to rounding), so that the policy is
+    optimal for the relaxation; ``work`` the point backups spent (``work_unit``).
 
     Attributes
     ----------
     lower : float
-        ``max_i alpha_i . b0``: the exact value of the centralized policy
-        :meth:`policy` (so at most the centralized optimum).
+        ``max_i alpha_i . b0`` (= ``value``): the exact value of the centralized policy
+        :attr:`policy` (so at most the centralized optimum).
     upper : float
         An upper bound on the centralized optimum, hence on every decentralized policy.
+    policy : CentralizedPolicy
+        The lower bound's policy in mode ``"plan"`` (:meth:`centralized_policy`); calling
+        it, ``bound.policy(mode)``, is the deprecated form of :meth:`centralized_policy`.
     horizon, discount : the criterion ``E[sum_{t<H} gamma^t r_t]``.
     seconds : wall-clock time of the run.
     converged : whether ``upper - lower <= gap * |upper|`` was reached.
-    budget : ``None``, or ``"time"`` / ``"memory"`` when that budget ended the run.
+    budget : ``None``, or ``"work"`` / ``"time"`` / ``"memory"`` when that budget ended the run.
     n_points : belief points of the upper bound, over all stages.
     iterations : batches of trajectories explored (the first one simulated).
     relaxation : ``"centralized-pomdp"``.
@@ -116,37 +145,40 @@ class PomdpBound:
     n_beliefs : distinct beliefs visited, over all stages.
     problem : the model's name.
     stats : counters (``fib_upper``: the fast informed bound alone; ``blind_lower``:
-        the best blind policy; ``stalled``: exploration found nothing to improve).
+        the best blind policy; ``stalled``: exploration found nothing to improve) and
+        the budget's record (:func:`decpomdp.budget.budget_record`).
     """
 
-    lower: float
-    upper: float
-    horizon: int
-    discount: float
-    seconds: float
-    converged: bool
-    budget: str | None
-    n_points: int
-    iterations: int
+    converged: bool = False
+    n_points: int = 0
+    iterations: int = 0
     relaxation: str = RELAXATION
     gap_target: float = 0.01
     n_alpha: int = 0
     n_beliefs: int = 0
     problem: str = "model"
-    stats: dict[str, Any] = field(default_factory=dict)
     _plans: _Plans | None = field(default=None, repr=False, compare=False)
     _model: DecPOMDP | None = field(default=None, repr=False, compare=False)
     _upper: UpperSets | None = field(default=None, repr=False, compare=False)
 
     @property
+    def lower(self) -> float:
+        """The lower bound: :attr:`value`, the exact value of :attr:`policy`."""
+        return self.value
+
+    @property
     def gap(self) -> float:
         """``(upper - lower) / |upper|`` (``upper - lower`` when ``upper`` is 0)."""
-        width = self.upper - self.lower
-        return width / abs(self.upper) if self.upper != 0.0 else width
+        return _relative(self.lower, self.upper)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON record of ``decpomdp bound``."""
-        return {
+        """The JSON record of ``decpomdp bound``: the bound's keys, then the plan keys.
+
+        The plan keys of :meth:`PlanResult.to_dict` (``method``, ``value``, ``optimal``,
+        ``complete``, ``work``, ``work_unit``, the settings, ...) follow the bound's own,
+        with ``work_limit`` and ``time_limit``: the record says how it was budgeted.
+        """
+        record = {
             "problem": self.problem,
             "relaxation": self.relaxation,
             "lower": self.lower,
@@ -163,6 +195,16 @@ class PomdpBound:
             "n_alpha": self.n_alpha,
             "n_beliefs": self.n_beliefs,
         }
+        for key, value in super().to_dict().items():
+            record.setdefault(key, value)
+        record.setdefault("work_limit", self.stats.get("work_limit"))
+        record.setdefault("time_limit", self.stats.get("time_limit"))
+        return record
+
+    def _parts(self) -> tuple[DecPOMDP, _Plans]:
+        if self._plans is None or self._model is None:
+            raise ConfigError("this PomdpBound carries no plans (it was built by hand)")
+        return self._model, self._plans
 
     def bounds_at(self, belief: np.ndarray, steps: int) -> tuple[float, float]:
         """``(lower, upper)`` bounds on ``V*_steps(belief)``, the optimum with ``steps`` to go.
@@ -171,6 +213,7 @@ class PomdpBound:
         """
         if self._plans is None or self._upper is None:
             raise ConfigError("this PomdpBound carries no point sets (it was built by hand)")
+        assert self.horizon is not None
         if not 0 <= steps <= self.horizon:
             raise ConfigError(f"steps must lie in [0, {self.horizon}], got {steps}")
         b = np.asarray(belief, dtype=np.float64)[None, :]
@@ -178,16 +221,16 @@ class PomdpBound:
         return lower, float(self._upper.value(steps, b)[0])
 
     def plan_value(self) -> float:
-        """The exact expected score of :meth:`policy` (``mode="plan"``) by forward propagation.
+        """The exact expected score of :attr:`policy` (``mode="plan"``) by forward propagation.
 
         Propagates the joint distribution of the state and the plan being followed,
         ``P(s_t, i_t)``, through ``T``, ``O`` and the plans' successor tables, and sums
         ``gamma^t E[R(a_t, s_t)]``: an evaluation independent of the alpha vectors, equal
         to :attr:`lower` up to rounding.
         """
-        if self._plans is None or self._model is None:
-            raise ConfigError("this PomdpBound carries no plans (it was built by hand)")
-        model, plans, H = self._model, self._plans, self.horizon
+        model, plans = self._parts()
+        H = self.horizon
+        assert H is not None
         nodes = np.array([int(np.argmax(plans.alpha[H] @ model.b0))])
         mass = model.b0[None, :].copy()  # (nodes, S): P(s_t = s, i_t = node)
         value = 0.0
@@ -209,17 +252,17 @@ class PomdpBound:
             mass = merged
         return value
 
-    def policy(self, mode: Literal["plan", "belief"] = "plan") -> CentralizedPolicy:
-        """The lower bound's centralized policy (a :class:`~decpomdp.policy.Policy`).
+    def centralized_policy(self, mode: Literal["plan", "belief"] = "plan") -> CentralizedPolicy:
+        """The lower bound's centralized policy (a :class:`~decpomdp.policy.Policy`), new.
 
         ``mode="plan"`` follows the conditional plan of ``argmax_i alpha_i . b0``:
-        its expected score is exactly :attr:`lower`. ``mode="belief"`` tracks the
-        joint belief and re-selects the best plan at every step; its value is at
-        least :attr:`lower` (by induction on the steps to go).
+        its expected score is exactly :attr:`lower` (it is :attr:`policy`).
+        ``mode="belief"`` tracks the joint belief and re-selects the best plan at every
+        step; its value is at least :attr:`lower` (by induction on the steps to go).
         """
-        if self._plans is None or self._model is None:
-            raise ConfigError("this PomdpBound carries no plans (it was built by hand)")
-        return CentralizedPolicy(self._model, self._plans, self.horizon, mode)
+        model, plans = self._parts()
+        assert self.horizon is not None
+        return CentralizedPolicy(model, plans, self.horizon, mode)
 
     def simulate(
         self,
@@ -227,39 +270,29 @@ class PomdpBound:
         rng: RngLike = 0,
         mode: Literal["plan", "belief"] = "plan",
     ) -> np.ndarray:
-        """Discounted scores ``sum_{t<H} gamma^t r_t`` of runs of :meth:`policy`, ``(n_episodes,)``.
+        """Deprecated: ``decpomdp.evaluation.evaluate(model, bound.policy, test_steps=H,
+        episodes=n, discount=gamma, seed=rng)[0]`` gives the same scores, bit for bit.
 
-        Each run draws ``s_0 ~ b0`` and then, per step, one uniform per agent (the
-        policy ignores them) and the two of :func:`decpomdp.simulate.step`: the same
-        ``1 + H (n + 2)`` uniforms per run as the evaluation of learned policies.
-        The agents receive the realized reward of each outcome.
+        Discounted scores ``sum_{t<H} gamma^t r_t`` of runs of the policy in ``mode``,
+        ``(n_episodes,)``, through the one Monte Carlo path
+        :func:`decpomdp.simulate.run_episodes` (``1 + H (n + 2)`` uniforms per run).
         """
-        if not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+        warnings.warn(
+            "PomdpBound.simulate is deprecated and will be removed in the next release; use "
+            "decpomdp.evaluation.evaluate(model, bound.policy, test_steps=H, episodes=n, "
+            "discount=gamma, seed=rng) (or bound.centralized_policy('belief'))",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        if isinstance(n_episodes, bool) or not isinstance(n_episodes, int | np.integer) or (
+            n_episodes < 1
+        ):
             raise ConfigError(f"n_episodes must be an integer >= 1, got {n_episodes!r}")
-        policy = self.policy(mode)
+        policy = self.centralized_policy(mode)
         model = self._model
-        assert model is not None
-        gen = resolve_rng(rng)
-        reward = realized_reward_table(model)
-        n = model.n_agents
-        obs = component_table(model.n_observations)
-        table = joint_action_table(model.n_actions)
-        scores = np.empty(n_episodes)
-        for e in range(n_episodes):
-            u = gen.random(1 + self.horizon * (n + 2))
-            s = sample_start(model.b0, u[0])
-            policy.reset()
-            total, disc = 0.0, 1.0
-            for t in range(self.horizon):
-                row = u[1 + t * (n + 2) : 1 + (t + 1) * (n + 2)]
-                individual = policy.act(row[:n])
-                a = int(table[tuple(individual)])
-                s, z, r = step(model.T, model.O, reward, s, a, row[n], row[n + 1])
-                total += disc * r
-                disc *= self.discount
-                policy.observe(individual, obs[z], r)
-            scores[e] = total
-        return scores
+        assert model is not None and self.horizon is not None
+        return run_episodes(model, policy, test_steps=self.horizon, episodes=int(n_episodes),
+                            discount=self.discount, rng=rng)
 
 
 class CentralizedPolicy:
@@ -279,19 +312,65 @@ class CentralizedPolicy:
         self._actions = component_table(model.n_actions)
         self.reset()
 
+    def __call__(self, mode: Literal["plan", "belief"] = "plan") -> CentralizedPolicy:
+        """Deprecated: ``bound.policy(mode)`` was a method; use ``bound.centralized_policy(mode)``.
+
+        Returns a new policy of the same plans in ``mode``.
+        """
+        warnings.warn(
+            "bound.policy(mode) is deprecated and will stop working in the next release: "
+            "bound.policy is the plan-mode policy itself; use bound.centralized_policy(mode)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return CentralizedPolicy(self._model, self._plans, self._horizon, mode)
+
     @property
     def n_agents(self) -> int:
         """Number of agents."""
         return self._model.n_agents
 
-    def reset(self) -> None:
-        """Back to ``b0`` with ``H`` steps to go."""
+    def to_record(self) -> dict[str, Any]:
+        """The policy-file record (kind ``"centralized-pomdp"``, :mod:`.acting`), exact floats.
+
+        In mode ``"plan"`` only the plans reachable from the start plan are written (the
+        policy never leaves them, so it acts the same); in mode ``"belief"`` every plan,
+        since the best one is chosen afresh at each step.
+        """
+        plans = self._plans
+        if self.mode == "plan":
+            plans = _reachable(plans, self._horizon, self._model.b0)
+        return {
+            "mode": self.mode,
+            "horizon": self._horizon,
+            "alpha": [a.tolist() for a in plans.alpha],
+            "action": [a.tolist() for a in plans.action],
+            "succ": [a.tolist() for a in plans.succ],
+        }
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any], model: Any) -> CentralizedPolicy:
+        """The policy of a :meth:`to_record` record, on ``model`` (needed: it tracks beliefs)."""
+        if model is None:
+            raise ConfigError("a centralized-pomdp policy file needs its model to be read")
+        flat = model.flatten()
+        plans = _Plans(
+            alpha=tuple(np.asarray(a, dtype=np.float64).reshape(-1, flat.n_states)
+                        for a in record["alpha"]),
+            action=tuple(np.asarray(a, dtype=np.int64) for a in record["action"]),
+            succ=tuple(np.asarray(a, dtype=np.int64).reshape(-1, flat.n_joint_observations)
+                       for a in record["succ"]),
+        )
+        return cls(flat, plans, int(record["horizon"]), record.get("mode", "plan"))
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Back to ``b0`` with ``H`` steps to go (``rng`` unused: the policy is deterministic)."""
         self._k = self._horizon
         self._belief = self._model.b0.copy()
         self._node = int(np.argmax(self._plans.alpha[self._k] @ self._belief))
         self._joint_action: int | None = None
 
-    def act(self, u: np.ndarray) -> np.ndarray:
+    def act(self, u: np.ndarray | None = None) -> np.ndarray:
         """Every agent's component of the plan's joint action, ``(n_agents,)`` (``u`` unused)."""
         if self._k < 1:
             raise ConfigError(f"the policy's horizon of {self._horizon} steps is used up")
@@ -315,6 +394,37 @@ class CentralizedPolicy:
         self._k -= 1
 
 
+def _reachable(plans: _Plans, horizon: int, b0: np.ndarray) -> _Plans:
+    """The plans that the plan-mode policy can reach from ``b0``'s best plan, renumbered.
+
+    Stage ``H`` keeps the start plan alone (so ``argmax_i alpha_i . b0`` still picks it),
+    each stage below the plans a kept plan continues with; ``succ`` is remapped.
+    """
+    keep = [np.zeros(1, dtype=np.int64) for _ in range(horizon + 1)]
+    keep[horizon] = np.array([int(np.argmax(plans.alpha[horizon] @ b0))])
+    for k in range(horizon, 1, -1):
+        keep[k - 1] = np.unique(plans.succ[k][keep[k]])
+    succ = [plans.succ[0][keep[0]]]
+    for k in range(1, horizon + 1):
+        succ.append(np.searchsorted(keep[k - 1], plans.succ[k][keep[k]]).astype(np.int64))
+    return _Plans(
+        alpha=tuple(plans.alpha[k][keep[k]] for k in range(horizon + 1)),
+        action=tuple(plans.action[k][keep[k]] for k in range(horizon + 1)),
+        succ=tuple(succ),
+    )
+
+
+def _register_policy_file() -> None:
+    """Make the centralized policy savable by :func:`decpomdp.planning.acting.save_policy_file`."""
+    from decpomdp.planning.acting import register_kind
+
+    register_kind("centralized-pomdp", CentralizedPolicy, CentralizedPolicy.to_record,
+                  CentralizedPolicy.from_record)
+
+
+_register_policy_file()
+
+
 @dataclass
 class _Solver:
     """The state of one run: the model's arrays, both bounds' point sets, the visited beliefs."""
@@ -335,7 +445,8 @@ class _Solver:
 
     def __post_init__(self) -> None:
         self._corners: tuple[int, np.ndarray, np.ndarray] | None = None
-        self._calls = 0
+        # reading the resident memory costs a file read: the meter checks it every 64 backups
+        self._meter = Meter(self.budget, every=64)
 
     def tighten_bases(self) -> float:
         """Re-bound every stage's FIB Q-values through the current upper bound (bottom up).
@@ -350,6 +461,8 @@ class _Solver:
         chunks = self._corner_chunks()
         drop = 0.0
         for k in range(1, self.horizon + 1):
+            # one point backup per corner and action: S A of them per stage
+            self.budget.spend(S * A, "tightening the fast informed bound")
             self.budget.check_time("tightening the fast informed bound")
             values = np.zeros(S * A * Z)
             for lo, rows, live in chunks():
@@ -400,10 +513,12 @@ class _Solver:
         nbytes = array_bytes((m, S)) + array_bytes((m, Z, S)) * 3 + self.upper.nbytes_for(
             m * Z, k - 1
         )
-        self._calls += 1
-        # reading the resident memory costs a file read: small requests check it now and then
-        if nbytes > 2**24 or self._calls % 64 == 0:
+        # the work first (m point backups), so that a work limit stops every machine at the
+        # same backup; a large request is reserved now, small ones are left to the meter
+        self.budget.spend(m, "backing up beliefs")
+        if nbytes > 2**24:
             self.budget.reserve(nbytes, "the successor beliefs of a backup")
+        self._meter.tick("backing up beliefs")
         predicted = np.empty((m, S))
         for a in np.unique(actions):
             sel = actions == a
@@ -628,28 +743,137 @@ def _excess_threshold(eps: float, gamma: float, t: int) -> float:
         return float(eps * gamma ** (-t))
 
 
-def _check(horizon: int, gamma: float, gap: float, batch: int) -> None:
-    if not isinstance(horizon, (int, np.integer)) or horizon < 1:
-        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
-    if not 0.0 <= gamma <= 1.0:
-        raise ConfigError(f"discount must lie in [0, 1], got {gamma}")
-    if not (gap >= 0.0 and np.isfinite(gap)):
+def _options(
+    gap: float, batch: int, simulated: int, max_iterations: int | None, spread: float,
+    tighten: int, interpolation: str, engine: str,
+) -> dict[str, Any]:
+    """The method's own options, checked (a :class:`ConfigError` names the bad one)."""
+
+    def count(name: str, value: Any, low: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+        return int(value)
+
+    def number(name: str, value: Any) -> float:
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name} must be a number, got {value!r}") from None
+
+    gap, spread = number("gap", gap), number("spread", spread)
+    if not (gap >= 0.0 and math.isfinite(gap)):
         raise ConfigError(f"gap must be a finite number >= 0, got {gap}")
-    if not isinstance(batch, (int, np.integer)) or batch < 1:
-        raise ConfigError(f"batch must be an integer >= 1, got {batch!r}")
+    if not 0.0 <= spread <= 1.0:
+        raise ConfigError(f"spread must lie in [0, 1], got {spread}")
+    if interpolation not in ("fib", "corner"):
+        raise ConfigError(f"interpolation must be 'fib' or 'corner', got {interpolation!r}")
+    if engine not in ("compiled", "reference"):
+        raise ConfigError(f"engine must be 'compiled' or 'reference', got {engine!r}")
+    return {
+        "gap_target": gap,
+        "batch": count("batch", batch, 1),
+        "simulated": count("simulated", simulated, 1),
+        "max_iterations": None if max_iterations is None else count(
+            "max_iterations", max_iterations, 0),
+        "spread": spread,
+        "tighten": count("tighten", tighten, 0),
+        "interpolation": interpolation,
+        "engine": engine,
+    }
 
 
-@blas_single_threaded
+def bound_nbytes(n_actions: int, n_states: int, n_observations: int, horizon: int) -> int:
+    """Bytes the bound allocates beyond the flat model, estimated from the sizes alone.
+
+    ``O`` by observation ``(A, Z, S)``; one action's fast-informed backup, ``(S, Z A)``
+    twice; four ``(H + 1, S, A)`` stage arrays (the FIB, the blind plans, the MMDP's
+    ``Q`` and the points' kernel arrays); the corners' successors, at most two chunks of
+    :data:`_CORNER_CHUNK` (:meth:`_Solver._corner_chunks`). The point sets grow during the
+    run and are checked as they do (:meth:`_Solver.branch`).
+    """
+    A, S, Z, H = (int(n_actions), int(n_states), int(n_observations), int(horizon))
+    corners = min(array_bytes((S * A * Z, S)), max(_CORNER_CHUNK, array_bytes((A * Z, S))))
+    return (array_bytes((A, Z, S)) + 2 * array_bytes((S, Z * A))
+            + 4 * array_bytes((H + 1, S, A)) + 2 * corners)
+
+
+def _gib(nbytes: int) -> str:
+    """``nbytes`` in GiB, two decimals (as :meth:`Budget.reserve` writes them)."""
+    return f"{nbytes / 2**30:.2f} GiB"
+
+
+def _flatten(
+    model: Any, horizon: Any, discount: float | None, budget: Budget,
+    progress: Callable[[dict[str, Any]], None] | None,
+) -> tuple[DecPOMDP, int, float]:
+    """The flat model, ``H`` and ``gamma``, after reserving the memory they and the bound need.
+
+    The estimate (the flattening's peak, or the flat arrays plus :func:`bound_nbytes`,
+    whichever is larger) comes from the sizes alone and is reserved *before* anything is
+    allocated, so a model that does not fit is refused in a moment with the estimate in
+    the :class:`BudgetExceeded` message, instead of after minutes of flattening.
+    """
+    if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
+    if not isinstance(model, DecPOMDP | TIDecPOMDP) and hasattr(model, "ti"):
+        model = model.ti()  # a generated factored problem (robot-grid): its TI form is small
+    if not hasattr(model, "n_joint_actions"):
+        raise ConfigError(f"model must be a DecPOMDP or TIDecPOMDP, got {type(model).__name__}")
+    A, S, Z = model.n_joint_actions, model.n_states, model.n_joint_observations
+    own = bound_nbytes(A, S, Z, int(horizon))
+    flattening = isinstance(model, TIDecPOMDP) and not model.is_flattened
+    if flattening:
+        flat_bytes, peak = model.flat_nbytes(), model.flatten_peak_nbytes()
+        arrays = f"T {(A, S, S)}" + ("" if model.O is not None else f" and O {(A, S, Z)}")
+        sizes = f"{_gib(flat_bytes)}, {_gib(peak)} while flattening"
+        budget.reserve(max(peak, flat_bytes + own), f"the flat model of {model.name} "
+                       f"({arrays}: {sizes}) and the bound's arrays ({_gib(own)})")
+        if progress is not None:
+            progress({"building": "flat model", "shape": (A, S, S), "bytes": flat_bytes,
+                      "peak_bytes": peak,
+                      "text": f"flattening {model.name}: {arrays}, {sizes}"})
+    else:
+        budget.reserve(own, f"the bound's arrays for {S} states, {A} joint actions and "
+                            f"{Z} joint observations")
+    start = time.perf_counter()
+    flat, H, gamma = check_problem(model, horizon, discount)
+    if flattening and progress is not None:
+        progress({"built": "flat model", "seconds": time.perf_counter() - start})
+    assert H is not None
+    return flat, H, gamma
+
+
+@dataclass
+class _Run:
+    """What one run holds so far: whatever a budget stop leaves is turned into the result."""
+
+    flat: DecPOMDP
+    horizon: int
+    gamma: float
+    budget: Budget
+    options: dict[str, Any]
+    lower_sets: LowerSets | None = None
+    mmdp: Any = None
+    solver: _Solver | None = None
+    iterations: int = 0
+    stalled: bool = False
+    fib_upper: float = float("nan")
+    blind_lower: float = float("nan")
+    ended: str | None = None
+
+
 def pomdp_bound(
     model: DecPOMDP | TIDecPOMDP,
     horizon: int,
+    *legacy: Any,
     discount: float | None = None,
-    *,
-    gap: float = 0.01,
-    time_limit: float | None = None,
-    memory_limit: int | None = None,
-    budget: Budget | None = None,
     seed: RngLike = 0,
+    budget: Budget | None = None,
+    work_limit: int | None = None,
+    time_limit: float | None = None,
+    memory_limit: int | str | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    gap: float = 0.01,
     batch: int = 16,
     simulated: int = 64,
     max_iterations: int | None = None,
@@ -657,154 +881,193 @@ def pomdp_bound(
     tighten: int = 3,
     interpolation: Literal["fib", "corner"] = "fib",
     engine: Literal["compiled", "reference"] = "compiled",
-    progress: Callable[[dict[str, Any]], None] | None = None,
 ) -> PomdpBound:
     """Bracket the centralized POMDP's optimal ``H``-step value from ``b0`` (module docstring).
 
     Parameters
     ----------
-    model : the Dec-POMDP (flattened: ``T (A, S, S)``, ``O (A, S, Z)``, ``R (A, S)``, ``b0 (S,)``).
-    horizon : ``H >= 1`` steps. discount : ``gamma`` in ``[0, 1]`` (default: the model's).
-    gap : stop when ``upper - lower <= gap * |upper|`` (0: run until the bounds meet).
-    time_limit, memory_limit : seconds and bytes of the :class:`Budget` (ignored when
-        ``budget`` is given); when one runs out the current bounds come back with
-        ``converged=False`` and ``budget`` naming it.
-    seed : seeds the simulated trajectories and the HSVI observation draws.
-    batch : HSVI trajectories per iteration. simulated : trajectories of the first,
-        simulated, iteration (QMDP-greedy, random, and lower-bound-greedy mixed).
-    max_iterations : stop after this many iterations (``None``: no cap).
-    spread : share of the HSVI trajectories that, at each step, draw their action among
-        those whose upper bound still exceeds the lower one by more than the target,
-        instead of the greedy one (0: pure HSVI).
-    tighten : every this many iterations, re-bound the FIB Q-values of every stage through
-        the upper bound of the stage below (:meth:`_Solver.tighten_bases`; 0: never).
-    interpolation : the sawtooth's remainder bound: ``"fib"`` (the fast informed bound,
-        tighter) or ``"corner"`` (Hauskrecht's corner values).
-    engine : ``"compiled"`` (Numba) or ``"reference"`` (NumPy) sawtooth; equal results.
-    progress : called after each iteration with ``{"done", "lower", "upper", "gap"}``.
+    model : DecPOMDP or TIDecPOMDP
+        Flattened on entry, once the memory that takes is reserved (module docstring).
+    horizon : int
+        ``H >= 1`` steps. ``*legacy``: the deprecated positional ``discount``.
+    discount : float, optional
+        ``gamma`` in ``[0, 1]`` (default: the model's).
+    seed : int, SeedSequence or Generator
+        Seeds the simulated trajectories and the HSVI draws.
+    budget, work_limit, time_limit, memory_limit
+        A ready :class:`Budget`, or its limits (:func:`decpomdp.budget.resolve_budget`):
+        point backups (:data:`WORK_UNIT`; deterministic), seconds and bytes (safety
+        stops). When one runs out, the bounds reached come back with ``budget`` naming it.
+    progress : callable, optional
+        Hears ``{"building", "bytes", "text", ...}`` before something large is built (the
+        flat model, the initial bounds, each FIB stage with ``"eta_seconds"``) and
+        ``{"done", "lower", "upper", "gap", "work"}`` after each iteration.
+    gap : float
+        Stop when ``upper - lower <= gap * |upper|`` (0: run until the bounds meet).
+    batch, simulated, max_iterations : int
+        HSVI trajectories per iteration; trajectories of the first, simulated, iteration
+        (QMDP-greedy, random and lower-greedy); a cap on iterations (``None``: none).
+    spread : float
+        Share of the HSVI trajectories that draw their action, at each step, among those
+        whose upper bound still exceeds the lower one by more than the target (0: HSVI).
+    tighten : int
+        Every this many iterations, re-bound the FIB Q-values of every stage through the
+        upper bound of the stage below (:meth:`_Solver.tighten_bases`; 0: never).
+    interpolation, engine : str
+        The sawtooth's remainder bound, ``"fib"`` (tighter) or ``"corner"`` (Hauskrecht's);
+        its evaluation, ``"compiled"`` (Numba) or ``"reference"`` (NumPy; equal results).
 
     Returns
     -------
-    PomdpBound, with the lower bound's policy (:meth:`PomdpBound.policy`).
+    PomdpBound
+        ``value`` (= ``lower``) and ``upper``, the lower bound's policy (:attr:`policy`).
+
+    Raises
+    ------
+    ConfigError
+        A bad argument (it names itself).
+    BudgetExceeded
+        ``"memory"`` when not even the flat model and the initial bounds fit.
     """
     start = time.perf_counter()
-    flat = model.flatten()
-    gamma = flat.discount if discount is None else float(discount)
-    _check(horizon, gamma, float(gap), batch)
-    if not isinstance(tighten, (int, np.integer)) or tighten < 0:
-        raise ConfigError(f"tighten must be an integer >= 0, got {tighten!r}")
-    if not 0.0 <= spread <= 1.0:
-        raise ConfigError(f"spread must lie in [0, 1], got {spread}")
-    if interpolation not in ("fib", "corner"):
-        raise ConfigError(f"interpolation must be 'fib' or 'corner', got {interpolation!r}")
-    if engine not in ("compiled", "reference"):
-        raise ConfigError(f"engine must be 'compiled' or 'reference', got {engine!r}")
-    if budget is None:
-        budget = Budget(time_limit=time_limit, memory_limit=memory_limit)
-    gen = resolve_rng(seed)
+    # called here, not under a decorator, so that the warning names the caller's line
+    (discount,) = legacy_positional("pomdp_bound", legacy, ("discount",), {"discount": discount})
+    options = _options(gap, batch, simulated, max_iterations, spread, tighten, interpolation,
+                       engine)
+    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
+    with single_threaded_blas():
+        flat, H, gamma = _flatten(model, horizon, discount, budget, progress)
+        run = _Run(flat, H, gamma, budget, options)
+        gen = resolve_rng(seed)
+        try:
+            _initial_bounds(run, progress)
+            _iterate(run, gen, progress)
+        except BudgetExceeded as error:
+            run.ended = error.budget
+        settings = {"seed": int(seed) if isinstance(seed, int | np.integer) else None,
+                    **options}
+        return _result(run, settings, time.perf_counter() - start)
+
+
+def _initial_bounds(run: _Run, progress: Callable[[dict[str, Any]], None] | None) -> None:
+    """The blind plans, the MMDP and the fast informed bound: the first bracket."""
+    flat, H, gamma, options = run.flat, run.horizon, run.gamma, run.options
     A, S, Z = flat.n_joint_actions, flat.n_states, flat.n_joint_observations
-    H = int(horizon)
-    solver: _Solver | None = None
-    ended: str | None = None
-    iterations, stalled = 0, False
-    fib_upper = blind_lower = float("nan")
-    lower_sets: LowerSets | None = None
-    mmdp = None
-    try:
-        budget.reserve(array_bytes((H + 1, S, A)) * 4 + array_bytes((A, S, S)) * 2,
-                       "the fast informed bound and the blind plans")
-        Oz = np.ascontiguousarray(flat.O.transpose(0, 2, 1))
-        lower_sets = LowerSets(flat.T, flat.R, gamma, H, Z)
-        mmdp = solve_mmdp_finite(flat, H, gamma)
-        solver = _Solver(
-            T=flat.T,
-            Oz=Oz,
-            R=flat.R,
-            b0=flat.b0,
-            gamma=gamma,
-            horizon=H,
-            lower=lower_sets,
-            upper=UpperSets(flat.T, Oz, flat.R, gamma, H, interpolation, engine, budget),
-            qmdp=mmdp.Q,
-            budget=budget,
-            spread=float(spread),
-            visited=[np.zeros((0, S)) for _ in range(H + 1)],
-            keys=[{} for _ in range(H + 1)],
-        )
-        blind_lower, fib_upper = solver.bounds()
-        lower, upper = blind_lower, fib_upper
-        while not _done(lower, upper, gap):
-            if max_iterations is not None and iterations >= max_iterations:
-                break
-            budget.check_time("exploring beliefs")
-            eps = _EXPLORE * gap * abs(upper)
-            if iterations == 0:
-                modes = gen.choice([1, 2, 3], size=simulated, p=[0.25, 0.5, 0.25])
-            else:
-                modes = np.zeros(batch, dtype=np.int64)
-                modes[: batch // 8] = 1  # a few lower-greedy trajectories keep plans coming
-            changes = solver.explore(modes.astype(np.int64), eps, gen)
-            iterations += 1
-            if tighten and iterations % tighten == 0:
-                changes += int(solver.tighten_bases() > 0.0)
-            lower, upper = solver.bounds()
-            if iterations % 5 == 0 or changes == 0:
-                solver.lower.prune(solver.visited)
-            if progress is not None:
-                progress({"done": iterations, "lower": lower, "upper": upper,
-                          "gap": _relative(lower, upper)})
-            if changes == 0 and iterations > 1:
-                stalled = True
-                break
-    except BudgetExceeded as error:
-        ended = error.budget
+    if progress is not None:
+        nbytes = bound_nbytes(A, S, Z, H)
+        progress({"building": "initial bounds", "bytes": nbytes,
+                  "text": f"the blind plans, the MMDP and the fast informed bound "
+                          f"({H} stages, {_gib(nbytes)})"})
+    Oz = np.ascontiguousarray(flat.O.transpose(0, 2, 1))
+    run.lower_sets = LowerSets(flat.T, flat.R, gamma, H, Z)
+    run.mmdp = solve_mmdp_finite(flat, H, gamma)
+    upper = UpperSets(flat.T, Oz, flat.R, gamma, H, options["interpolation"], options["engine"],
+                      run.budget, progress)
+    run.solver = _Solver(
+        T=flat.T,
+        Oz=Oz,
+        R=flat.R,
+        b0=flat.b0,
+        gamma=gamma,
+        horizon=H,
+        lower=run.lower_sets,
+        upper=upper,
+        qmdp=run.mmdp.Q,
+        budget=run.budget,
+        spread=options["spread"],
+        visited=[np.zeros((0, S)) for _ in range(H + 1)],
+        keys=[{} for _ in range(H + 1)],
+    )
+    run.blind_lower, run.fib_upper = run.solver.bounds()
+
+
+def _iterate(run: _Run, gen: np.random.Generator,
+             progress: Callable[[dict[str, Any]], None] | None) -> None:
+    """Batches of trajectories and backups until the gap, a cap, a stall or a budget ends it."""
+    solver, options = run.solver, run.options
+    assert solver is not None
+    gap = options["gap_target"]
+    lower, upper = run.blind_lower, run.fib_upper
+    while not _done(lower, upper, gap):
+        if options["max_iterations"] is not None and run.iterations >= options["max_iterations"]:
+            break
+        run.budget.check_time("exploring beliefs")
+        eps = _EXPLORE * gap * abs(upper)
+        if run.iterations == 0:
+            modes = gen.choice([1, 2, 3], size=options["simulated"], p=[0.25, 0.5, 0.25])
+        else:
+            modes = np.zeros(options["batch"], dtype=np.int64)
+            modes[: options["batch"] // 8] = 1  # a few lower-greedy trajectories keep plans coming
+        changes = solver.explore(modes.astype(np.int64), eps, gen)
+        run.iterations += 1
+        if options["tighten"] and run.iterations % options["tighten"] == 0:
+            changes += int(solver.tighten_bases() > 0.0)
+        lower, upper = solver.bounds()
+        if run.iterations % 5 == 0 or changes == 0:
+            solver.lower.prune(solver.visited)
+        if progress is not None:
+            progress({"done": run.iterations, "lower": lower, "upper": upper,
+                      "gap": _relative(lower, upper), "work": run.budget.work})
+        if changes == 0 and run.iterations > 1:
+            run.stalled = True
+            break
+
+
+def _result(run: _Run, settings: dict[str, Any], seconds: float) -> PomdpBound:
+    """The :class:`PomdpBound` of what the run reached (after a budget stop too)."""
+    flat, H, solver = run.flat, run.horizon, run.solver
     if solver is None:
-        if lower_sets is None or mmdp is None or ended is None:
+        if run.lower_sets is None or run.mmdp is None or run.ended is None:
             raise BudgetExceeded("memory", "not even the initial bounds fit in the memory budget")
         # the budget ran out while the FIB was computed: the blind plans and the MMDP bracket it
-        plans = _Plans(tuple(lower_sets.alpha), tuple(lower_sets.action), tuple(lower_sets.succ))
-        lower = float(np.max(lower_sets.alpha[H] @ flat.b0))
-        return PomdpBound(
-            lower=lower, upper=mmdp.value, horizon=H, discount=gamma,
-            seconds=time.perf_counter() - start, converged=_done(lower, mmdp.value, gap),
-            budget=ended, n_points=0, iterations=0, gap_target=float(gap),
-            n_alpha=lower_sets.size(), problem=flat.name,
-            stats={"fib_upper": float("nan"), "blind_lower": lower, "stalled": False},
-            _plans=plans, _model=flat,
+        sets = run.lower_sets
+        plans = _Plans(tuple(sets.alpha), tuple(sets.action), tuple(sets.succ))
+        lower, upper = float(np.max(sets.alpha[H] @ flat.b0)), float(run.mmdp.value)
+        run.blind_lower, n_points, n_alpha, n_beliefs, upper_sets = lower, 0, sets.size(), 0, None
+    else:
+        solver.lower.prune(solver.visited)
+        lower, upper = solver.bounds()
+        plans = _Plans(
+            alpha=tuple(a.copy() for a in solver.lower.alpha),
+            action=tuple(a.copy() for a in solver.lower.action),
+            succ=tuple(a.copy() for a in solver.lower.succ),
         )
-    solver.lower.prune(solver.visited)
-    lower, upper = solver.bounds()
-    plans = _Plans(
-        alpha=tuple(a.copy() for a in solver.lower.alpha),
-        action=tuple(a.copy() for a in solver.lower.action),
-        succ=tuple(a.copy() for a in solver.lower.succ),
-    )
+        n_points, n_alpha = solver.upper.size(), solver.lower.size()
+        n_beliefs, upper_sets = sum(len(v) for v in solver.visited), solver.upper
+    gap = settings["gap_target"]
     return PomdpBound(
-        lower=lower,
+        policy=CentralizedPolicy(flat, plans, H, "plan"),
+        value=lower,
         upper=upper,
         horizon=H,
-        discount=gamma,
-        seconds=time.perf_counter() - start,
+        discount=run.gamma,
+        method="bound",
+        optimal=_done(lower, upper, 0.0),
+        seconds=seconds,
+        stats={"fib_upper": run.fib_upper, "blind_lower": run.blind_lower,
+               "stalled": run.stalled, **budget_record(run.budget, run.ended, WORK_UNIT)},
+        budget=run.ended,
+        work=int(run.budget.work),
+        work_unit=WORK_UNIT,
+        settings=settings,
         converged=_done(lower, upper, gap),
-        budget=ended,
-        n_points=solver.upper.size(),
-        iterations=iterations,
-        gap_target=float(gap),
-        n_alpha=solver.lower.size(),
-        n_beliefs=sum(len(v) for v in solver.visited),
+        n_points=n_points,
+        iterations=run.iterations,
+        gap_target=gap,
+        n_alpha=n_alpha,
+        n_beliefs=n_beliefs,
         problem=flat.name,
-        stats={"fib_upper": fib_upper, "blind_lower": blind_lower, "stalled": stalled},
         _plans=plans,
         _model=flat,
-        _upper=solver.upper,
+        _upper=upper_sets,
     )
 
 
 def _relative(lower: float, upper: float) -> float:
+    """``(upper - lower) / |upper|``, or ``upper - lower`` when ``upper`` is 0."""
     return (upper - lower) / abs(upper) if upper != 0.0 else upper - lower
 
 
 def _done(lower: float, upper: float, gap: float) -> bool:
     """``upper - lower <= gap |upper|``, with a rounding allowance of ``1e-9 (1 + |upper|)``."""
     return upper - lower <= gap * abs(upper) + 1e-9 * (1.0 + abs(upper))
-
