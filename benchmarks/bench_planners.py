@@ -27,7 +27,8 @@ import time  # noqa: E402
 
 import decpomdp  # noqa: E402
 from decpomdp.budget import parse_memory  # noqa: E402
-from decpomdp.planning import gmaa_ice, optimize_controllers, solve_mmdp_finite  # noqa: E402
+from decpomdp.planning import gmaa_ice, solve_mmdp_finite  # noqa: E402
+from decpomdp.planning.controllers import controllers  # noqa: E402
 
 #: Syntax-only or not flat-loadable in reasonable memory / time for a sweep.
 SKIP = {"example"}
@@ -52,7 +53,7 @@ def _exact(name: str, horizon: int, discount: float | None, limit: float, memory
     try:
         model = decpomdp.load(name).flatten()
         gamma = 1.0 if discount is None else discount
-        result = gmaa_ice(model, horizon, gamma, time_limit=limit, memory_limit=memory)
+        result = gmaa_ice(model, horizon, discount=gamma, time_limit=limit, memory_limit=memory)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
         queue.put(("ok", result.value, result.upper_bound, result.optimal, result.budget,
                    result.stats["max_types"], result.stats["policy_nodes"], peak))
@@ -112,7 +113,11 @@ def main() -> None:
     parser.add_argument("--no-controllers", action="store_true")
     parser.add_argument("--controller-sizes", type=int, nargs="+", default=[2, 3, 4])
     parser.add_argument("--controller-restarts", type=int, default=9)
-    parser.add_argument("--controller-time-limit", type=float, default=60.0)
+    parser.add_argument("--controller-work-limit", type=int, default=None,
+                        help="evaluations per size (default: none; restarts and iterations "
+                        "bound the search, so its numbers are reproducible)")
+    parser.add_argument("--controller-time-limit", type=float, default=60.0,
+                        help="safety stop, seconds per size (a row it stops says 'time')")
     args = parser.parse_args()
     memory = parse_memory(args.memory_limit)
     if args.reach:
@@ -141,17 +146,20 @@ def main() -> None:
     if args.no_controllers:
         return
     print("\nfinite-state controllers, discount 0.95 (value: infinite horizon; score50: 50 steps)")
-    print(f"{'problem':<12} {'N':>2}  {'value':>9}  {'score50':>9}  {'MMDP50':>8}  {'seconds':>8}  "
-          f"{'limit':>6}  {'peak MiB':>8}  (peak: this process so far)")
+    print(f"{'problem':<12} {'N':>2}  {'value':>9}  {'score50':>9}  {'MMDP50':>8}  {'work':>7}  "
+          f"{'budget':>6}  {'seconds':>8}  {'limit':>6}  {'peak MiB':>8}  "
+          "(work: evaluations; peak: this process so far)")
     for name in ("paper-grid", "dectiger"):
         model = decpomdp.load(name).flatten()
         bound = solve_mmdp_finite(model, 50, 0.95).value
         for n in args.controller_sizes:
-            r = optimize_controllers(model, n, discount=0.95, restarts=args.controller_restarts,
-                                     seed=0, time_limit=args.controller_time_limit,
-                                     memory_limit=memory)
+            # the planner's value at horizon 50 is the controllers' exact 50-step score
+            r = controllers(model, 50, discount=0.95, n_nodes=n, restarts=args.controller_restarts,
+                            seed=0, work_limit=args.controller_work_limit,
+                            time_limit=args.controller_time_limit, memory_limit=memory)
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-            print(f"{name:<12} {n:>2}  {r.value:9.3f}  {r.score(50):9.3f}  {bound:8.3f}  "
+            print(f"{name:<12} {n:>2}  {r.settings['infinite_horizon_value']:9.3f}  "
+                  f"{r.value:9.3f}  {bound:8.3f}  {r.work:7d}  {r.budget or '':>6}  "
                   f"{r.seconds:8.1f}  {args.controller_time_limit:6g}  {peak:8.0f}", flush=True)
 
 
