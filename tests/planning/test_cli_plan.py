@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+import decpomdp
 from decpomdp.cli import main
 
 
@@ -83,3 +84,66 @@ def test_bad_arguments_exit_2_with_one_line(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+@pytest.mark.parametrize(
+    "method,extra",
+    [("mmdp", []), ("bound", ["--gap", "0"]), ("controllers", ["--controller-size", "2",
+                                                               "--restarts", "2"])],
+)
+def test_every_registered_method_runs_from_the_cli(capsys, method, extra):
+    """The command is a loop over the registry: the relaxations and the controllers run
+    under --horizon too, with the plan keys, and the bound/MMDP bracket the optimum."""
+    argv = ["plan", "dectiger", "--horizon", "3", "--discount", "0.95" if method ==
+            "controllers" else "1", "--method", method, "--json", "--quiet", *extra]
+    out = _json(capsys, argv)
+    assert out["method"] == method and out["horizon"] == 3
+    for key in ("value", "upper_bound", "upper", "work", "work_unit", "complete", "budget"):
+        assert key in out
+    if method in ("mmdp", "bound"):
+        assert out["upper"] >= 5.1908125 - 1e-9  # the published optimum at horizon 3
+
+
+def test_work_limit_is_deterministic_and_reported(capsys):
+    argv = ["plan", "dectiger", "--horizon", "5", "--discount", "1", "--work-limit", "10",
+            "--json", "--quiet"]
+    first = _json(capsys, argv)
+    second = _json(capsys, argv)
+    assert first["budget"] == "work" and first["complete"] is True and first["work"] <= 10
+    first.pop("seconds"), second.pop("seconds")
+    assert first == second
+    assert main(argv[:-2]) == 0
+    text = capsys.readouterr()
+    assert "the work limit stopped the search: NOT proven optimal" in text.out
+    assert "work budget ran out" in text.err
+
+
+def test_an_option_of_another_method_is_ignored_with_a_warning(capsys):
+    assert main(["plan", "dectiger", "--horizon", "2", "--max-trees", "3", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "--max-trees applies to --method mbdp, not exact; ignored" in err
+
+
+def test_saved_plan_is_evaluated_by_the_evaluate_command(capsys, tmp_path):
+    path = tmp_path / "p.json"
+    assert main(["plan", "dectiger", "--horizon", "3", "--discount", "1", "--save", str(path),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    saved = json.loads(path.read_text())
+    assert saved["kind"] == "policy-tree" and saved["method"] == "exact"
+    assert main(["evaluate", str(path), "--episodes", "20000", "--discount", "1",
+                 "--test-steps", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    mean = out.get("mean", out.get("score"))
+    assert mean == pytest.approx(5.1908125, abs=4 * out.get("stderr", 0.05) + 1e-9)
+
+
+def test_mmdp_command_gives_the_finite_horizon_value(capsys):
+    from decpomdp.planning import solve_mmdp_finite
+
+    out = _json(capsys, ["mmdp", "paper-grid", "--horizon", "50", "--discount", "0.95",
+                         "--json"])
+    expected = solve_mmdp_finite(decpomdp.load("paper-grid"), 50, 0.95).value
+    assert out["horizon"] == 50 and out["value"] == pytest.approx(expected, rel=1e-12)
+    assert out["value"] == pytest.approx(37.452, abs=1e-3)  # Table 1's MMDP column
+    assert main(["mmdp", "paper-grid", "--horizon", "0"]) == 2

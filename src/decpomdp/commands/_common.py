@@ -137,3 +137,55 @@ def config_from_args(cls: type, args: argparse.Namespace, **overrides: Any) -> A
     }
     values.update({k: v for k, v in overrides.items() if v is not None})
     return cls(**values)
+
+
+#: Something being built at least this large is announced on stderr (unless --quiet).
+LARGE_BUILD = 256 * 2**20
+
+
+class PlannerProgress:
+    """A planner's ``progress`` reports on stderr: a tqdm status line (on a terminal, without
+    ``--quiet``) and, even off a terminal, one line for anything large being built.
+
+    Reports are dicts: ``{"building": what, "text": ..., "bytes": ...}`` says what is being
+    built (a large one gets a line of its own, ``"<command>: <text>"``); ``"done"`` moves the
+    bar; every other key is shown beside it.
+    """
+
+    def __init__(self, command: str, desc: str, quiet: bool, bar: bool | None = None):
+        self.command, self.quiet, self.bar = command, quiet, None
+        if use_progress(quiet) if bar is None else bar:
+            from tqdm import tqdm
+
+            self.bar = tqdm(desc=desc, leave=False, dynamic_ncols=True)
+
+    def update(self, info: dict[str, Any]) -> None:
+        """Show one report."""
+        if "building" in info:
+            self._building(info)
+            return
+        if self.bar is None:
+            return
+        if "done" in info:
+            self.bar.n = info["done"]
+        self.bar.set_postfix(
+            {k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in info.items()
+             if k != "done"},
+            refresh=True,
+        )
+
+    def _building(self, info: dict[str, Any]) -> None:
+        text = str(info.get("text") or info["building"])
+        if int(info.get("bytes") or 0) >= LARGE_BUILD and not self.quiet:
+            line = f"{self.command}: {text}"
+            if self.bar is not None:
+                self.bar.write(line, file=sys.stderr)
+            else:
+                print(line, file=sys.stderr, flush=True)
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=True)
+
+    def close(self) -> None:
+        """Remove the bar (it is not left on the terminal)."""
+        if self.bar is not None:
+            self.bar.close()
