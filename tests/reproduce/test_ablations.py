@@ -12,7 +12,7 @@ from decpomdp.evaluation.protocol import ProtocolConfig, run_ablations, run_prob
 from decpomdp.learning import LearnerConfig
 
 TINY = ProtocolConfig(
-    trials=6, steps=150, planner_sizes="", bound_time_limit=1.0, mbdp_max_trees=1,
+    trials=6, steps=150, planner_sizes="", bound_work_limit=5000, mbdp_max_trees=1,
     record_curves=False,
 )
 TRACKING = (

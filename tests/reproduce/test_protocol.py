@@ -19,7 +19,7 @@ from decpomdp.planning import solve_mmdp_finite
 from decpomdp.problems import load
 
 SMALL = ProtocolConfig(
-    trials=32, steps=2000, planner_sizes="", bound_time_limit=5.0, mbdp_max_trees=2,
+    trials=32, steps=2000, planner_sizes="", bound_work_limit=20_000, mbdp_max_trees=2,
     record_curves=False,
 )
 
@@ -57,7 +57,7 @@ def test_same_seed_gives_identical_tables(small_run):
 def test_other_seed_gives_other_scores(small_run):
     other = run_problem(
         "dectiger",
-        ProtocolConfig(trials=32, steps=2000, seed=1, planner_sizes="", bound_time_limit=5.0,
+        ProtocolConfig(trials=32, steps=2000, seed=1, planner_sizes="", bound_work_limit=20_000,
                        mbdp_max_trees=2, record_curves=False),
     )
     assert not np.array_equal(other.scores, small_run.rows[1].scores)
@@ -65,7 +65,7 @@ def test_other_seed_gives_other_scores(small_run):
 
 def test_sample_run_adds_up_to_the_trials_score():
     model = load("dectiger", discount=0.95)
-    cfg = ProtocolConfig(trials=3, steps=500, planner_sizes="", bound_time_limit=5.0,
+    cfg = ProtocolConfig(trials=3, steps=500, planner_sizes="", bound_work_limit=20_000,
                          mbdp_max_trees=2)
     from decpomdp.evaluation import evaluate
     from decpomdp.learning import LearnerConfig
@@ -107,7 +107,7 @@ def test_one_policy_reading_tests_one_learner_many_times():
     row = run_problem(
         "dectiger",
         ProtocolConfig(
-            trials=16, steps=300, planner_sizes="", bound_time_limit=5.0, mbdp_max_trees=2,
+            trials=16, steps=300, planner_sizes="", bound_work_limit=20_000, mbdp_max_trees=2,
             reading="one-policy", record_curves=False,
         ),
     )
@@ -119,7 +119,7 @@ def test_one_policy_reading_tests_one_learner_many_times():
 
 def test_planner_row_is_a_decentralized_value_below_the_bound():
     cfg = ProtocolConfig(
-        trials=8, steps=100, planner_sizes="2,5", planner_time_limit=5, bound_time_limit=5.0,
+        trials=8, steps=100, planner_sizes="2,5", planner_work_limit=200, bound_work_limit=20_000,
         record_curves=False,
     )
     row = run_problem("dectiger", cfg)

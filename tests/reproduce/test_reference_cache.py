@@ -2,15 +2,17 @@
 
 import json
 
+import numpy as np
 import pytest
 
+import decpomdp.budget
 from decpomdp._cache import ResultCache, cache_dir
 from decpomdp.evaluation.protocol import ProtocolConfig, reference_rows
 from decpomdp.learning import LearnerConfig
 from decpomdp.problems import load
 
-SMALL = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_time_limit=1.0,
-                       bound_time_limit=2.0, mbdp_max_trees=1)
+SMALL = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_work_limit=60,
+                       bound_work_limit=3000, mbdp_max_trees=1)
 
 
 @pytest.fixture()
@@ -33,9 +35,43 @@ def test_second_call_reads_every_row_from_the_cache(tiger, tmp_path):
     assert (again.hits, again.misses) == (4, 0)
     assert seen == []  # nothing recomputed, so nothing announced
     assert _plain(second) == _plain(first)
-    # the controller search is time-limited: only the cache makes its row repeatable, and
-    # its stored score is the one the first run found
-    assert second["planner"] == first["planner"]
+
+
+def test_rows_are_the_same_on_a_slow_machine(tiger, tmp_path, monkeypatch):
+    """Work budgets make the bound and planner rows a function of the model and settings:
+    recomputed with a clock that runs 100x fast (a slow, loaded machine), every digit is
+    the same; the work limits bind (the rows say "work")."""
+    learner = LearnerConfig(discount=SMALL.discount)
+    first = _plain(reference_rows(tiger, SMALL, learner, ResultCache(enabled=False)))
+    real = decpomdp.budget._clock
+    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 100.0 * real())
+    slow = _plain(reference_rows(tiger, SMALL, learner, ResultCache(enabled=False)))
+    for rows in (first, slow):
+        for detail in [rows["pomdp_detail"], rows["planner_detail"]["best"],
+                       *rows["planner_detail"]["tried"]]:
+            detail.pop("seconds")
+    assert first["pomdp_detail"]["budget"] == "work"
+    assert {t["method"]: t["budget"] for t in first["planner_detail"]["tried"]}[
+        "controllers"] == "work"
+    np.testing.assert_equal(slow, first)
+
+
+def test_a_row_a_safety_stop_ended_is_not_cached(tiger, tmp_path, monkeypatch):
+    """A time limit that binds makes the row machine-dependent: it is reported, marked
+    incomplete, and recomputed next time instead of read from the cache."""
+    learner = LearnerConfig(discount=SMALL.discount)
+    config = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_work_limit=60,
+                            planner_time_limit=1e6,
+                            bound_work_limit=10**7, bound_time_limit=0.5, mbdp_max_trees=0)
+    real = decpomdp.budget._clock
+    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 1000.0 * real())
+    cache = ResultCache(folder=tmp_path)
+    rows = reference_rows(tiger, config, learner, cache)
+    assert rows["pomdp_detail"]["budget"] == "time" and rows["pomdp_detail"]["complete"] is False
+    assert cache.incomplete == 1
+    again = ResultCache(folder=tmp_path)
+    reference_rows(tiger, config, learner, again)
+    assert again.misses == 1 and again.hits == 3  # only the bound's row is computed again
 
 
 def test_disabled_cache_recomputes_and_stores_nothing(tiger, tmp_path):

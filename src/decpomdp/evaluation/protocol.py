@@ -21,6 +21,7 @@ on the same score with the same number of test runs and the same seeds:
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -54,6 +55,28 @@ __all__ = [
 #: Table 1 of the paper: average total discounted reward of a 50-step run.
 PAPER_VALUES = {"paper-grid": 34.001, "dectiger": 11.049}
 
+#: Default work budgets of the reference rows (SPEC 10): the planner row's controller
+#: search per size (in evaluations of a 2-node controller pair on an 81-state model,
+#: :func:`controller_work`) and the centralized bound (point backups). With these, every
+#: Dec-Tiger search and the grid's 2-node search run to their end, the grid's 5-node
+#: search stops where 20 s of an unloaded machine stopped it (about 80 evaluations),
+#: and the bound converges on both problems (the grid needs 5.3 million backups).
+PLANNER_WORK = 20_000
+BOUND_WORK = 10_000_000
+
+#: Size of the linear system of the work unit of :data:`PLANNER_WORK` (2 nodes squared
+#: times the grid's 81 states): one evaluation solves a system of ``N**2 * S`` unknowns.
+_UNIT_SYSTEM = 2**2 * 81
+
+
+def controller_work(limit: int, n_nodes: int, n_states: int) -> int:
+    """Evaluations of ``n_nodes``-node controllers on ``n_states`` states that ``limit``
+    units buy: an evaluation solves ``N**2 S`` equations, at a cost cubic in their number,
+    so ``limit // ceil((N**2 S / 324)**3)`` (at least 1)."""
+    scale = math.ceil((n_nodes**2 * n_states / _UNIT_SYSTEM) ** 3)
+    return max(1, int(limit) // max(1, scale))
+
+
 Model = DecPOMDP | TIDecPOMDP
 
 
@@ -84,13 +107,28 @@ class ProtocolConfig:
         },
     )
     planner_time_limit: float = field(
-        default=20.0, metadata={"doc": "seconds of controller search per size and problem"}
+        default=600.0,
+        metadata={"doc": "safety stop: seconds of controller search per size and problem (a "
+                  "row it stops depends on the machine, says so, and is not cached)"},
+    )
+    planner_work_limit: int = field(
+        default=PLANNER_WORK,
+        metadata={"doc": "controller search per size and problem, in evaluations of 2-node "
+                  "controllers on 81 states (larger systems cost more units): the row's "
+                  "deterministic budget"},
     )
     bound_time_limit: float = field(
-        default=240.0,
+        default=1800.0,
         metadata={
-            "doc": "seconds for the centralized POMDP bound per problem (0: skip the row); "
-            "it stops earlier once upper - lower <= 1% of |upper|"
+            "doc": "safety stop: seconds for the centralized POMDP bound per problem (0: skip "
+            "the row; a row it stops depends on the machine, says so, and is not cached)"
+        },
+    )
+    bound_work_limit: int = field(
+        default=BOUND_WORK,
+        metadata={
+            "doc": "point backups of the centralized POMDP bound per problem: the row's "
+            "deterministic budget; it stops earlier once upper - lower <= 1% of |upper|"
         },
     )
     mbdp_max_trees: int = field(
@@ -124,6 +162,11 @@ class ProtocolConfig:
             raise ConfigError(f"planner_sizes must be >= 1, got {self.planner_sizes!r}")
         if self.bound_time_limit < 0:
             raise ConfigError(f"bound_time_limit must be >= 0, got {self.bound_time_limit}")
+        if not self.planner_time_limit > 0:
+            raise ConfigError(f"planner_time_limit must be > 0, got {self.planner_time_limit}")
+        for name in ("planner_work_limit", "bound_work_limit"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.mbdp_max_trees < 0:
             raise ConfigError(f"mbdp_max_trees must be >= 0, got {self.mbdp_max_trees}")
         if self.reading not in ("trials", "one-policy"):
@@ -220,57 +263,57 @@ def simulate_mmdp(model: Model, horizon: int, discount: float, runs: int, rng) -
 def _planner_row(model: Model, config: ProtocolConfig) -> tuple[float | None, dict | None]:
     """The best decentralized policy the planners find for the ``test_steps``-step score.
 
-    Tried: MBDP at horizon ``test_steps`` with ``mbdp_max_trees`` trees (exact value of
-    the policy it returns), and stochastic finite-state controllers of each size in
-    ``planner_sizes`` (``planner_time_limit`` seconds each, random restarts seeded by the
-    run's seed; their exact ``test_steps``-step score). Every value is exact for the
-    policy found, so the row is an achievable decentralized value: a lower bound on the
-    best one. (JESP is not tried: its policy trees at horizon 50 would need
-    ``|Z^k|^49`` entries per agent.)
+    Tried: MBDP at horizon ``test_steps`` with ``mbdp_max_trees`` trees (deterministic for
+    its settings and seed), and stochastic finite-state controllers of each size in
+    ``planner_sizes`` (:func:`controller_work` of ``planner_work_limit`` each, random
+    restarts seeded by the run's seed, ``planner_time_limit`` seconds as a safety stop),
+    each through the
+    planner registry. Every value is the exact ``test_steps``-step score of the policy
+    found, so the row is an achievable decentralized value: a lower bound on the best
+    one. (JESP is not tried: its policy trees at horizon 50 would need ``|Z^k|^49``
+    entries per agent.)
     """
+    from decpomdp.planning import plan
+
     tried = []
     flat = model.flatten()
+    common = {"discount": config.discount, "seed": config.seed}
     if config.mbdp_max_trees > 0:
-        from decpomdp.planning.mbdp import mbdp
-
-        result = mbdp(flat, config.test_steps, config.discount,
-                      max_trees=config.mbdp_max_trees, rng=config.seed)
-        tried.append(
-            {
-                "method": "mbdp",
-                "max_trees": int(config.mbdp_max_trees),
-                "score": float(result.value),
-                "seconds": float(result.seconds),
-                "budget": result.budget,
-            }
-        )
+        result = plan(flat, config.test_steps, "mbdp", max_trees=config.mbdp_max_trees, **common)
+        tried.append({"method": "mbdp", "max_trees": int(config.mbdp_max_trees),
+                      **_planner_keys(result)})
     if config.sizes() and flat.n_agents == 2:
-        from decpomdp.planning import optimize_controllers
-
         for n_nodes in config.sizes():
-            ctrl = optimize_controllers(
-                flat,
-                n_nodes,
-                discount=config.discount,
-                seed=config.seed,
-                time_limit=config.planner_time_limit,
-            )
-            tried.append(
-                {
-                    "method": "controllers",
-                    "n_nodes": n_nodes,
-                    "score": float(ctrl.score(horizon=config.test_steps)),
-                    "infinite_horizon_value": float(ctrl.value),
-                    "restarts": int(ctrl.restarts),
-                    "seconds": float(ctrl.seconds),
-                }
-            )
+            work = controller_work(config.planner_work_limit, n_nodes, flat.n_states)
+            result = plan(flat, config.test_steps, "controllers", n_nodes=n_nodes,
+                          work_limit=work,
+                          time_limit=config.planner_time_limit, **common)
+            tried.append({"method": "controllers", "n_nodes": n_nodes,
+                          "infinite_horizon_value": float(result.settings[
+                              "infinite_horizon_value"]),
+                          "restarts": int(result.settings["restarts"]),
+                          **_planner_keys(result)})
     if not tried:
         return None, None
     best = max(tried, key=lambda r: r["score"])
     names = {"mbdp": f"MBDP ({best.get('max_trees')} trees)",
              "controllers": f"stochastic finite-state controllers ({best.get('n_nodes')} nodes)"}
     return best["score"], {"method": names[best["method"]], "best": best, "tried": tried}
+
+
+def _planner_keys(result) -> dict:
+    """The keys of one tried planner in ``planner_detail``: its score and budget."""
+    return {"score": float(result.value), "seconds": float(result.seconds),
+            "budget": result.budget, "complete": result.complete, "work": int(result.work),
+            "work_unit": result.work_unit}
+
+
+def _complete_rows(rows: dict) -> bool:
+    """Whether no safety stop (time, memory) ended a computation behind ``rows``."""
+    from decpomdp.budget import is_complete
+
+    details = [rows.get("pomdp_detail")] + list((rows.get("planner_detail") or {}).get("tried", []))
+    return all(is_complete((d or {}).get("budget")) for d in details)
 
 
 def _learn_and_test(
@@ -371,12 +414,13 @@ def reference_rows(
     def pomdp() -> dict:
         if config.bound_time_limit <= 0:
             return {"pomdp_lower": None, "pomdp_upper": None, "pomdp_detail": None}
-        from decpomdp.planning.pomdp import pomdp_bound
+        from decpomdp.planning import plan
 
-        say(f"{model.name}: centralized POMDP bound (at most {config.bound_time_limit:g} s)")
-        bound = pomdp_bound(model.flatten(), config.test_steps, config.discount,
-                            time_limit=config.bound_time_limit, memory_limit=4 * 2**30,
-                            seed=config.seed)
+        say(f"{model.name}: centralized POMDP bound ({config.bound_work_limit} point backups "
+            f"at most)")
+        bound = plan(model, config.test_steps, "bound", discount=config.discount,
+                     seed=config.seed, work_limit=config.bound_work_limit,
+                     time_limit=config.bound_time_limit, memory_limit=4 * 2**30)
         detail = bound.to_dict()
         return {"pomdp_lower": bound.lower, "pomdp_upper": bound.upper,
                 "pomdp_detail": {k: detail[k] for k in detail if k not in ("lower", "upper")}}
@@ -410,9 +454,10 @@ def reference_rows(
             test_steps=config.test_steps,
             discount=config.discount,
             seed=config.seed,
-            time_limit=config.bound_time_limit,
+            work_limit=config.bound_work_limit,
         ),
         pomdp,
+        _complete_rows,
     )
     rows |= cache.get_or_compute(
         "planners",
@@ -422,10 +467,11 @@ def reference_rows(
             test_steps=config.test_steps,
             discount=config.discount,
             sizes=list(config.sizes()),
-            time_limit=config.planner_time_limit,
+            work_limit=config.planner_work_limit,
             mbdp_max_trees=config.mbdp_max_trees,
         ),
         planner,
+        _complete_rows,
     )
     for name in ("init_only", "random", "mmdp_simulated"):
         rows[name] = Summary(**{k: rows[name][k] for k in ("mean", "stderr", "n")})

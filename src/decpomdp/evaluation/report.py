@@ -69,8 +69,9 @@ def table1_markdown(rep: Reproduction) -> str:
             if r.planner_detail
         )
         + f"; tried: MBDP with {c.mbdp_max_trees} trees per agent and stage"
-        + (f", controllers of sizes {c.planner_sizes}, {c.planner_time_limit:g} s each"
-           if c.sizes() else "")
+        + (f", controllers of sizes {c.planner_sizes}, {c.planner_work_limit} work units "
+           "each" if c.sizes() else "")
+        + f"; the bound: at most {c.bound_work_limit} point backups"
         + ").",
     ]
     return "\n".join(lines) + "\n"
