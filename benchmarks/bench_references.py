@@ -2,8 +2,9 @@
 
 For each bundled problem (the syntax-only ``example`` and the 2,025-state
 ``fireFighting_2_4_3`` left out unless named), each horizon and each discount it runs
-MBDP (``max_trees`` trees, a time limit per run) and the centralized POMDP bound (a time
-limit per run), and prints one Markdown table: MBDP's exact value, the bound's
+MBDP (``max_trees`` trees) and the centralized POMDP bound, each under a work budget (its
+numbers are the same on any machine) with a time limit as a safety stop, and prints one
+Markdown table: MBDP's exact value, the bound's
 ``[lower, upper]`` bracket and whether it reached its 1% target, the MMDP value, the
 exact optimum where a published one is known (``tests/planning/golden_values.csv`` and the
 reach table of ``docs/planners.md``), and the seconds of each.
@@ -60,8 +61,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizons", nargs="+", type=int, default=[10, 20, 50])
     parser.add_argument("--discounts", nargs="+", type=float, default=[0.95, 1.0])
     parser.add_argument("--max-trees", type=int, default=3)
-    parser.add_argument("--mbdp-time-limit", type=float, default=30.0)
-    parser.add_argument("--bound-time-limit", type=float, default=20.0)
+    parser.add_argument("--mbdp-work-limit", type=int, default=None,
+                        help="belief backups per MBDP run (default: none)")
+    parser.add_argument("--mbdp-time-limit", type=float, default=300.0, help="safety stop")
+    parser.add_argument("--bound-work-limit", type=int, default=1_000_000,
+                        help="point backups per bound run")
+    parser.add_argument("--bound-time-limit", type=float, default=300.0, help="safety stop")
     parser.add_argument("--memory-limit", default="3G")
     args = parser.parse_args(argv)
     from decpomdp.budget import parse_memory
@@ -69,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     memory = parse_memory(args.memory_limit)
     names = args.problems or [n for n in decpomdp.available() if n not in SKIP]
     optima = known_optima()
-    print(f"MBDP ({args.max_trees} trees, {args.mbdp_time_limit:g} s) and the centralized POMDP "
-          f"bound ({args.bound_time_limit:g} s, 1% target) per case; {os.cpu_count()} cores, "
+    print(f"MBDP ({args.max_trees} trees, work limit {args.mbdp_work_limit}) and the centralized "
+          f"POMDP bound ({args.bound_work_limit} point backups, 1% target) per case; a budget "
+          f"that stopped a run is named beside it; {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f} at start\n")
     print("| problem | H | gamma | MBDP value | s | POMDP bound [lower, upper] | 1% | s "
           "| MMDP | exact optimum |")
@@ -81,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
             for H in args.horizons:
                 start = time.perf_counter()
                 try:
-                    plan = mbdp(model, H, gamma, max_trees=args.max_trees, rng=0,
+                    plan = mbdp(model, H, discount=gamma, max_trees=args.max_trees, seed=0,
+                                work_limit=args.mbdp_work_limit,
                                 time_limit=args.mbdp_time_limit, memory_limit=memory)
                     mb = f"{plan.value:.4f}" + (f" ({plan.budget})" if plan.budget else "")
                 except decpomdp.DecPOMDPError as error:
@@ -89,9 +96,12 @@ def main(argv: list[str] | None = None) -> int:
                 t_mb = time.perf_counter() - start
                 start = time.perf_counter()
                 try:
-                    bound = pomdp_bound(model, H, gamma, time_limit=args.bound_time_limit,
+                    bound = pomdp_bound(model, H, discount=gamma,
+                                        work_limit=args.bound_work_limit,
+                                        time_limit=args.bound_time_limit,
                                         memory_limit=memory, seed=0)
-                    br = f"[{bound.lower:.4f}, {bound.upper:.4f}]"
+                    br = f"[{bound.lower:.4f}, {bound.upper:.4f}]" + (
+                        f" ({bound.budget})" if bound.budget else "")
                     ok = "yes" if bound.converged else "no"
                 except decpomdp.DecPOMDPError as error:
                     br, ok = f"n/a ({type(error).__name__})", "-"
