@@ -62,7 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         metavar="UNITS",
-        help="deterministic budget in the method's own units of work (node expansions, "
+        help="deterministic budget in the method's own units of work (BG solutions, "
         "best responses, belief backups, evaluations, ...): the same result on any "
         "machine; when spent, stop with the best policy and bound found",
     )

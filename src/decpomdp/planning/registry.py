@@ -86,7 +86,7 @@ class Planner:
         return getattr(importlib.import_module(module), attribute)
 
 
-_RESTARTS = Option("restarts", int, "random restarts (jesp, controllers)")
+_RESTARTS = Option("restarts", int, "random restarts")
 
 PLANNERS: dict[str, Planner] = {
     p.name: p
