@@ -4,14 +4,15 @@
 # Also:
 #   make test-latest   the suite on the newest versions pyproject.toml allows (in .venv-latest)
 #   make lock          rerun test-latest and, if it passes, write those versions to constraints.txt
+#   make docs          the documentation site, in build/site (strict: any warning fails the build)
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-EXTRAS := .[test,envs,ray,dev]
+EXTRAS := .[test,envs,ray,dev,docs]
 LATEST := .venv-latest
 
-.PHONY: reproduce test test-latest lock setup lint bench clean
+.PHONY: reproduce test test-latest lock setup lint bench docs clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -46,6 +47,11 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# NO_MKDOCS_2_WARNING: silences mkdocs-material's end-of-life banner, which is not a build
+# warning (strict mode does not count it) but reads like one in CI's log.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 clean:
 	rm -rf $(VENV) $(LATEST) build dist src/*.egg-info

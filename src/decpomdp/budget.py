@@ -249,8 +249,9 @@ def resolve_budget(
     Parameters
     ----------
     budget : a ready budget (then none of the limits may be given).
-    time_limit : seconds (> 0), a safety stop. memory_limit : bytes or a size such as
-        ``"4G"`` (default: half of the machine's memory). work_limit : units of work (>= 1).
+    time_limit : seconds (> 0), a safety stop.
+    memory_limit : bytes or a size such as ``"4G"`` (default: half of the machine's memory).
+    work_limit : units of work (>= 1).
     default_work : the work limit used when neither ``budget`` nor ``work_limit`` is given
         (a planner's default, so that its numbers are reproducible by default).
 

@@ -105,9 +105,11 @@ def step(
 
     Parameters
     ----------
-    T : (A, S, S) transitions. O : (A, S, Z) joint observations given the new state.
+    T : (A, S, S) transitions.
+    O : (A, S, Z) joint observations given the new state.
     reward : (A, S, S, Z or 1) realized rewards (:func:`realized_reward_table`).
-    s, a : state and joint action. u_y, u_z : the step's two uniforms.
+    s, a : state and joint action.
+    u_y, u_z : the step's two uniforms.
 
     Returns
     -------
@@ -176,7 +178,8 @@ def run_episode(
     Parameters
     ----------
     T, O, reward : the flat model's arrays, as :func:`step` takes them.
-    b0 : (S,) start distribution. n_actions, n_observations : the agents' individual sizes.
+    b0 : (S,) start distribution.
+    n_actions, n_observations : the agents' individual sizes.
     policy : any :class:`~decpomdp.policy.Policy`.
     U : (1 + steps (n + 2),) uniforms: the start state, then per step one per agent
         (for :meth:`Policy.act`), the next state and the joint observation.

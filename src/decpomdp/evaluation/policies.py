@@ -51,7 +51,8 @@ def evaluate_reference(
 
     Parameters
     ----------
-    theta : (K, n, S, A) frozen parameters. U : (K, E, test_draws) uniforms.
+    theta : (K, n, S, A) frozen parameters.
+    U : (K, E, test_draws) uniforms.
 
     Returns
     -------
@@ -180,7 +181,8 @@ def evaluate_learned(
     ----------
     model : the model the policies were learned on (checked by content hash).
     result : from :func:`~decpomdp.learning.learn` or :meth:`LearnResult.load`.
-    test_steps : steps per test run; episodes : test runs per trial.
+    test_steps : steps per test run.
+    episodes : test runs per trial.
     greedy : act by ``argmax_c pi_k(b, c)`` instead of sampling.
     seed : ``None`` uses each trial's own testing stream; an integer ``s`` uses the
         testing streams that ``learn(..., seed=s)`` would give the same trials.

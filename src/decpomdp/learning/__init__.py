@@ -1,11 +1,44 @@
 """The natural actor-critic of Melo (ECAI 2008): config, learner, result (SPEC 4-5).
 
+Two learners share the vocabulary ``learner(model, config, *, steps, trials, seed)``:
+
+- :func:`learn` with a :class:`LearnerConfig`: the joint learner, for any
+  :class:`~decpomdp.models.DecPOMDP` or TI model; returns a :class:`LearnResult`;
+- :func:`learn_factored` with a :class:`FactoredConfig`: the factored learner of the
+  paper's locality of interaction (SPEC 9), for the robot grids
+  (:class:`~decpomdp.problems.RobotGrid`); returns a :class:`FactoredResult`, which
+  :func:`evaluate_factored` tests again.
+
+Named settings of the joint learner are :data:`PRESETS` (:func:`get_preset`).
+
+>>> import decpomdp
 >>> from decpomdp.learning import LearnerConfig, learn
->>> result = learn(model, LearnerConfig(discount=0.95), steps=10_000, trials=100, seed=0)
+>>> model = decpomdp.load("paper-grid")
+>>> result = learn(model, LearnerConfig(discount=0.95), steps=1_000, trials=4, seed=0)
+>>> result.theta.shape  # (trials, agents, S, A), as LearnResult documents
+(4, 2, 81, 16)
 """
 
-from decpomdp.learning.config import LearnerConfig
+from decpomdp.learning.config import PRESETS, LearnerConfig, Preset, get_preset
+from decpomdp.learning.factored import (
+    FactoredConfig,
+    FactoredResult,
+    evaluate_factored,
+    learn_factored,
+)
 from decpomdp.learning.learner import learn
 from decpomdp.learning.result import LearnResult, NonFiniteError
 
-__all__ = ["LearnerConfig", "learn", "LearnResult", "NonFiniteError"]
+__all__ = [
+    "LearnerConfig",
+    "learn",
+    "LearnResult",
+    "NonFiniteError",
+    "PRESETS",
+    "Preset",
+    "get_preset",
+    "FactoredConfig",
+    "learn_factored",
+    "FactoredResult",
+    "evaluate_factored",
+]

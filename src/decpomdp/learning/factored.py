@@ -161,19 +161,27 @@ class FactoredArrays:
     Attributes
     ----------
     P, Rl : (n, A, X, X) local transitions and local rewards ``[a, x, y]``.
-    cells : (n, X) global cell of each local state; goals : (n,); b0 : (n, X) start marginals.
+    cells : (n, X) global cell of each local state.
+    goals : (n,).
+    b0 : (n, X) start marginals.
     collision : float, the pairwise reward of two robots in one cell.
     n_cells : int, cells of the map.
-    cand : (n, M) candidates ``C_k`` (``-1`` pads); n_cand : (n,).
+    cand : (n, M) candidates ``C_k`` (``-1`` pads).
+    n_cand : (n,).
     match : (n, M, X) ``match[k, m, y]``: candidate ``cand[k, m]``'s local state in the cell of
-        ``k``'s ``y`` (``-1``: none); inv : (n, M, X) the reverse map.
-    reach : (n, X, X) 1 where one move of some action can lead from ``x`` to ``y``;
-        reach_bits : (n, X) int64, the same as bit sets (bit ``y`` of ``reach_bits[j, x]``).
+        ``k``'s ``y`` (``-1``: none).
+    inv : (n, M, X) the reverse map.
+    reach : (n, X, X) 1 where one move of some action can lead from ``x`` to ``y``.
+    reach_bits : (n, X) int64, the same as bit sets (bit ``y`` of ``reach_bits[j, x]``).
     P_mix : (n, X, X) ``Σ_c P^j[c] / A``, the prediction under the uniform estimate.
-    Q : (n, X, A) single-agent ``Q*``; theta_loc0 : (n, X, A), theta_pair0 : (n, M, X, X, A).
+    Q : (n, X, A) single-agent ``Q*``.
+    theta_loc0 : (n, X, A).
+    theta_pair0 : (n, M, X, X, A).
     gamma, beta, alpha_win, alpha_lose : float.
-    estimate : Estimate (``OPTIMISTIC`` or ``UNIFORM``); step_rule : StepRule.
-    interactions : bool, pairwise terms; own_reward : bool, each agent's own reward share.
+    estimate : Estimate (``OPTIMISTIC`` or ``UNIFORM``).
+    step_rule : StepRule.
+    interactions : bool, pairwise terms.
+    own_reward : bool, each agent's own reward share.
     """
 
     P: np.ndarray
@@ -626,12 +634,15 @@ class FactoredResult:
 
     Attributes
     ----------
-    theta_loc, theta_bar_loc, w_loc : (K, n, X, A); theta_pair, theta_bar_pair,
-        w_pair : (K, n, M, X, X, A); v_loc : (K, n, X); v_pair : (K, n, M, X, X).
+    theta_loc, theta_bar_loc, w_loc : (K, n, X, A).
+    theta_pair, theta_bar_pair, w_pair : (K, n, M, X, X, A).
+    v_loc : (K, n, X).
+    v_pair : (K, n, M, X, X).
     scores : (K,) the 50-step (``test_steps``) discounted score of one test run per trial.
     wins, losses, impossible : (K, n) int64.
     rewards : (K, steps) float32 or None.
-    seconds : wall time of learning; test_seconds : of the test runs.
+    seconds : wall time of learning.
+    test_seconds : wall time of the test runs.
     """
 
     config: FactoredConfig

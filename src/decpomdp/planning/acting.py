@@ -88,6 +88,8 @@ class ControllerPolicy:
     eta : per agent ``(N_k, |Z^k|, N_k)``: the next node's distribution after each observation.
     iota : per agent ``(N_k,)``: the start node's distribution.
 
+    Notes
+    -----
     Actions are drawn with the uniforms :meth:`act` is given; start nodes and node
     transitions with the Generator :meth:`reset` is given (a fixed seed 0 without one).
     """

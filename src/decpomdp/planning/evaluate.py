@@ -83,6 +83,8 @@ def evaluate_policy(
     discount : ``gamma`` (default: the model's); 1 gives the undiscounted value.
     budget : optional time / memory budget (:class:`~decpomdp.budget.BudgetExceeded`).
 
+    Notes
+    -----
     Computed by :func:`stage_rewards`, forward over (state, joint node).
     """
     gamma = _discount(model, discount)

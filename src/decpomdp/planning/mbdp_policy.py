@@ -337,9 +337,12 @@ def evaluate_mbdp(model: DecPOMDP, policy: MBDPPolicy, discount: float | None = 
 
     Parameters
     ----------
-    model : flat Dec-POMDP (a TI model is flattened). policy : an :class:`MBDPPolicy`.
+    model : flat Dec-POMDP (a TI model is flattened).
+    policy : an :class:`MBDPPolicy`.
     discount : ``gamma`` (default: the model's).
 
+    Notes
+    -----
     See :func:`mbdp_stage_rewards` for the forward propagation.
     """
     gamma = _gamma(model, discount)

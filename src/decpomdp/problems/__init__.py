@@ -264,15 +264,19 @@ def load(
     **params : problem parameters, the same as in the name
         (``load("paper-grid", reset="same-step")``); see :func:`parameters`.
 
+    Raises
+    ------
+    ProblemNotFound
+        For an unknown name or a missing file.
+    ConfigError
+        For an unknown parameter or value (the message lists the valid ones), or for
+        parameters given to a problem that takes none.
+
+    Notes
+    -----
     The model's name is the canonical form: the base name, then the parameters
     that differ from their defaults, in the problem's order
     (``load("paper-grid:reset=next-step")`` is ``load("paper-grid")``).
-
-    Raises
-    ------
-    ProblemNotFound for an unknown name or a missing file; ConfigError for an
-    unknown parameter or value (the message lists the valid ones), or for
-    parameters given to a problem that takes none.
     """
     text = os.fspath(name_or_path)
     base, named = text, dict[str, str]()

@@ -218,8 +218,9 @@ class RobotGrid:
 
         Parameters
         ----------
-        x, a : (n,) local states and actions. u : (n,) uniforms, ``u[k]`` draws
-            robot ``k``'s next local state from ``P^k[a^k, x^k, .]`` (inverse CDF).
+        x, a : (n,) local states and actions.
+        u : (n,) uniforms, ``u[k]`` draws robot ``k``'s next local state from
+            ``P^k[a^k, x^k, .]`` (inverse CDF).
 
         Returns
         -------
@@ -393,7 +394,8 @@ def robot_grid(
 
     Parameters
     ----------
-    agents : number of robots ``n >= 1``. success : probability that a move succeeds.
+    agents : number of robots ``n >= 1``.
+    success : probability that a move succeeds.
     goal_reward, collision_reward, step_reward : the local arrival reward, the
         pairwise reward of two robots in one cell, the local reward of other steps.
     """

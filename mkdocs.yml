@@ -1,0 +1,153 @@
+# The documentation site: `make docs` runs `mkdocs build --strict` (any warning fails).
+# Every ```python block of these pages is also run by the test suite (Sybil).
+site_name: decpomdp
+site_description: Dec-POMDP models, the natural actor-critic of Melo (ECAI 2008), planners and evaluation
+docs_dir: docs
+# build/ is ignored by git; the site never lands in the working tree's tracked paths.
+site_dir: build/site
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - content.code.copy
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - tables
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            members_order: source
+            filters: ["!^_"]
+            show_root_heading: false
+            show_root_toc_entry: false
+            show_signature_annotations: true
+            separate_signature: true
+            heading_level: 2
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - User guide:
+      - Models and files: guide/models.md
+      - Learning and presets: guide/learning.md
+      - Planning and budgets: guide/planning.md
+      - The centralized bound: guide/bound.md
+      - Evaluating any policy: guide/evaluation.md
+      - PettingZoo environments: guide/envs.md
+      - Sweeps, local and on Ray: guide/sweeps.md
+      - The benchmark suite: guide/benchmarks.md
+  - Findings:
+      - The learner (Table 1): learner.md
+      - Fidelity study: fidelity.md
+      - Locality of interaction: locality.md
+      - Planners: planners.md
+      - MBDP: mbdp.md
+      - The centralized bound: bound.md
+      - Policies: policies.md
+      - Sweeps: sweeps.md
+  - The SPEC: spec.md
+  - API reference:
+      - Overview: api/index.md
+      - decpomdp: api/decpomdp.md
+      - decpomdp.beliefs: api/decpomdp.beliefs.md
+      - decpomdp.budget: api/decpomdp.budget.md
+      - decpomdp.cli: api/decpomdp.cli.md
+      - decpomdp.commands:
+          - decpomdp.commands: api/decpomdp.commands.md
+          - decpomdp.commands.bound: api/decpomdp.commands.bound.md
+          - decpomdp.commands.evaluate: api/decpomdp.commands.evaluate.md
+          - decpomdp.commands.info: api/decpomdp.commands.info.md
+          - decpomdp.commands.learn: api/decpomdp.commands.learn.md
+          - decpomdp.commands.mmdp: api/decpomdp.commands.mmdp.md
+          - decpomdp.commands.plan: api/decpomdp.commands.plan.md
+          - decpomdp.commands.reproduce: api/decpomdp.commands.reproduce.md
+          - decpomdp.commands.sweep: api/decpomdp.commands.sweep.md
+      - decpomdp.envs:
+          - decpomdp.envs: api/decpomdp.envs.md
+          - decpomdp.envs.parallel: api/decpomdp.envs.parallel.md
+      - decpomdp.errors: api/decpomdp.errors.md
+      - decpomdp.evaluation:
+          - decpomdp.evaluation: api/decpomdp.evaluation.md
+          - decpomdp.evaluation.figures: api/decpomdp.evaluation.figures.md
+          - decpomdp.evaluation.policies: api/decpomdp.evaluation.policies.md
+          - decpomdp.evaluation.protocol: api/decpomdp.evaluation.protocol.md
+          - decpomdp.evaluation.report: api/decpomdp.evaluation.report.md
+          - decpomdp.evaluation.statistics: api/decpomdp.evaluation.statistics.md
+      - decpomdp.io:
+          - decpomdp.io: api/decpomdp.io.md
+          - decpomdp.io.dpomdp: api/decpomdp.io.dpomdp.md
+          - decpomdp.io.toi: api/decpomdp.io.toi.md
+      - decpomdp.learning:
+          - decpomdp.learning: api/decpomdp.learning.md
+          - decpomdp.learning.arrays: api/decpomdp.learning.arrays.md
+          - decpomdp.learning.config: api/decpomdp.learning.config.md
+          - decpomdp.learning.factored: api/decpomdp.learning.factored.md
+          - decpomdp.learning.learner: api/decpomdp.learning.learner.md
+          - decpomdp.learning.reference: api/decpomdp.learning.reference.md
+          - decpomdp.learning.result: api/decpomdp.learning.result.md
+      - decpomdp.models:
+          - decpomdp.models: api/decpomdp.models.md
+          - decpomdp.models.decpomdp: api/decpomdp.models.decpomdp.md
+          - decpomdp.models.joint: api/decpomdp.models.joint.md
+          - decpomdp.models.ti: api/decpomdp.models.ti.md
+          - decpomdp.models.validation: api/decpomdp.models.validation.md
+      - decpomdp.planning:
+          - decpomdp.planning: api/decpomdp.planning.md
+          - decpomdp.planning.acting: api/decpomdp.planning.acting.md
+          - decpomdp.planning.bayesian_game: api/decpomdp.planning.bayesian_game.md
+          - decpomdp.planning.best_response: api/decpomdp.planning.best_response.md
+          - decpomdp.planning.bruteforce: api/decpomdp.planning.bruteforce.md
+          - decpomdp.planning.controllers: api/decpomdp.planning.controllers.md
+          - decpomdp.planning.evaluate: api/decpomdp.planning.evaluate.md
+          - decpomdp.planning.gmaa: api/decpomdp.planning.gmaa.md
+          - decpomdp.planning.heuristics: api/decpomdp.planning.heuristics.md
+          - decpomdp.planning.jesp: api/decpomdp.planning.jesp.md
+          - decpomdp.planning.mbdp: api/decpomdp.planning.mbdp.md
+          - decpomdp.planning.mbdp_backup: api/decpomdp.planning.mbdp_backup.md
+          - decpomdp.planning.mbdp_beliefs: api/decpomdp.planning.mbdp_beliefs.md
+          - decpomdp.planning.mbdp_improve: api/decpomdp.planning.mbdp_improve.md
+          - decpomdp.planning.mbdp_policy: api/decpomdp.planning.mbdp_policy.md
+          - decpomdp.planning.mmdp: api/decpomdp.planning.mmdp.md
+          - decpomdp.planning.policy_tree: api/decpomdp.planning.policy_tree.md
+          - decpomdp.planning.pomdp: api/decpomdp.planning.pomdp.md
+          - decpomdp.planning.registry: api/decpomdp.planning.registry.md
+          - decpomdp.planning.result: api/decpomdp.planning.result.md
+      - decpomdp.policy: api/decpomdp.policy.md
+      - decpomdp.problems:
+          - decpomdp.problems: api/decpomdp.problems.md
+          - decpomdp.problems.dectiger: api/decpomdp.problems.dectiger.md
+          - decpomdp.problems.grid: api/decpomdp.problems.grid.md
+          - decpomdp.problems.robot_grid: api/decpomdp.problems.robot_grid.md
+      - decpomdp.simulate: api/decpomdp.simulate.md
+      - decpomdp.statistics: api/decpomdp.statistics.md
+      - decpomdp.sweeps:
+          - decpomdp.sweeps: api/decpomdp.sweeps.md
+          - decpomdp.sweeps.backends: api/decpomdp.sweeps.backends.md
+          - decpomdp.sweeps.cells: api/decpomdp.sweeps.cells.md
+          - decpomdp.sweeps.runner: api/decpomdp.sweeps.runner.md
+          - decpomdp.sweeps.spec: api/decpomdp.sweeps.spec.md
+          - decpomdp.sweeps.summary: api/decpomdp.sweeps.summary.md
+          - decpomdp.sweeps.tasks: api/decpomdp.sweeps.tasks.md

@@ -1,0 +1,75 @@
+"""The documentation site covers the package: every public module has an API page in the nav.
+
+``make docs`` (``mkdocs build --strict``) fails on broken links and malformed docstrings,
+but a module that nobody gave a page would pass unnoticed; this test lists the package's
+public modules (no name part starting with ``_``) and asks for ``docs/api/<module>.md``
+rendering it with ``::: <module>``, listed in ``mkdocs.yml``'s nav.
+"""
+
+from __future__ import annotations
+
+import pkgutil
+from pathlib import Path
+
+import yaml
+
+import decpomdp
+
+ROOT = Path(__file__).resolve().parents[1]
+API = ROOT / "docs" / "api"
+
+
+def public_modules() -> list[str]:
+    """Every module and subpackage of ``decpomdp`` whose dotted name has no ``_`` part."""
+    # iter_modules on the folders, not walk_packages: nothing is imported, so an optional
+    # extra that is missing (PettingZoo, Ray) cannot hide a module.
+    names = ["decpomdp"]
+    stack = [(Path(decpomdp.__file__).parent, "decpomdp")]
+    while stack:
+        folder, prefix = stack.pop()
+        for info in pkgutil.iter_modules([str(folder)]):
+            if info.name.startswith("_"):
+                continue
+            name = f"{prefix}.{info.name}"
+            names.append(name)
+            if info.ispkg:
+                stack.append((folder / info.name, name))
+    return sorted(names)
+
+
+def nav_pages(node) -> list[str]:
+    """The page paths of a mkdocs nav (nested lists of one-key dicts)."""
+    if isinstance(node, str):
+        return [node]
+    if isinstance(node, list):
+        return [page for item in node for page in nav_pages(item)]
+    if isinstance(node, dict):
+        return [page for value in node.values() for page in nav_pages(value)]
+    return []
+
+
+def test_the_package_has_public_modules():
+    modules = public_modules()
+    assert {"decpomdp.learning.learner", "decpomdp.planning.mbdp", "decpomdp.sweeps"} <= set(
+        modules
+    )
+
+
+def test_every_public_module_has_an_api_page():
+    missing = [m for m in public_modules() if not (API / f"{m}.md").is_file()]
+    assert not missing, f"no API page for {missing}: add docs/api/<module>.md and its nav entry"
+    for module in public_modules():
+        text = (API / f"{module}.md").read_text(encoding="utf-8")
+        assert f"\n::: {module}\n" in f"\n{text}", f"docs/api/{module}.md does not render {module}"
+
+
+def test_every_api_page_is_a_module_and_in_the_nav():
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    pages = set(nav_pages(config["nav"]))
+    modules = set(public_modules())
+    for path in sorted(API.glob("*.md")):
+        if path.name == "index.md":
+            continue
+        assert path.stem in modules, f"docs/api/{path.name} documents no public module"
+        assert f"api/{path.name}" in pages, f"docs/api/{path.name} is not in mkdocs.yml's nav"
+    assert "api/index.md" in pages
