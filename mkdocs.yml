@@ -31,6 +31,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - scripts/griffe_roles.py:SphinxRoles
             docstring_style: numpy
             show_source: false
             members_order: source

@@ -73,3 +73,17 @@ def test_every_api_page_is_a_module_and_in_the_nav():
         assert path.stem in modules, f"docs/api/{path.name} documents no public module"
         assert f"api/{path.name}" in pages, f"docs/api/{path.name} is not in mkdocs.yml's nav"
     assert "api/index.md" in pages
+
+
+def test_sphinx_roles_become_code_spans():
+    """The site's Griffe extension shows a role as Sphinx would, as a code span."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "griffe_roles.py"
+    spec = importlib.util.spec_from_file_location("griffe_roles", path)
+    roles = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(roles)
+    text = (":func:`~decpomdp.simulate.step` and :class:`decpomdp.budget.Budget`, "
+            ":meth:`Policy.act`, :py:mod:`the simulator <decpomdp.simulate>`; `plain`")
+    assert roles.convert(text) == ("``step`` and ``decpomdp.budget.Budget``, ``Policy.act``, "
+                                   "``the simulator``; `plain`")
