@@ -1,18 +1,28 @@
-"""A Griffe extension for the docs site: Sphinx cross-reference roles as code spans.
+"""A Griffe extension for the docs site: Sphinx roles as code spans, SPEC citations as links.
 
 The docstrings cite other objects with Sphinx roles (``:func:`~decpomdp.simulate.step```),
 which the numpydoc parser of mkdocstrings leaves as literal text. Before a docstring is
 rendered, each role becomes a code span of what Sphinx would show: the last component of
 the target with ``~``, the explicit title of ``title <target>``, else the target itself.
+Each "SPEC n" (or "SPEC n.m") becomes a link to section n of the SPEC page
+(``[SPEC 10](../../spec/#10-planners-one-vocabulary)``: the API pages live at
+``api/<module>/``); the anchors are read from ``docs/spec.md`` and a citation of a section
+it does not have is left as text (``tests/test_docs_site.py`` checks the anchors).
 (mkdocs.yml loads it: ``extensions: [scripts/griffe_roles.py:SphinxRoles]``.)
 """
 
 from __future__ import annotations
 
 import re
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 import griffe
+from markdown.extensions.toc import slugify
+
+_SPEC_PAGE = Path(__file__).resolve().parents[1] / "docs" / "spec.md"
+_CITATION = re.compile(r"(?<![\[\w])SPEC (\d+)((?:\.\d+)?)")
 
 _ROLE = re.compile(r":(?:py:)?(?:func|class|meth|mod|attr|data|obj|exc|const|ref|term):`([^`]+)`")
 
@@ -27,9 +37,29 @@ def shown(target: str) -> str:
     return target
 
 
+@cache
+def spec_anchors() -> dict[str, str]:
+    """Section number -> heading id of the SPEC page (Python-Markdown's ``toc`` slugs)."""
+    out = {}
+    for line in _SPEC_PAGE.read_text().splitlines():
+        match = re.match(r"## (\d+)\. ", line)
+        if match:
+            out[match.group(1)] = slugify(line[3:].strip(), "-")
+    return out
+
+
 def convert(text: str) -> str:
-    """``text`` with every Sphinx role replaced by a code span."""
-    return _ROLE.sub(lambda m: f"``{shown(m.group(1))}``", text)
+    """``text`` with every Sphinx role replaced by a code span and SPEC citations linked."""
+    text = _ROLE.sub(lambda m: f"``{shown(m.group(1))}``", text)
+    anchors = spec_anchors()
+
+    def link(m: re.Match[str]) -> str:
+        anchor = anchors.get(m.group(1))
+        if anchor is None:
+            return m.group(0)
+        return f"[SPEC {m.group(1)}{m.group(2)}](../../spec/#{anchor})"
+
+    return _CITATION.sub(link, text)
 
 
 class SphinxRoles(griffe.Extension):

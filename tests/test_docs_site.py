@@ -75,15 +75,36 @@ def test_every_api_page_is_a_module_and_in_the_nav():
     assert "api/index.md" in pages
 
 
-def test_sphinx_roles_become_code_spans():
-    """The site's Griffe extension shows a role as Sphinx would, as a code span."""
+def _roles():
     import importlib.util
 
     path = Path(__file__).resolve().parents[1] / "scripts" / "griffe_roles.py"
     spec = importlib.util.spec_from_file_location("griffe_roles", path)
     roles = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(roles)
+    return roles
+
+
+def test_sphinx_roles_become_code_spans():
+    """The site's Griffe extension shows a role as Sphinx would, as a code span."""
     text = (":func:`~decpomdp.simulate.step` and :class:`decpomdp.budget.Budget`, "
             ":meth:`Policy.act`, :py:mod:`the simulator <decpomdp.simulate>`; `plain`")
-    assert roles.convert(text) == ("``step`` and ``decpomdp.budget.Budget``, ``Policy.act``, "
-                                   "``the simulator``; `plain`")
+    assert _roles().convert(text) == ("``step`` and ``decpomdp.budget.Budget``, "
+                                      "``Policy.act``, ``the simulator``; `plain`")
+
+
+def test_spec_citations_in_docstrings_link_to_the_spec_page():
+    """Every numbered section of the SPEC page has an anchor, equal to the id the page's
+    Markdown gives its heading; docstring citations link there, unknown sections stay text."""
+    import markdown
+
+    roles = _roles()
+    anchors = roles.spec_anchors()
+    spec_text = (Path(__file__).resolve().parents[1] / "docs" / "spec.md").read_text()
+    html = markdown.markdown(spec_text, extensions=["toc"])
+    assert len(anchors) >= 11
+    for anchor in anchors.values():
+        assert f'id="{anchor}"' in html
+    assert roles.convert("(SPEC 10; SPEC 4.2)") == (
+        f"([SPEC 10](../../spec/#{anchors['10']}); [SPEC 4.2](../../spec/#{anchors['4']}))")
+    assert roles.convert("SPEC 99") == "SPEC 99"
