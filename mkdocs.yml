@@ -6,6 +6,9 @@ docs_dir: docs
 # build/ is ignored by git; the site never lands in the working tree's tracked paths.
 site_dir: build/site
 strict: true
+# committed result files (docs/data/): data for tests and generated tables, not pages
+exclude_docs: |
+  data/
 
 theme:
   name: material

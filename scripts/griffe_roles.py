@@ -5,9 +5,10 @@ which the numpydoc parser of mkdocstrings leaves as literal text. Before a docst
 rendered, each role becomes a code span of what Sphinx would show: the last component of
 the target with ``~``, the explicit title of ``title <target>``, else the target itself.
 Each "SPEC n" (or "SPEC n.m") becomes a link to section n of the SPEC page
-(``[SPEC 10](../../spec/#10-planners-one-vocabulary)``: the API pages live at
-``api/<module>/``); the anchors are read from ``docs/spec.md`` and a citation of a section
-it does not have is left as text (``tests/test_docs_site.py`` checks the anchors).
+(``[SPEC 10](../spec.md#10-planners-one-vocabulary)``, relative to the API pages in
+``docs/api/``: MkDocs checks and rewrites it like any page link); the anchors are read
+from ``docs/spec.md`` and a citation of a section it does not have is left as text
+(``tests/test_docs_site.py`` checks the anchors).
 (mkdocs.yml loads it: ``extensions: [scripts/griffe_roles.py:SphinxRoles]``.)
 """
 
@@ -57,7 +58,7 @@ def convert(text: str) -> str:
         anchor = anchors.get(m.group(1))
         if anchor is None:
             return m.group(0)
-        return f"[SPEC {m.group(1)}{m.group(2)}](../../spec/#{anchor})"
+        return f"[SPEC {m.group(1)}{m.group(2)}](../spec.md#{anchor})"
 
     return _CITATION.sub(link, text)
 

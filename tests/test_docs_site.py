@@ -106,5 +106,5 @@ def test_spec_citations_in_docstrings_link_to_the_spec_page():
     for anchor in anchors.values():
         assert f'id="{anchor}"' in html
     assert roles.convert("(SPEC 10; SPEC 4.2)") == (
-        f"([SPEC 10](../../spec/#{anchors['10']}); [SPEC 4.2](../../spec/#{anchors['4']}))")
+        f"([SPEC 10](../spec.md#{anchors['10']}); [SPEC 4.2](../spec.md#{anchors['4']}))")
     assert roles.convert("SPEC 99") == "SPEC 99"

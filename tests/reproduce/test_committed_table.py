@@ -1,0 +1,59 @@
+"""README's Table 1 is the committed result of a default reproduction, not typed by hand.
+
+``docs/data/table1.json`` and ``table1.md`` are what ``decpomdp reproduce`` wrote at its
+defaults (``docs/data/table1.provenance.json`` says when, on which commit and machine).
+The README must show that table verbatim, and every number of the table must be the JSON
+record's, so that a rerun that changes a number changes the data file first.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "docs" / "data"
+
+
+def _record():
+    return json.loads((DATA / "table1.json").read_text())
+
+
+def test_readme_shows_the_committed_table_verbatim():
+    table = (DATA / "table1.md").read_text().strip().splitlines()
+    readme = (ROOT / "README.md").read_text()
+    for line in table:
+        assert line in readme, f"README lacks this line of docs/data/table1.md: {line[:80]}"
+
+
+def test_the_table_is_the_json_record():
+    record = _record()
+    lines = [line for line in (DATA / "table1.md").read_text().splitlines()
+             if line.startswith("| ") and not line.startswith("| Problem")]
+    assert len(lines) == len(record["rows"]) >= 2
+    for line, row in zip(lines, record["rows"]):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        expected = [
+            f"{row['paper']:.3f}",
+            f"{row['mean']:.3f} ± {row['stderr']:.3f}",
+            f"[{row['ci95'][0]:.3f}, {row['ci95'][1]:.3f}]",
+            f"{row['init_only']:.3f} ± {row['init_only_stderr']:.3f}",
+            f"{row['random']:.3f} ± {row['random_stderr']:.3f}",
+            f"{row['mmdp_bound']:.3f}",
+            f"[{row['pomdp_lower']:.3f}, {row['pomdp_upper']:.3f}]",
+            f"{row['planner']:.3f}",
+        ]
+        assert cells[1:] == expected, row["problem"]
+    assert record["trials"] == 2000 and record["steps"] == 10_000 and record["seed"] == 0
+
+
+def test_the_committed_rows_are_work_budgeted_and_complete():
+    """Every planner and bound row of the committed run ended by convergence or by its work
+    budget, never by a safety stop, so it is what any machine computes."""
+    for row in _record()["rows"]:
+        details = [row["pomdp_detail"], *row["planner_detail"]["tried"]]
+        for detail in details:
+            assert detail["budget"] in (None, "work"), (row["problem"], detail)
+        assert re.fullmatch(r"[0-9a-f]{7,40}", json.loads(
+            (DATA / "table1.provenance.json").read_text())["commit"])
