@@ -9,6 +9,10 @@ Each "SPEC n" (or "SPEC n.m") becomes a link to section n of the SPEC page
 ``docs/api/``: MkDocs checks and rewrites it like any page link); the anchors are read
 from ``docs/spec.md`` and a citation of a section it does not have is left as text
 (``tests/test_docs_site.py`` checks the anchors).
+Many entries of the numpydoc sections are written ``name : what it is.`` (a description
+where numpydoc expects a type); griffe would show that text in the type column, so such an
+entry (its text after `` : `` ends a sentence: a period at the end, or ``. ``, ``: `` or
+``; `` inside) becomes ``name`` with the text as its description.
 (mkdocs.yml loads it: ``extensions: [scripts/griffe_roles.py:SphinxRoles]``.)
 """
 
@@ -49,8 +53,36 @@ def spec_anchors() -> dict[str, str]:
     return out
 
 
+_SECTIONS = {"parameters", "other parameters", "attributes", "returns", "yields", "raises",
+             "receives", "warns"}
+_ENTRY = re.compile(r"(\S[^:]*?) : (.+)")
+
+
+def _is_description(text: str) -> bool:
+    """Whether the text after ``name :`` reads as a sentence rather than a type."""
+    return text.rstrip().endswith(".") or any(mark in text for mark in (". ", ": ", "; "))
+
+
+def untyped_entries(text: str) -> str:
+    """Entries ``name : a description.`` of the numpydoc sections as ``name`` + description."""
+    lines = text.splitlines()
+    out: list[str] = []
+    section = None
+    for i, line in enumerate(lines):
+        following = lines[i + 1] if i + 1 < len(lines) else ""
+        if line.strip() and set(following.strip()) == {"-"} and not line.startswith(" "):
+            section = line.strip().lower()
+        entry = _ENTRY.fullmatch(line) if section in _SECTIONS else None
+        if entry and _is_description(entry.group(2)):
+            out += [entry.group(1), "    " + entry.group(2)]
+        else:
+            out.append(line)
+    return "\n".join(out)
+
+
 def convert(text: str) -> str:
     """``text`` with every Sphinx role replaced by a code span and SPEC citations linked."""
+    text = untyped_entries(text)
     text = _ROLE.sub(lambda m: f"``{shown(m.group(1))}``", text)
     anchors = spec_anchors()
 

@@ -108,3 +108,13 @@ def test_spec_citations_in_docstrings_link_to_the_spec_page():
     assert roles.convert("(SPEC 10; SPEC 4.2)") == (
         f"([SPEC 10](../spec.md#{anchors['10']}); [SPEC 4.2](../spec.md#{anchors['4']}))")
     assert roles.convert("SPEC 99") == "SPEC 99"
+
+
+def test_description_after_the_colon_is_shown_as_a_description():
+    """``name : a sentence.`` entries become ``name`` + description; typed entries and
+    other sections are left alone."""
+    text = ("Summary.\n\nParameters\n----------\nmodel : the model.\ngamma : float\n"
+            "    The discount.\n\nNotes\n-----\nx : y.\n")
+    assert _roles().untyped_entries(text) == (
+        "Summary.\n\nParameters\n----------\nmodel\n    the model.\ngamma : float\n"
+        "    The discount.\n\nNotes\n-----\nx : y.")
