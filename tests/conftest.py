@@ -36,3 +36,43 @@ def grid():
 @pytest.fixture(scope="session")
 def tiger():
     return decpomdp.load("dectiger", discount=0.95)
+
+
+@pytest.fixture
+def slow_machine(monkeypatch):
+    """``slow_machine(factor)``: the budgets' clock runs ``factor`` times fast, so the
+    machine looks ``factor`` times slower to every time limit (``decpomdp.budget._clock``).
+    A test of a budget makes its slowdown with it, never reads the wall clock."""
+    import decpomdp.budget
+
+    real = decpomdp.budget._clock
+
+    def slow(factor: float = 100.0) -> None:
+        monkeypatch.setattr(decpomdp.budget, "_clock", lambda: factor * real())
+
+    return slow
+
+
+@pytest.fixture
+def ticking_clock(monkeypatch):
+    """The budgets' clock advanced by ``step`` seconds at every read and by nothing else:
+    a time limit then passes after a fixed number of checks, whatever the machine's load.
+    ``ticking_clock.now()`` is the clock's time (without a tick)."""
+    import decpomdp.budget
+
+    class Ticks:
+        step = 0.01
+
+        def __init__(self) -> None:
+            self.reads = 0
+
+        def __call__(self) -> float:
+            self.reads += 1
+            return self.now()
+
+        def now(self) -> float:
+            return self.reads * self.step
+
+    ticks = Ticks()
+    monkeypatch.setattr(decpomdp.budget, "_clock", ticks)
+    return ticks

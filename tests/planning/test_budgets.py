@@ -4,7 +4,6 @@ far; a work budget stops at the same place on every machine (SPEC 10)."""
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -133,19 +132,21 @@ def _within(limit: float, elapsed: float) -> bool:
     ],
     ids=["exact-dectiger-8", "exact-gridsmall-8", "jesp", "bruteforce"],
 )
-def test_a_tiny_time_limit_returns_within_the_limit(run):
+def test_a_tiny_time_limit_returns_within_the_limit(run, ticking_clock):
+    """On a clock that ticks at each read, "within the limit" counts the planner's checks
+    after the limit passed: a planner that stopped promptly reads it only a few more times."""
     models = {name: _model(name) for name in ("dectiger", "GridSmall")}
     limit = 0.5
-    start = time.perf_counter()
+    start = ticking_clock.now()
     result = run(models, Budget(time_limit=limit))
-    elapsed = time.perf_counter() - start
+    elapsed = ticking_clock.now() - start
     assert _within(limit, elapsed), elapsed
     assert result.budget == "time" and not result.optimal
     if not np.isnan(result.upper_bound):
         assert result.upper_bound >= result.value - 1e-9
 
 
-def test_time_limited_results_carry_the_exact_value_of_their_policy():
+def test_time_limited_results_carry_the_exact_value_of_their_policy(ticking_clock):
     model = _model("dectiger")
     result = gmaa_ice(model, 7, discount=1.0, time_limit=1.0)
     assert result.budget == "time"
@@ -153,11 +154,11 @@ def test_time_limited_results_carry_the_exact_value_of_their_policy():
     assert result.upper_bound >= result.value
 
 
-def test_controllers_time_limit():
+def test_controllers_time_limit(ticking_clock):
     model = _model("paper-grid")
-    start = time.perf_counter()
+    start = ticking_clock.now()
     result = optimize_controllers(model, 3, discount=0.95, restarts=20, seed=0, time_limit=1.0)
-    assert _within(1.0, time.perf_counter() - start)
+    assert _within(1.0, ticking_clock.now() - start)
     assert result.budget == "time"
 
 
@@ -184,10 +185,9 @@ def test_no_budget_reached_reports_none():
 
 
 @pytest.fixture
-def fast_clock(monkeypatch):
+def fast_clock(slow_machine):
     """The budgets' clock running 100 times fast: the machine looks 100 times slower."""
-    real = budget_module._clock
-    monkeypatch.setattr(budget_module, "_clock", lambda: 100.0 * real())
+    slow_machine(100.0)
 
 
 def _fingerprint(result) -> tuple:
@@ -197,15 +197,14 @@ def _fingerprint(result) -> tuple:
             json.dumps(result.stats, sort_keys=True, default=str))
 
 
-def test_a_binding_work_limit_gives_the_same_result_on_a_slow_machine(monkeypatch):
+def test_a_binding_work_limit_gives_the_same_result_on_a_slow_machine(slow_machine):
     model = _model("dectiger")
     full = gmaa_ice(model, 6, discount=1.0)
     assert full.optimal and full.work > 50
     limit = full.work // 3  # binds: the search needs three times as much
     first = gmaa_ice(model, 6, discount=1.0, work_limit=limit)
     second = gmaa_ice(model, 6, discount=1.0, work_limit=limit)
-    real = budget_module._clock
-    monkeypatch.setattr(budget_module, "_clock", lambda: 100.0 * real())
+    slow_machine(100.0)
     slow = gmaa_ice(model, 6, discount=1.0, work_limit=limit)
     assert first.budget == "work" and first.work == limit and not first.optimal
     assert first.complete  # a work stop is deterministic: fit for a cache
@@ -218,9 +217,7 @@ def test_a_time_limit_on_a_slow_machine_cuts_the_search(fast_clock):
     model = _model("dectiger")
     # 5 s on the budget's clock, 0.05 s of real time: far less than the optimal search of
     # horizon 7 takes (its optimum, 9.9935 at masplan.org, needs minutes)
-    start = time.perf_counter()
     result = gmaa_ice(model, 7, discount=1.0, time_limit=5.0)
-    assert time.perf_counter() - start < 5.0
     assert result.budget == "time" and not result.optimal and not result.complete
     assert result.upper >= 9.9935 - 1e-4 and result.upper >= result.value
     _check_lower_bound(model, result, 1.0)

@@ -134,7 +134,7 @@ def test_bad_settings_raise_config_error(method, bad, tiger):
 
 
 @pytest.mark.parametrize("method", sorted(m for m, case in CASES.items() if case[3]))
-def test_work_budget_ignores_the_clock(method, tiger, monkeypatch):
+def test_work_budget_ignores_the_clock(method, tiger, slow_machine):
     """The same work-budgeted run on a machine 1000x slower (a clock that runs fast) gives
     the same digits; the safety time limit is far enough not to stop either run."""
     H, gamma, options, work = CASES[method]
@@ -145,8 +145,7 @@ def test_work_budget_ignores_the_clock(method, tiger, monkeypatch):
         return r.value, r.upper, r.budget, r.work, policy_fingerprint(r, tiger, H, gamma)
 
     fast = run()
-    real = decpomdp.budget._clock
-    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 1000.0 * real())
+    slow_machine(1000.0)
     slow = run()
     assert fast[2] == "work" and fast[3] <= work
     np.testing.assert_equal(fast, slow)

@@ -300,7 +300,7 @@ def test_work_counts_every_evaluation_and_the_default_is_finite(tiger95, monkeyp
     _assert_same_run(r, again)
 
 
-def test_a_work_limit_stops_at_the_same_evaluation_on_any_clock(tiger95, monkeypatch):
+def test_a_work_limit_stops_at_the_same_evaluation_on_any_clock(tiger95, slow_machine):
     """A work-budgeted run is bit-identical twice and on a machine 100x slower (a clock that
     runs 100x fast), where a time-limited run of the same search is cut."""
     full = optimize_controllers(tiger95, 2, discount=0.95, seed=1, **SMALL)
@@ -312,8 +312,7 @@ def test_a_work_limit_stops_at_the_same_evaluation_on_any_clock(tiger95, monkeyp
     first = run(work_limit=limit, time_limit=1e6)
     assert first.budget == "work" and first.work == limit and first.complete
     _assert_same_run(first, run(work_limit=limit, time_limit=1e6))
-    real = decpomdp.budget._clock
-    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 100.0 * real())
+    slow_machine(100.0)
     _assert_same_run(first, run(work_limit=limit, time_limit=1e6))
     # 40 restarts take seconds; 5 s on this clock are 50 ms of real time
     cut = controllers(tiger95, 20, discount=0.95, seed=1, n_nodes=2,

@@ -126,11 +126,11 @@ def test_zero_probability_types_are_dropped():
     assert relabel[0][1] == -1 and Q.shape[0] == 1
 
 
-def test_time_limit_returns_best_found_and_says_it_is_not_optimal():
+def test_time_limit_returns_best_found_and_says_it_is_not_optimal(ticking_clock):
     model = decpomdp.load("dectiger").flatten()
-    start = time.perf_counter()
+    start = ticking_clock.now()
     result = gmaa_ice(model, 8, discount=1.0, time_limit=0.5)
-    assert time.perf_counter() - start < 30
+    assert ticking_clock.now() - start < 30
     assert not result.optimal and result.budget == "time" and not result.complete
     assert result.upper_bound >= result.value
     assert evaluate_policy(model, result.policy, 1.0) == pytest.approx(result.value)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 import warnings
 
 import numpy as np
@@ -100,20 +99,18 @@ def test_a_ready_budget_is_spent_and_shared(tiger):
     assert second.budget == "work"
 
 
-def test_a_slow_machine_gives_the_same_work_budgeted_result(tiger, monkeypatch):
+def test_a_slow_machine_gives_the_same_work_budgeted_result(tiger, slow_machine):
     """A clock 100x fast (a machine 100x slower): the work budget gives the same digits, a
     time limit that the real run never reaches cuts the slowed run."""
     fast = mbdp(tiger, 10, discount=0.95, max_trees=3, seed=4, work_limit=60, time_limit=1e6)
-    real = decpomdp.budget._clock
-    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 100.0 * real())
+    slow_machine(100.0)
     slow = mbdp(tiger, 10, discount=0.95, max_trees=3, seed=4, work_limit=60, time_limit=1e6)
     _same(fast, slow)
     assert slow.budget == "work"
-    # the whole unlimited run takes well under 5 s of real time; slowed it "takes" > 5 s
-    started = real()
+    # a machine a million times slower: 5 s on its clock are 5 µs of real time, less than
+    # any run takes between making its budget and its first check
+    slow_machine(1e6)
     cut = mbdp(tiger, 10, discount=0.95, max_trees=3, seed=4, time_limit=5.0)
-    if real() - started < 0.05:  # pragma: no cover - a machine 100x faster than ours
-        pytest.skip("too fast a machine to slow down to the limit")
     assert cut.budget == "time" and not cut.complete
     assert cut.policy.horizon == 10
     assert cut.value == pytest.approx(evaluate_mbdp(tiger, cut.policy, 0.95), abs=1e-12)
@@ -122,15 +119,14 @@ def test_a_slow_machine_gives_the_same_work_budgeted_result(tiger, monkeypatch):
 # -- time and memory: safety stops --------------------------------------------------------
 
 
-def test_the_time_budget_completes_the_policy_greedily():
+def test_the_time_budget_completes_the_policy_greedily(ticking_clock):
     grid = decpomdp.load("paper-grid")
     limit = 0.5
-    # The budget is wall time, but the bound is checked in CPU time: on a busy machine the
-    # greedy completion after the budget runs out takes longer by the wall clock, not in CPU.
-    # (The planner is single-threaded, so its CPU time is at most its wall time.)
-    started = time.process_time()
+    # On a clock that ticks at every read, the time after the limit counts the checks the
+    # greedy completion still makes: a few, however loaded the machine is.
+    started = ticking_clock.now()
     result = mbdp(grid, 50, discount=0.95, max_trees=12, time_limit=limit)
-    elapsed = time.process_time() - started
+    elapsed = ticking_clock.now() - started
     assert elapsed <= limit * 1.1 + 2.0
     assert result.budget == "time" == result.stats["budget"] and not result.complete
     assert result.policy.horizon == 50 and result.stats["improve_rounds"] == 0

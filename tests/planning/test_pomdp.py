@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import itertools
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -362,11 +361,11 @@ def test_the_result_is_a_plan_result_with_the_old_and_the_new_keys():
     assert not loose.optimal and loose.upper - loose.lower > 1e-6
 
 
-def test_time_budget_returns_valid_bounds_in_time():
+def test_time_budget_returns_valid_bounds_in_time(ticking_clock):
     model = _model("paper-grid")
-    start = time.perf_counter()
+    start = ticking_clock.now()
     result = pomdp_bound(model, 50, discount=0.95, time_limit=1.0)
-    elapsed = time.perf_counter() - start
+    elapsed = ticking_clock.now() - start
     assert elapsed <= 1.0 * 1.1 + 2.0
     assert result.budget == "time" and result.converged is False and not result.complete
     mmdp = solve_mmdp_finite(model, 50, 0.95).value
@@ -395,18 +394,15 @@ def test_a_work_limit_at_the_full_run_s_work_changes_nothing_and_one_less_stops(
 
 
 def test_work_limited_runs_are_identical_on_a_slow_clock_where_time_limited_ones_are_cut(
-    monkeypatch,
+    slow_machine,
 ):
-    import decpomdp.budget as budget_module
-
     model = _model("paper-grid")
     limit = 100_000  # the FIB takes 50 * 81 * 16 = 64,800; the rest goes to exploration
     first = pomdp_bound(model, 50, discount=0.95, work_limit=limit)
     second = pomdp_bound(model, 50, discount=0.95, work_limit=limit)
     assert first.budget == "work" and limit - 5_000 < first.work <= limit
     assert _key(first) == _key(second)
-    real = budget_module._clock
-    monkeypatch.setattr(budget_module, "_clock", lambda: 100.0 * real())  # a 100x slower machine
+    slow_machine(100.0)
     slow = pomdp_bound(model, 50, discount=0.95, work_limit=limit)
     assert _key(slow) == _key(first)
     timed = pomdp_bound(model, 50, discount=0.95, time_limit=10.0)  # 0.1 s of real time
@@ -489,13 +485,19 @@ def test_a_factored_model_gives_the_bound_of_its_flat_form_and_says_what_it_buil
     assert again[0]["building"] == "initial bounds"
 
 
-def test_a_large_factored_model_is_refused_before_flattening():
+def test_a_large_factored_model_is_refused_before_flattening(monkeypatch):
     model = decpomdp.load("twoCorridors_2")  # 6,561 states: T alone is 2.9 GiB
-    start = time.perf_counter()
+    built = []  # sizes only: the joint arrays are never built
+
+    def joint(self):
+        built.append(True)
+        raise AssertionError("the joint arrays were built")
+
+    monkeypatch.setattr(type(model), "joint_T", joint)
     events = []
     with pytest.raises(BudgetExceeded) as info:
         pomdp_bound(model, 5, memory_limit="1G", progress=events.append)
-    assert time.perf_counter() - start < 0.5  # sizes only: nothing was flattened
+    assert built == []
     assert info.value.budget == "memory" and not model.is_flattened and events == []
     message = str(info.value)
     assert f"{model.flatten_peak_nbytes() / 2**30:.2f} GiB" in message

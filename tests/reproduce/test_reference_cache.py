@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-import decpomdp.budget
 from decpomdp._cache import ResultCache, cache_dir
 from decpomdp.evaluation.protocol import ProtocolConfig, reference_rows
 from decpomdp.learning import LearnerConfig
@@ -37,14 +36,13 @@ def test_second_call_reads_every_row_from_the_cache(tiger, tmp_path):
     assert _plain(second) == _plain(first)
 
 
-def test_rows_are_the_same_on_a_slow_machine(tiger, tmp_path, monkeypatch):
+def test_rows_are_the_same_on_a_slow_machine(tiger, tmp_path, slow_machine):
     """Work budgets make the bound and planner rows a function of the model and settings:
     recomputed with a clock that runs 100x fast (a slow, loaded machine), every digit is
     the same; the work limits bind (the rows say "work")."""
     learner = LearnerConfig(discount=SMALL.discount)
     first = _plain(reference_rows(tiger, SMALL, learner, ResultCache(enabled=False)))
-    real = decpomdp.budget._clock
-    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 100.0 * real())
+    slow_machine(100.0)
     slow = _plain(reference_rows(tiger, SMALL, learner, ResultCache(enabled=False)))
     for rows in (first, slow):
         for detail in [rows["pomdp_detail"], rows["planner_detail"]["best"],
@@ -56,15 +54,14 @@ def test_rows_are_the_same_on_a_slow_machine(tiger, tmp_path, monkeypatch):
     np.testing.assert_equal(slow, first)
 
 
-def test_a_row_a_safety_stop_ended_is_not_cached(tiger, tmp_path, monkeypatch):
+def test_a_row_a_safety_stop_ended_is_not_cached(tiger, tmp_path, slow_machine):
     """A time limit that binds makes the row machine-dependent: it is reported, marked
     incomplete, and recomputed next time instead of read from the cache."""
     learner = LearnerConfig(discount=SMALL.discount)
     config = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_work_limit=60,
                             planner_time_limit=1e6,
                             bound_work_limit=10**7, bound_time_limit=0.5, mbdp_max_trees=0)
-    real = decpomdp.budget._clock
-    monkeypatch.setattr(decpomdp.budget, "_clock", lambda: 1000.0 * real())
+    slow_machine(1000.0)
     cache = ResultCache(folder=tmp_path)
     rows = reference_rows(tiger, config, learner, cache)
     assert rows["pomdp_detail"]["budget"] == "time" and rows["pomdp_detail"]["complete"] is False

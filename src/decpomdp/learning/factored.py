@@ -67,7 +67,7 @@ from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
 from decpomdp.learning.config import SWEEP_NOTE, check_choices
-from decpomdp.learning.learner import block_steps, trial_streams
+from decpomdp.learning.learner import block_steps, raise_first_failure, trial_streams
 from decpomdp.learning.result import NonFiniteError
 from decpomdp.statistics import Summary
 
@@ -824,11 +824,7 @@ def _learn_compiled(fa: FactoredArrays, gens: list, u_start: np.ndarray, steps: 
         for i, g in enumerate(gens):
             g.random(out=U[i])
         learn_block(t0, U, trial, buf, model, params)
-        failed = np.flatnonzero(trial.status[:, 0] >= 0)
-        if len(failed):
-            i = int(failed[0])
-            step, agent, code = (int(v) for v in trial.status[i])
-            raise NonFiniteError(CODES[code], step, agent, first_trial + i)
+        raise_first_failure(trial.status, CODES, first_trial)
         if rewards is not None:
             rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
     finish_lazy(steps, trial)

@@ -63,6 +63,19 @@ def trial_streams(
     return out
 
 
+def raise_first_failure(status: np.ndarray, codes: dict[int, str], first_trial: int) -> None:
+    """Raise :class:`NonFiniteError` for the first trial a kernel flagged, if any.
+
+    ``status`` : (trials, 3) int64, ``(step, agent, code)`` of a trial's first non-finite
+    value, ``-1`` rows for trials that stayed finite; ``codes`` maps a code to the quantity.
+    """
+    failed = np.flatnonzero(status[:, 0] >= 0)
+    if len(failed):
+        i = int(failed[0])
+        step, agent, code = (int(x) for x in status[i])
+        raise NonFiniteError(codes[code], step, agent, first_trial + i)
+
+
 def block_steps(trials: int, draws_per_step: int, cap: int = 1000) -> int:
     """Steps per block so that one block of uniforms for all trials stays near 16 MB."""
     return int(max(1, min(cap, _BLOCK_DRAWS // max(1, trials * draws_per_step))))
@@ -214,11 +227,7 @@ def _learn_prepared(
             for i, g in enumerate(gens):
                 g.random(out=U[i])
             learn_block(t0, U, trial, buf, model_arrays, params)
-            failed = np.flatnonzero(trial.status[:, 0] >= 0)
-            if len(failed):
-                i = int(failed[0])
-                step, agent, code = (int(x) for x in trial.status[i])
-                raise NonFiniteError(CODES[code], step, agent, first_trial + i)
+            raise_first_failure(trial.status, CODES, first_trial)
             if trial.nonfinite.any():  # the kernel checked every trial's theta, w, theta_bar
                 _check_finite(first_trial, t0 + Bc - 1, theta=trial.theta, w=trial.w,
                               theta_bar=trial.tbar)

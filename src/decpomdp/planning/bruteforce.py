@@ -30,9 +30,8 @@ from decpomdp.planning._blas import single_threaded_blas
 from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.best_response import best_response
 from decpomdp.planning.evaluate import evaluate_policy
-from decpomdp.planning.jesp import seed_setting
 from decpomdp.planning.policy_tree import JointPolicy, history_offsets
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional
+from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
 
 __all__ = ["brute_force", "count_policies"]
 
@@ -115,7 +114,7 @@ def brute_force(
     (discount,) = legacy_positional("brute_force", legacy, ("discount",), {"discount": discount})
     flat, H, gamma = check_problem(model, horizon, discount)
     assert H is not None
-    seed_setting(seed)
+    resolve_seed(seed)
     budget = resolve_budget(
         budget, time_limit, memory_limit, work_limit, default_work=_limit(max_evaluations)
     )

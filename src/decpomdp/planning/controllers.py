@@ -47,14 +47,14 @@ from typing import Any
 
 import numpy as np
 
-from decpomdp._rng import RngLike, resolve_rng
+from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes, resolve_budget
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.planning._blas import blas_single_threaded
 from decpomdp.planning._budgeting import Meter, guarded
 from decpomdp.planning.acting import ControllerPolicy
-from decpomdp.planning.result import PlanResult, check_problem
+from decpomdp.planning.result import PlanResult, check_problem, resolve_seed
 from decpomdp.simulate import run_episodes
 from decpomdp.statistics import Summary
 
@@ -154,16 +154,6 @@ def _settings(
         learning_rate=learning_rate,
         local_search=_count("local_search", local_search, 0),
     )
-
-
-def _generator(seed: Any) -> np.random.Generator:
-    """The search's Generator from an int, SeedSequence or Generator (ConfigError otherwise)."""
-    if isinstance(seed, bool):
-        raise ConfigError(f"seed must be an integer, SeedSequence or Generator, got {seed!r}")
-    try:
-        return resolve_rng(int(seed) if isinstance(seed, int | np.integer) else seed)
-    except (TypeError, ValueError) as error:
-        raise ConfigError(str(error)) from None
 
 
 def _seed_record(seed: Any) -> Any:
@@ -531,7 +521,7 @@ def optimize_controllers(
     """
     model, _, gamma = _problem(model, None, discount)
     settings = _settings(model, n_nodes, restarts, iterations, learning_rate, local_search)
-    gen = _generator(seed)
+    gen, _ = resolve_seed(seed)
     budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
     return _search(model, gamma, settings, gen, budget, progress)
 

@@ -55,9 +55,8 @@ from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.bayesian_game import BGEnumerator
 from decpomdp.planning.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.heuristics import HEURISTICS, Heuristic, choose_heuristic
-from decpomdp.planning.jesp import seed_setting
 from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional
+from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
 
 __all__ = ["gmaa_ice", "cluster_types"]
 
@@ -465,7 +464,7 @@ def gmaa_ice(
     (discount,) = legacy_positional("gmaa_ice", legacy, ("discount",), {"discount": discount})
     flat, H, gamma = check_problem(model, horizon, discount)
     assert H is not None
-    seed_value = seed_setting(seed)
+    _, seed_value = resolve_seed(seed)
     kind = _check_heuristic(flat, heuristic)
     budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
     spent_before = budget.work

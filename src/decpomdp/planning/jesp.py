@@ -31,9 +31,15 @@ from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.best_response import best_response
 from decpomdp.planning.evaluate import evaluate_policy
 from decpomdp.planning.policy_tree import JointPolicy, history_offsets
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, legacy_rng
+from decpomdp.planning.result import (
+    PlanResult,
+    check_problem,
+    legacy_positional,
+    legacy_rng,
+    resolve_seed,
+)
 
-__all__ = ["jesp", "random_policy", "seed_setting"]
+__all__ = ["jesp", "random_policy"]
 
 #: Seconds between two progress reports (reading the clock is all a skipped one costs).
 _REPORT_EVERY = 0.5
@@ -47,31 +53,6 @@ def random_policy(model: DecPOMDP, horizon: int, rng: RngLike = None) -> JointPo
         for a, z in zip(model.n_actions, model.n_observations)
     )
     return JointPolicy(tables, model.n_actions, model.n_observations, horizon)
-
-
-def seed_setting(seed: Any) -> int | None:
-    """``seed`` as a planner's ``settings`` record it, after checking it.
-
-    Returns
-    -------
-    int or None
-        The seed when it is an integer (the run can be repeated from it), ``None`` for a
-        SeedSequence or Generator (not a JSON value; the caller holds it).
-
-    Raises
-    ------
-    ConfigError
-        ``seed`` is not a non-negative int, a SeedSequence or a Generator.
-    """
-    if isinstance(seed, bool) or seed is None:
-        raise ConfigError(f"seed must be an int >= 0, a SeedSequence or a Generator, got {seed!r}")
-    try:
-        resolve_rng(seed)  # a Generator comes back as it is: nothing is drawn
-    except (TypeError, ValueError) as error:
-        raise ConfigError(
-            f"seed must be an int >= 0, a SeedSequence or a Generator ({error})"
-        ) from None
-    return int(seed) if isinstance(seed, int | np.integer) else None
 
 
 def _count(name: str, value: Any) -> int:
@@ -156,11 +137,10 @@ def jesp(
     seed = legacy_rng("jesp", seed, rng)
     flat, H, gamma = check_problem(model, horizon, discount)
     assert H is not None
-    seed_value = seed_setting(seed)
+    gen, seed_value = resolve_seed(seed)
     n_restarts, max_rounds = _count("restarts", restarts), _count("max_rounds", max_rounds)
     budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
     spent_before = budget.work
-    gen = resolve_rng(seed)
     start = time.perf_counter()
     run = _Run()
     ended, message = None, ""

@@ -67,7 +67,7 @@ from typing import Any
 
 import numpy as np
 
-from decpomdp._rng import RngLike, resolve_rng
+from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
@@ -89,7 +89,13 @@ from decpomdp.planning.mbdp_policy import (
     monte_carlo_mbdp,
     save_mbdp_policy,
 )
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, legacy_rng
+from decpomdp.planning.result import (
+    PlanResult,
+    check_problem,
+    legacy_positional,
+    legacy_rng,
+    resolve_seed,
+)
 
 __all__ = [
     "MBDPPolicy",
@@ -278,7 +284,7 @@ def mbdp(
         max_trees, max_observations, heuristics, belief_tries, own_belief_probability,
         distinct, passes, improve_rounds,
     )
-    gen, seed_value = _resolve_seed(seed)
+    gen, seed_value = resolve_seed(seed)
     budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
     spent_before = budget.work
     policy, stats, cut_by = _run(Problem(flat, gamma), H, opts, gen, budget, progress)
@@ -556,16 +562,6 @@ def _kept_trees(
         actions.append(np.ascontiguousarray(acts_k, dtype=np.int64))
         tree_maps.append(np.ascontiguousarray(maps_k, dtype=np.int64))
     return actions, tree_maps
-
-
-def _resolve_seed(seed: Any) -> tuple[np.random.Generator, int | None]:
-    """The Generator of ``seed`` and its JSON setting (an int, or None when not an int)."""
-    try:
-        gen = resolve_rng(seed)
-    except (TypeError, ValueError) as error:
-        raise ConfigError(f"seed: {error}") from None
-    is_int = isinstance(seed, int | np.integer) and not isinstance(seed, bool)
-    return gen, int(seed) if is_int else None
 
 
 def _is_count(value: Any, low: int) -> bool:

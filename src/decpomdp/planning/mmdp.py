@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from decpomdp.budget import Budget
+from decpomdp.budget import Budget, array_bytes, resolve_budget
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
-from decpomdp.planning.result import PlanResult
+from decpomdp.planning.result import PlanResult, check_problem
 
 __all__ = [
     "MMDPSolution",
@@ -243,9 +243,6 @@ def finite_horizon_mmdp(
     of backward induction; ``seed`` is accepted for the vocabulary (the method is
     deterministic).
     """
-    from decpomdp.budget import array_bytes, budget_record, resolve_budget
-    from decpomdp.planning.result import check_problem
-
     start = time.perf_counter()
     flat, H, gamma = check_problem(model, horizon, discount)
     assert H is not None
@@ -265,9 +262,9 @@ def finite_horizon_mmdp(
         method="mmdp",
         optimal=True,
         seconds=time.perf_counter() - start,
-        stats={"relaxation": "mmdp", **budget_record(budget, None, "stages")},
+        stats={"budget": None},
         budget=None,
-        work=budget.work,
+        work=H,
         work_unit="stages",
         settings={"relaxation": "mmdp"},
     )

@@ -76,6 +76,9 @@ class _FollowsTree:
 
     horizon: int
     n_observations: tuple[int, ...]
+    _t: int  # set by reset(), which the dataclasses' __post_init__ calls
+    _where: list[int]
+    _offsets: list[np.ndarray]  # JointPolicy: each agent's stage offsets (__post_init__)
 
     @property
     def n_agents(self) -> int:
@@ -87,14 +90,9 @@ class _FollowsTree:
         object.__setattr__(self, "_t", 0)
         object.__setattr__(self, "_where", [0] * self.n_agents)
 
-    def _position(self) -> tuple[int, list[int]]:
-        if "_t" not in self.__dict__:
-            self.reset()
-        return self.__dict__["_t"], self.__dict__["_where"]
-
     def act(self, u: np.ndarray | None = None) -> np.ndarray:
         """Each agent's action at its history, ``(n_agents,)`` (``u`` unused)."""
-        t, where = self._position()
+        t, where = self._t, self._where
         if t >= self.horizon:
             raise ConfigError(
                 f"a policy of horizon {self.horizon} cannot act at step {t}; "
@@ -106,7 +104,7 @@ class _FollowsTree:
 
     def observe(self, actions: np.ndarray, observations: np.ndarray, reward: float) -> None:
         """Agent ``k`` extends its own history by ``observations[k]``."""
-        t, where = self._position()
+        t, where = self._t, self._where
         for k in range(self.n_agents):
             where[k] = self._next_at(k, t, where[k], int(observations[k]))
         object.__setattr__(self, "_t", t + 1)
@@ -159,6 +157,8 @@ class JointPolicy(_FollowsTree):
         if len(tables) != len(self.n_actions):
             raise ValueError(f"{len(tables)} action tables for {len(self.n_actions)} agents")
         set_(self, "actions", tuple(tables))
+        set_(self, "_offsets", [history_offsets(z, self.horizon) for z in self.n_observations])
+        self.reset()
 
     @property
     def n_agents(self) -> int:
@@ -171,11 +171,7 @@ class JointPolicy(_FollowsTree):
         return self.actions[agent][off[t] : off[t + 1]]
 
     def _action_at(self, k: int, t: int, where: int) -> int:
-        offsets = self.__dict__.get("_offsets")
-        if offsets is None:
-            offsets = [history_offsets(z, self.horizon) for z in self.n_observations]
-            object.__setattr__(self, "_offsets", offsets)
-        return int(self.actions[k][offsets[k][t] + where])
+        return int(self.actions[k][self._offsets[k][t] + where])
 
     def _next_at(self, k: int, t: int, where: int, z: int) -> int:
         return int(extend_history(where, z, self.n_observations[k]))
@@ -295,6 +291,7 @@ class PolicyGraph(_FollowsTree):
             succ_out.append(tuple(succ))
         set_(self, "actions", tuple(acts_out))
         set_(self, "successors", tuple(succ_out))
+        self.reset()
 
     @property
     def n_agents(self) -> int:

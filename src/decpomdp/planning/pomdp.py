@@ -63,7 +63,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from decpomdp._rng import RngLike, resolve_rng
+from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes, budget_record, resolve_budget
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
@@ -77,7 +77,7 @@ from decpomdp.planning._pomdp_points import (
     distinct_rows,
 )
 from decpomdp.planning.mmdp import solve_mmdp_finite
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional
+from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
 from decpomdp.simulate import run_episodes
 
 __all__ = ["PomdpBound", "CentralizedPolicy", "pomdp_bound", "bound_nbytes", "RELAXATION",
@@ -934,18 +934,17 @@ def pomdp_bound(
     (discount,) = legacy_positional("pomdp_bound", legacy, ("discount",), {"discount": discount})
     options = _options(gap, batch, simulated, max_iterations, spread, tighten, interpolation,
                        engine)
+    gen, seed_value = resolve_seed(seed)
     budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
     with single_threaded_blas():
         flat, H, gamma = _flatten(model, horizon, discount, budget, progress)
         run = _Run(flat, H, gamma, budget, options)
-        gen = resolve_rng(seed)
         try:
             _initial_bounds(run, progress)
             _iterate(run, gen, progress)
         except BudgetExceeded as error:
             run.ended = error.budget
-        settings = {"seed": int(seed) if isinstance(seed, int | np.integer) else None,
-                    **options}
+        settings = {"seed": seed_value, **options}
         return _result(run, settings, time.perf_counter() - start)
 
 

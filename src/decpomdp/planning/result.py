@@ -18,11 +18,12 @@ from typing import Any
 
 import numpy as np
 
+from decpomdp._rng import resolve_rng
 from decpomdp.budget import is_complete
 from decpomdp.errors import ConfigError
 from decpomdp.policy import Policy
 
-__all__ = ["PlanResult", "check_problem", "legacy_positional", "legacy_rng"]
+__all__ = ["PlanResult", "check_problem", "resolve_seed", "legacy_positional", "legacy_rng"]
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,34 @@ def check_problem(
         interval = "[0, 1]" if max_discount >= 1.0 else "[0, 1)"
         raise ConfigError(f"discount must lie in {interval}, got {gamma}")
     return model.flatten(), H, gamma
+
+
+def resolve_seed(seed: Any) -> tuple[np.random.Generator, int | None]:
+    """The Generator of a planner's ``seed`` and the value its ``settings`` record.
+
+    Returns
+    -------
+    (Generator, int or None)
+        A Generator comes back as it is (nothing is drawn); the recorded value is the seed
+        when it is an integer (the run can be repeated from it), ``None`` for a
+        SeedSequence or a Generator (not a JSON value; the caller holds it).
+
+    Raises
+    ------
+    ConfigError
+        ``seed`` is not an int >= 0, a SeedSequence or a Generator (``None`` and ``bool``
+        included: a planner's result must be repeatable from its seed).
+    """
+    if isinstance(seed, bool) or seed is None:
+        raise ConfigError(f"seed must be an int >= 0, a SeedSequence or a Generator, got {seed!r}")
+    is_int = isinstance(seed, int | np.integer)
+    try:
+        gen = resolve_rng(int(seed) if is_int else seed)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(
+            f"seed must be an int >= 0, a SeedSequence or a Generator ({error})"
+        ) from None
+    return gen, int(seed) if is_int else None
 
 
 def legacy_positional(
