@@ -1,0 +1,60 @@
+"""The measured numbers that README and the docs quote are the committed data's.
+
+``docs/data/table1.json`` (with ``table1.provenance.json``) is the default reproduction;
+``docs/data/measurements.json`` holds the other timings of the same session, each with
+the command that gave it. Every quotation below is built from those files and must stand
+in its page as it is, so a number changes in the data first and in the text through this
+test, never by hand alone.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "docs" / "data"
+
+
+def _load(name: str) -> dict:
+    return json.loads((DATA / name).read_text())
+
+
+def _quotes() -> list[tuple[str, str]]:
+    """(file, text) pairs: each text, made from the data, must appear in its file."""
+    table = {row["problem"]: row for row in _load("table1.json")["rows"]}
+    grid, tiger = table["paper-grid"], table["dectiger"]
+    wall = _load("table1.provenance.json")["wall_seconds"]
+    m = _load("measurements.json")
+    load = {row["command"].split(" --")[0]: row for row in m["bench_load"]["rows"]}
+    mbdp = load["decpomdp plan paper-grid"]["seconds_alone"]
+    bound = load["decpomdp bound paper-grid"]["seconds_alone"]
+    backups = f"{grid['pomdp_detail']['work'] / 1e6:.2f} million point backups"
+    bracket = f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"
+    return [
+        ("README.md", f"({wall:.0f} s measured, cold cache)"),
+        ("README.md", f"`.ci/run`, set-up, tests and docs: {m['ci_seconds']['value']} s"),
+        ("README.md", f"here {grid['diagnostics']['reference_seconds']:.0f} s for the grid, "
+                      f"{tiger['diagnostics']['reference_seconds']:.0f} s for Dec-Tiger"),
+        ("README.md", f"paper-grid: {grid['planner']:.2f} in {mbdp:.1f} s"),
+        ("README.md", f"paper-grid h = 50: {bracket} (converged to 1%, {backups}) in "
+                      f"{bound:.0f} s"),
+        ("docs/getting-started.md", f"about {wall:.0f} s measured with a cold cache, of which "
+                                    f"learning took {grid['diagnostics']['learn_seconds']:.0f} s"),
+        ("docs/getting-started.md", f"and {tiger['diagnostics']['learn_seconds']:.0f} s"
+                                    f" (Dec-Tiger) and the reference rows "
+                                    f"{grid['diagnostics']['reference_seconds']:.0f} s (grid) "
+                                    f"and {tiger['diagnostics']['reference_seconds']:.0f} s"),
+        ("docs/getting-started.md", f"CI\nmeasured {m['ci_seconds']['value']} s from a clean"),
+        ("docs/getting-started.md", f"any warning fails; {m['docs_build_seconds']['value']:.1f} s"),
+        ("docs/bound.md", f"target at {bracket} after {backups}, in about {bound:.0f} s here"),
+        ("docs/bound.md", f"above {grid['pomdp_upper']:.3f} (discounted,\n  50 steps; {backups})"),
+    ]
+
+
+@pytest.mark.parametrize("path,text", _quotes())
+def test_the_page_quotes_the_data(path, text):
+    page = " ".join((ROOT / path).read_text().split())  # line breaks are not part of a number
+    assert " ".join(text.split()) in page, f"{path} does not say {text!r} (from docs/data)"
