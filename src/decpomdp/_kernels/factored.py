@@ -262,9 +262,9 @@ def _observe(k, pred, z, goals, n_cand, match, inv, out, free, E, like, h):
 
 
 @njit(cache=True)
-def _environment(x, a, u, off, P, Rl, cells, goals, collision, count, y, z, own):
-    """Local moves, observations, the shared reward and each robot's share ``own``
-    (reference: ``environment``)."""
+def _environment(x, a, u, off, P, Rl, cells, goals, collision, count, y, z, own, pair_share):
+    """Local moves, observations, the shared reward and each robot's own signal ``own``
+    ``r_k + pair_share Σ_j r_kj`` (reference: ``environment``)."""
     n = x.shape[0]
     r = 0.0
     for k in range(n):
@@ -281,7 +281,7 @@ def _environment(x, a, u, off, P, Rl, cells, goals, collision, count, y, z, own)
         count[ck] += 1
     for k in range(n):
         ck = cells[k, y[k]]
-        own[k] += 0.5 * collision * (count[ck] - 1)
+        own[k] += pair_share * collision * (count[ck] - 1)
         if count[ck] > 1:
             z[k] = RobotObservation.CRASH
         elif y[k] == goals[k]:
@@ -442,7 +442,7 @@ def _learn_trials(lo, hi, t0, U, trial, rewards, model, params):
                 break
             # 2. environment
             r = _environment(x[i], acts, U[i, s], n, P, Rl, cells, goals, collision, count, y, z,
-                             shares)
+                             shares, params.pair_share)
             for k in range(n):
                 mk = marg[i, k]
                 c = acts[k]
@@ -613,7 +613,7 @@ def _test_trials(lo, hi, U, theta_loc, theta_pair, out, model, params):
                 _softmax(u, pi)
                 acts[k] = _sample(pi, U[i, off + k])
             r = _environment(x, acts, U[i], off + n, P, Rl, cells, goals, collision, count, y, z,
-                             shares)
+                             shares, params.pair_share)
             score += disc * r
             disc *= gamma
             for k in range(n):

@@ -400,7 +400,8 @@ class FactoredParams(NamedTuple):
 
     ``estimate`` is :attr:`Estimate.OPTIMISTIC` or :attr:`Estimate.UNIFORM` (the factored
     learner has no paper-literal estimate); ``interactions``: pairwise terms ``theta_kj``;
-    ``own_reward``: each agent's TD error sees its own share, not the shared reward.
+    ``own_reward``: each agent's TD error sees its own signal ``r_k + pair_share Σ_j r_kj``,
+    not the shared reward (``pair_share``: 1/2, its share; 1, its difference reward).
     """
 
     gamma: float
@@ -411,6 +412,7 @@ class FactoredParams(NamedTuple):
     step_rule: StepRule
     interactions: bool
     own_reward: bool
+    pair_share: float
 
 
 class FactoredTrialArrays(NamedTuple):

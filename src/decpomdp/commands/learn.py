@@ -57,9 +57,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     group.add_argument("--pair-init", dest="pair_init", choices=("reward", "zero"), default=None,
                        help="factored: initial pairwise terms from the interaction reward, "
                        "or 0 (default: reward)")
-    group.add_argument("--reward-signal", dest="reward_signal", choices=("shared", "own"),
-                       default=None, help="factored: the shared team reward in each TD error "
-                       "(the paper), or the robot's own share (beyond the paper) (default: shared)")
+    group.add_argument("--reward-signal", dest="reward_signal",
+                       choices=("shared", "own", "difference"), default=None,
+                       help="factored: the shared team reward in each TD error (the paper), "
+                       "the robot's own share, or its difference reward r - r_{-k} (beyond the "
+                       "paper) (default: shared)")
     p.set_defaults(func=run)
 
 
@@ -107,6 +109,8 @@ def run_factored(args: argparse.Namespace, model) -> int:
         "losses": result.losses,
         "impossible_observations": result.impossible,
     }
+    if result.selection is not None:
+        record["selection"] = result.selection
     if args.json:
         print_json(record)
         return 0

@@ -35,35 +35,20 @@ import numpy as np
 from decpomdp.errors import ConfigError
 from decpomdp.evaluation.policies import evaluate_learned
 from decpomdp.learning import LearnerConfig, learn
+from decpomdp.learning.config import selection_budget, selection_seed
 from decpomdp.learning.result import LearnResult
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 
 __all__ = ["train", "learn_selected", "candidate_steps", "selection_seed"]
 
-#: Mixed into the seed to give the candidates' streams ("sel").
-_SALT = 0x73656C
-
-
-def selection_seed(seed: int) -> int:
-    """The seed whose trials ``K i .. K i + K - 1`` are trial ``i``'s candidates."""
-    return int(np.random.SeedSequence([int(seed), _SALT]).generate_state(1, dtype=np.uint32)[0])
-
-
 def candidate_steps(config: LearnerConfig, steps: int) -> int:
-    """``n_c = floor((N - K M H_s) / K)``: the learning steps of each candidate.
+    """``n_c = floor((N - K M H_s) / K)``: the learning steps of each candidate
+    (:func:`~decpomdp.learning.config.selection_budget` of the config's fields).
 
     Raises :class:`ConfigError` when the selection runs leave no step to learn.
     """
-    K, M, H = config.candidates, config.selection_runs, config.selection_steps
-    left = steps - K * M * H
-    if left < K:
-        raise ConfigError(
-            f"steps={steps} cannot pay for candidates={K} x selection_runs={M} x "
-            f"selection_steps={H} = {K * M * H} selection steps and leave each candidate a "
-            f"learning step; raise steps or lower candidates, selection_runs or "
-            f"selection_steps"
-        )
-    return left // K
+    return selection_budget(steps, config.candidates, config.selection_runs,
+                            config.selection_steps)
 
 
 def train(

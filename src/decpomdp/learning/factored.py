@@ -66,7 +66,7 @@ from decpomdp._kernels.inputs import (
 from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
-from decpomdp.learning.config import SWEEP_NOTE, check_choices
+from decpomdp.learning.config import SWEEP_NOTE, check_choices, selection_budget, selection_seed
 from decpomdp.learning.learner import block_steps, raise_first_failure, trial_streams
 from decpomdp.learning.result import NonFiniteError
 from decpomdp.statistics import Summary
@@ -78,6 +78,7 @@ __all__ = [
     "prepare_factored",
     "learn_factored",
     "evaluate_factored",
+    "run_scores",
     "neighbour_mask",
     "scores",
     "predict",
@@ -119,10 +120,24 @@ class FactoredConfig:
     step_rule: Literal["wolf", "win", "lose"] = field(
         default="wolf", metadata={"doc": "WoLF step size, or always alpha_win / alpha_lose"}
     )
-    reward_signal: Literal["shared", "own"] = field(
+    reward_signal: Literal["shared", "own", "difference"] = field(
         default="shared",
         metadata={"doc": "reward in each agent's TD error: the shared team reward (the paper), "
-                  "or its own share r_k + 1/2 Σ_j r_kj (beyond the paper)"},
+                  "its own share r_k + 1/2 Σ_j r_kj, or its difference reward "
+                  "r - r_{-k} = r_k + Σ_j r_kj (beyond the paper)"},
+    )
+    candidates: int = field(
+        default=1,
+        metadata={"doc": "K >= 1 learners per trial, the best by selection runs kept; every "
+                  "step counted (beyond the paper)"},
+    )
+    selection_runs: int = field(
+        default=20,
+        metadata={"doc": "M >= 1 test runs per candidate that choose among them (candidates > 1)"},
+    )
+    selection_steps: int = field(
+        default=50,
+        metadata={"doc": "steps of each selection test run (candidates > 1)"},
     )
     discount: float | None = field(
         default=None, metadata={"doc": "discount gamma in [0, 1) (default: the model's)"}
@@ -144,6 +159,10 @@ class FactoredConfig:
             raise ConfigError(f"interactions must be True or False, got {self.interactions!r}")
         if self.discount is not None and not 0.0 <= float(self.discount) < 1.0:
             raise ConfigError(f"discount must lie in [0, 1), got {self.discount!r}")
+        for name in ("candidates", "selection_runs", "selection_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
 
     def replace(self, **changes) -> FactoredConfig:
         """A copy with some fields changed (validated)."""
@@ -181,7 +200,9 @@ class FactoredArrays:
     estimate : Estimate (``OPTIMISTIC`` or ``UNIFORM``).
     step_rule : StepRule.
     interactions : bool, pairwise terms.
-    own_reward : bool, each agent's own reward share.
+    own_reward : bool, each agent's TD error sees its own signal, not the shared reward.
+    pair_share : float, the part of each pairwise term ``r_kj`` in robot ``k``'s own signal:
+        ``1/2`` (its share, summing to ``r``) or ``1`` (its difference reward ``r - r_{-k}``).
     """
 
     P: np.ndarray
@@ -209,6 +230,7 @@ class FactoredArrays:
     step_rule: StepRule
     interactions: bool
     own_reward: bool
+    pair_share: float = 0.5
 
     @property
     def n_agents(self) -> int:
@@ -246,7 +268,7 @@ class FactoredArrays:
             gamma=float(self.gamma), beta=float(self.beta), alpha_win=float(self.alpha_win),
             alpha_lose=float(self.alpha_lose), estimate=Estimate(self.estimate),
             step_rule=StepRule(self.step_rule), interactions=bool(self.interactions),
-            own_reward=bool(self.own_reward),
+            own_reward=bool(self.own_reward), pair_share=float(self.pair_share),
         )
 
 
@@ -321,7 +343,8 @@ def prepare_factored(model, config: FactoredConfig) -> FactoredArrays:
         estimate=_ESTIMATES[config.action_estimate],
         step_rule=_RULES[config.step_rule],
         interactions=bool(config.interactions),
-        own_reward=config.reward_signal == "own",
+        own_reward=config.reward_signal != "shared",
+        pair_share=1.0 if config.reward_signal == "difference" else 0.5,
     )
 
 
@@ -509,7 +532,10 @@ def environment(fa: FactoredArrays, x: np.ndarray, a: np.ndarray, u: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """Local moves ``y^k ~ P^k[a^k, x^k]``; observations; ``r = Σ_k r_k + Σ_{k<j} r_kj``.
 
-    Also returns each robot's own share ``r_k + 1/2 Σ_j r_kj`` (``(n,)``, summing to ``r``).
+    Also returns each robot's own signal ``r_k + s Σ_j r_kj`` (``(n,)``) with ``s =
+    fa.pair_share``: ``1/2``, its share (the shares sum to ``r``), or ``1``, its difference
+    reward ``r - r_{-k}`` (``r_{-k}``: the reward without robot ``k``'s terms, Wolpert and
+    Tumer's difference reward with robot ``k`` removed).
     """
     n = fa.n_agents
     y = np.array([_sample(fa.P[k, a[k], x[k]], u[k]) for k in range(n)], dtype=np.int64)
@@ -521,7 +547,7 @@ def environment(fa: FactoredArrays, x: np.ndarray, a: np.ndarray, u: np.ndarray
     count = np.bincount(where, minlength=fa.n_cells)
     for k in range(n):  # each pair once: robot k against the earlier robots in its cell
         r += fa.collision * float(np.sum(where[:k] == where[k]))
-    own += 0.5 * fa.collision * (count[where] - 1)
+    own += fa.pair_share * fa.collision * (count[where] - 1)
     z = np.where(count[where] > 1, RobotObservation.CRASH,
                  np.where(y == fa.goals, RobotObservation.GOAL, RobotObservation.NULL)
                  ).astype(np.int64)
@@ -640,9 +666,12 @@ class FactoredResult:
     v_pair : (K, n, M, X, X).
     scores : (K,) the 50-step (``test_steps``) discounted score of one test run per trial.
     wins, losses, impossible : (K, n) int64.
-    rewards : (K, steps) float32 or None.
-    seconds : wall time of learning.
+    rewards : (K, steps) float32 or None (with selection: the chosen candidates' ``n_c``).
+    seconds : wall time of learning (and of the selection runs).
     test_seconds : wall time of the test runs.
+    selection : with ``candidates > 1``, how each trial's candidate was chosen: ``candidates``,
+        ``runs``, ``run_steps``, ``candidate_steps``, ``seed`` of the candidates' streams,
+        ``chosen (K,)`` and ``scores (K, candidates)`` (the selection runs' means); else None.
     """
 
     config: FactoredConfig
@@ -671,6 +700,7 @@ class FactoredResult:
     seconds: float
     test_seconds: float
     version: str = __version__
+    selection: dict | None = None
 
     @property
     def n_agents(self) -> int:
@@ -708,7 +738,8 @@ def learn_factored(
     ----------
     model : a :class:`~decpomdp.problems.RobotGrid` (local and pairwise pieces).
     config : the options (default ``FactoredConfig()``).
-    steps : learning steps per trial (0: the initialisation is tested).
+    steps : each trial's environment steps (0: the initialisation is tested); with
+        ``config.candidates > 1`` the whole budget, selection runs included (:func:`_learn_selected`).
     trials, seed, first_trial : trials ``first_trial ..`` of ``seed`` (SeedSequence children,
         so a trial gives the same numbers alone or in a batch).
     engine : ``"compiled"`` (Numba, parallel over trials) or ``"reference"`` (NumPy).
@@ -724,13 +755,13 @@ def learn_factored(
         raise ConfigError(f"config must be a FactoredConfig, got {type(config).__name__}")
     _check_arguments(steps, trials, seed, first_trial, engine, test_steps)
     fa = prepare_factored(model, config)
-    gens = trial_streams(seed, trials, first_trial, child=0)
-    u_start = np.array([g.random(fa.n_agents) for g in gens])
-    rewards = np.zeros((trials, steps), dtype=np.float32) if record_rewards else None
-    start = time.perf_counter()
-    learn = _learn_reference if engine == "reference" else _learn_compiled
-    state = learn(fa, gens, u_start, steps, first_trial, rewards)
-    seconds = time.perf_counter() - start
+    if config.candidates > 1 and steps > 0:
+        state, seconds, rewards, selection = _learn_selected(
+            fa, config, steps, trials, seed, first_trial, engine, record_rewards)
+    else:
+        rewards = np.zeros((trials, steps), dtype=np.float32) if record_rewards else None
+        state, seconds = _learn_state(fa, steps, trials, seed, first_trial, engine, rewards)
+        selection = None
     tick = time.perf_counter()
     test = evaluate_factored(fa, state["theta_loc"], state["theta_pair"], seed, first_trial,
                              test_steps, engine)
@@ -746,7 +777,58 @@ def learn_factored(
         losses=np.asarray(state["losses"], dtype=np.int64),
         impossible=np.asarray(state["impossible"], dtype=np.int64),
         rewards=rewards, seconds=seconds, test_seconds=time.perf_counter() - tick,
+        selection=selection,
     )
+
+
+_STATE = ("theta_loc", "theta_pair", "bar_loc", "bar_pair", "w_loc", "w_pair", "v_loc",
+          "v_pair", "wins", "losses", "impossible")
+
+
+def _learn_state(fa: FactoredArrays, steps: int, trials: int, seed: int, first_trial: int,
+                 engine: str, rewards: np.ndarray | None) -> tuple[dict, float]:
+    """Trials ``first_trial ..`` of ``seed`` learned ``steps`` steps: their state by name
+    (:data:`_STATE`) and the seconds it took; fills ``rewards (trials, steps)`` if given."""
+    gens = trial_streams(seed, trials, first_trial, child=0)
+    u_start = np.array([g.random(fa.n_agents) for g in gens])
+    start = time.perf_counter()
+    learn = _learn_reference if engine == "reference" else _learn_compiled
+    state = learn(fa, gens, u_start, steps, first_trial, rewards)
+    return {a: state[a] for a in _STATE}, time.perf_counter() - start
+
+
+def _learn_selected(fa: FactoredArrays, config: FactoredConfig, steps: int, trials: int,
+                    seed: int, first_trial: int, engine: str, record_rewards: bool
+                    ) -> tuple[dict, float, np.ndarray | None, dict]:
+    """Each trial the best of ``K = config.candidates`` learners (issue 23), as the joint
+    learner's :func:`decpomdp.evaluation.selection.learn_selected`.
+
+    A trial's budget ``N = steps`` pays for ``K`` learners of ``n_c = floor((N - K M H_s) / K)``
+    steps (:func:`~decpomdp.learning.config.selection_budget`) and ``M`` selection runs of
+    ``H_s`` steps each. Candidate ``c`` of trial ``i`` is trial ``K i + c`` of
+    :func:`~decpomdp.learning.config.selection_seed` ``(seed)``: its learning stream learns,
+    its testing stream gives the selection runs; the highest mean wins (the first on ties).
+    The trial's own testing stream is left for the reported test run. Returns the chosen
+    candidates' state, the seconds of learning and selection, the chosen candidates'
+    learning rewards (``record_rewards``) and the selection's record.
+    """
+    K, M, H = config.candidates, config.selection_runs, config.selection_steps
+    each = selection_budget(steps, K, M, H)
+    sub = selection_seed(seed)
+    pool_rewards = np.zeros((K * trials, each), dtype=np.float32) if record_rewards else None
+    state, seconds = _learn_state(fa, each, K * trials, sub, K * first_trial, engine,
+                                  pool_rewards)
+    tick = time.perf_counter()
+    runs = run_scores(fa, state["theta_loc"], state["theta_pair"], sub, K * first_trial, M, H,
+                     engine)
+    means = runs.mean(axis=1).reshape(trials, K)
+    chosen = means.argmax(axis=1)  # the first candidate on ties
+    rows = np.arange(trials) * K + chosen
+    picked = {a: np.ascontiguousarray(np.asarray(v)[rows]) for a, v in state.items()}
+    selection = {"candidates": K, "runs": M, "run_steps": H, "candidate_steps": each,
+                 "seed": sub, "chosen": chosen.tolist(), "scores": means.tolist()}
+    rewards = None if pool_rewards is None else np.ascontiguousarray(pool_rewards[rows])
+    return picked, seconds + (time.perf_counter() - tick), rewards, selection
 
 
 def _learn_reference(fa: FactoredArrays, gens: list, u_start: np.ndarray, steps: int,
@@ -839,16 +921,34 @@ def evaluate_factored(
 
     Returns ``(K,)`` scores ``Σ_{t < test_steps} gamma^t r_t`` (SPEC 6).
     """
+    return run_scores(fa, theta_loc, theta_pair, seed, first_trial, 1, test_steps, engine)[:, 0]
+
+
+def run_scores(
+    fa: FactoredArrays, theta_loc: np.ndarray, theta_pair: np.ndarray, seed: int,
+    first_trial: int = 0, runs: int = 1, test_steps: int = 50, engine: str = "compiled",
+) -> np.ndarray:
+    """``runs`` test runs per trial of frozen ``theta (K, n, ...)`` on the testing streams.
+
+    Trial ``i``'s testing stream (child 1) gives its runs one after the other, each ``n``
+    uniforms for the start and ``2n`` per step, so run 0 is :func:`evaluate_factored`'s.
+    Returns ``(K, runs)`` scores ``Σ_{t < test_steps} gamma^t r_t`` (SPEC 6).
+    """
     K, n = theta_loc.shape[0], fa.n_agents
     gens = trial_streams(seed, K, first_trial, child=1)
-    U = np.stack([g.random(n + 2 * n * test_steps) for g in gens])
+    U = np.stack([g.random((runs, n + 2 * n * test_steps)) for g in gens])  # (K, runs, L)
     if engine == "reference":
-        return np.array([test_run(fa, theta_loc[i], theta_pair[i], U[i]) for i in range(K)])
+        return np.array([[test_run(fa, theta_loc[i], theta_pair[i], U[i, m])
+                          for m in range(runs)] for i in range(K)]).reshape(K, runs)
     from decpomdp._kernels.factored import test_block
 
-    out = np.zeros(K)
-    test_block(U, np.ascontiguousarray(theta_loc), np.ascontiguousarray(theta_pair), out,
-               fa.model_arrays(), fa.params())
+    out = np.zeros((K, runs))
+    loc, pair = np.ascontiguousarray(theta_loc), np.ascontiguousarray(theta_pair)
+    model, params = fa.model_arrays(), fa.params()
+    column = np.zeros(K)
+    for m in range(runs):
+        test_block(np.ascontiguousarray(U[:, m]), loc, pair, column, model, params)
+        out[:, m] = column
     return out
 
 
