@@ -323,6 +323,32 @@ def test_compiled_best_policy_equals_the_enumerator(seed, sizes, with_threshold)
         assert BGEnumerator(u, (T1, T2), (M1, M2)).score(x) == pytest.approx(found[0], abs=1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 100_000),
+    sizes=st.tuples(st.integers(1, 6), st.integers(1, 6), st.integers(1, 6), st.integers(1, 6)),
+    swap=st.booleans(),
+)
+def test_compiled_tables_equal_the_numpy_transposes_bit_for_bit(seed, sizes, swap):
+    """``_prepare`` and ``_alternate`` read the game (swapped or not) without copying it and
+    give exactly what the NumPy transposes and ``_alternating`` give on the copied game
+    (payoffs on a coarse grid, so that ties, and their breaking, are common)."""
+    from decpomdp.planning import _occupancy_kernels as OK
+
+    rng = np.random.default_rng(seed)
+    U = np.round(rng.normal(size=sizes) * 4) / 4
+    G = np.ascontiguousarray(U.transpose(1, 0, 3, 2)) if swap else U  # the game branched on
+    Mx = G.max(axis=2)
+    Ut = np.ascontiguousarray(G.transpose(0, 2, 1, 3) - Mx[:, None])
+    got_Ut, got_Mx = OK._prepare(U, swap)
+    np.testing.assert_array_equal(got_Mx, Mx)
+    np.testing.assert_array_equal(got_Ut, Ut)
+    score, x1, x2 = OK._alternating(G)
+    y1, y2 = OK._alternate(U, swap, OK._ROUNDS)
+    np.testing.assert_array_equal(y1, x1)
+    np.testing.assert_array_equal(y2, x2)
+
+
 @pytest.mark.parametrize("problem,horizon,kind", [("dectiger", 8, "qbg"), ("GridSmall", 5, "qbg"),
                                                   ("GridSmall", 6, "bound")])
 def test_auto_memoises_while_the_beliefs_are_few(problem, horizon, kind):

@@ -739,7 +739,8 @@ def learn_factored(
     model : a :class:`~decpomdp.problems.RobotGrid` (local and pairwise pieces).
     config : the options (default ``FactoredConfig()``).
     steps : each trial's environment steps (0: the initialisation is tested); with
-        ``config.candidates > 1`` the whole budget, selection runs included (:func:`_learn_selected`).
+        ``config.candidates > 1`` the whole budget, selection runs included
+        (:func:`_learn_selected`).
     trials, seed, first_trial : trials ``first_trial ..`` of ``seed`` (SeedSequence children,
         so a trial gives the same numbers alone or in a batch).
     engine : ``"compiled"`` (Numba, parallel over trials) or ``"reference"`` (NumPy).

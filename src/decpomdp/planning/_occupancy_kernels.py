@@ -35,6 +35,106 @@ _ROUNDS = 50
 
 
 @njit(cache=True)
+def _prepare(U, swap):
+    """The branch and bound's tables from the payoffs ``U (T1, T2, M1, M2)`` in one pass.
+
+    With ``swap`` False, agent 1 is branched on: ``Mx[t1, t2, m2] = max_c U[t1, t2, c, m2]``
+    and ``Ut[t1, c, t2, m2] = U[t1, t2, c, m2] - Mx[t1, t2, m2]``. With ``swap`` True the
+    agents trade places (agent 2 is branched on): ``Mx[t2, t1, m1] = max_c U[t1, t2, m1, c]``
+    and ``Ut[t2, c, t1, m1] = U[t1, t2, m1, c] - Mx[t2, t1, m1]``. Equal to the NumPy
+    transposes it replaces, bit for bit (the same subtractions), without their copies.
+    """
+    T1, T2, M1, M2 = U.shape
+    if not swap:
+        Mx = np.full((T1, T2, M2), -np.inf)
+        for t1 in range(T1):
+            for t2 in range(T2):
+                for c in range(M1):
+                    for m2 in range(M2):
+                        if U[t1, t2, c, m2] > Mx[t1, t2, m2]:
+                            Mx[t1, t2, m2] = U[t1, t2, c, m2]
+        Ut = np.empty((T1, M1, T2, M2))
+        for t1 in range(T1):
+            for t2 in range(T2):
+                for c in range(M1):
+                    for m2 in range(M2):
+                        Ut[t1, c, t2, m2] = U[t1, t2, c, m2] - Mx[t1, t2, m2]
+        return Ut, Mx
+    Mx = np.full((T2, T1, M1), -np.inf)
+    for t1 in range(T1):
+        for t2 in range(T2):
+            for m1 in range(M1):
+                top = -np.inf
+                for c in range(M2):
+                    if U[t1, t2, m1, c] > top:
+                        top = U[t1, t2, m1, c]
+                Mx[t2, t1, m1] = top
+    Ut = np.empty((T2, M2, T1, M1))
+    for t1 in range(T1):
+        for t2 in range(T2):
+            for m1 in range(M1):
+                for c in range(M2):
+                    Ut[t2, c, t1, m1] = U[t1, t2, m1, c] - Mx[t2, t1, m1]
+    return Ut, Mx
+
+
+@njit(cache=True)
+def _alternate(U, swap, rounds):
+    """:func:`_alternating`'s best responses read from ``U (T1, T2, M1, M2)`` directly.
+
+    With ``swap`` the agents trade places (the game ``U'[t2, t1, m2, m1] = U[t1, t2, m1,
+    m2]``, never copied). Every sum runs over the types in the order NumPy's reductions
+    over a leading axis take (sequential), so the responses equal :func:`_alternating`'s on
+    the same game bit for bit. Returns agent 1's and agent 2's policies (of the game as
+    branched on: ``U'`` when swapped).
+    """
+    if swap:
+        T2, T1, M2, M1 = U.shape
+    else:
+        T1, T2, M1, M2 = U.shape
+    x1 = np.zeros(T1, dtype=np.int64)
+    row = np.empty(M1)
+    col = np.empty(M2)
+    for t1 in range(T1):  # U.max(axis=3).sum(axis=1).argmax(axis=1)
+        row[:] = 0.0
+        for t2 in range(T2):
+            for c in range(M1):
+                top = -np.inf
+                for m2 in range(M2):
+                    v = U[t2, t1, m2, c] if swap else U[t1, t2, c, m2]
+                    if v > top:
+                        top = v
+                row[c] += top
+        x1[t1] = np.argmax(row)
+    x2 = np.zeros(T2, dtype=np.int64)
+    new = np.zeros(T1, dtype=np.int64)
+    for r in range(rounds + 1):
+        for t2 in range(T2):  # U[arange(T1), :, x1, :].sum(axis=0).argmax(axis=1)
+            col[:] = 0.0
+            for t1 in range(T1):
+                c = x1[t1]
+                for m2 in range(M2):
+                    col[m2] += U[t2, t1, m2, c] if swap else U[t1, t2, c, m2]
+            x2[t2] = np.argmax(col)
+        if r == rounds:
+            break
+        same = True
+        for t1 in range(T1):  # U[:, arange(T2), :, x2].sum(axis=0).argmax(axis=1)
+            row[:] = 0.0
+            for t2 in range(T2):
+                m2 = x2[t2]
+                for c in range(M1):
+                    row[c] += U[t2, t1, m2, c] if swap else U[t1, t2, c, m2]
+            new[t1] = np.argmax(row)
+            if new[t1] != x1[t1]:
+                same = False
+        if same:
+            break
+        x1[:] = new
+    return x1, x2
+
+
+@njit(cache=True)
 def _dominated(Ut):
     """``out[tau, c]``: agent 1's action ``c`` at type ``tau`` is weakly dominated.
 
@@ -189,16 +289,29 @@ def best_two(
     ``(score, (beta^1, beta^2))`` with ``beta^k (T_k,)`` int64, or ``None``.
     """
     (T1, T2), (M1, M2) = type_sizes, action_sizes
-    U = np.asarray(u, dtype=np.float64).reshape(T1, T2, M1, M2)
-    alt_score, alt1, alt2 = _alternating(U)
+    U = np.ascontiguousarray(np.asarray(u, dtype=np.float64).reshape(T1, T2, M1, M2))
+    weights = np.asarray(type_weights).reshape(T1, T2).sum(axis=1)
+    return _best_two(U, False, weights, threshold, meter)
+
+
+def _best_two(U: np.ndarray, swap: bool, weights: np.ndarray, threshold: float,
+              meter: Meter | None) -> tuple[float, tuple[np.ndarray, np.ndarray]] | None:
+    """:func:`best_two` of the game ``U (T1, T2, M1, M2)``, or with ``swap`` of the game with
+    the agents' places traded (``U'[t2, t1, m2, m1] = U[t1, t2, m1, m2]``, never copied: the
+    kernels read ``U`` with the swap folded in). ``weights``: the branched agent's type
+    probabilities. The policies returned are those of the game as branched on."""
+    V = U.transpose(1, 0, 3, 2) if swap else U  # the game as branched on (a view)
+    T1, T2, M1, M2 = V.shape
+    alt1, alt2 = _alternate(U, swap, _ROUNDS)
+    alt_score = float(V[np.arange(T1)[:, None], np.arange(T2)[None, :], alt1[:, None],
+                        alt2[None, :]].sum())
     best = np.array([threshold], dtype=np.float64)
     best_assign = np.zeros(T1, dtype=np.int64)
     state = np.array([0, 0], dtype=np.int64)
     if alt_score > threshold:
         best[0], best_assign[:], state[1] = alt_score, alt1, 1
-    Mx = U.max(axis=2)  # (T1, T2, M2)
-    Ut = np.ascontiguousarray(U.transpose(0, 2, 1, 3) - Mx[:, None])  # (T1, M1, T2, M2)
-    order = np.argsort(-np.asarray(type_weights).reshape(T1, T2).sum(axis=1), kind="stable")
+    Ut, Mx = _prepare(U, swap)  # (T1, M1, T2, M2) and (T1, T2, M2) of the game branched on
+    order = np.argsort(-weights, kind="stable")
     C = np.empty((T1 + 1, T2, M2))
     C[0] = Mx.sum(axis=0)
     pos = np.zeros(T1, dtype=np.int64)
@@ -236,10 +349,9 @@ def best_policy(
         if T1 * M1 <= T2 * M2:
             return best_two(u, (T1, T2), (M1, M2), type_weights, threshold, meter)
         # branch on the agent with fewer (type, action) pairs: the other best-responds
-        swapped = np.asarray(u).reshape(T1, T2, M1, M2).transpose(1, 0, 3, 2).reshape(
-            T2 * T1, M2 * M1)
-        weights = np.asarray(type_weights).reshape(T1, T2).T.reshape(-1)
-        found = best_two(swapped, (T2, T1), (M2, M1), weights, threshold, meter)
+        U = np.ascontiguousarray(np.asarray(u, dtype=np.float64).reshape(T1, T2, M1, M2))
+        weights = np.ascontiguousarray(np.asarray(type_weights).reshape(T1, T2).T).sum(axis=1)
+        found = _best_two(U, True, weights, threshold, meter)
         return None if found is None else (found[0], (found[1][1], found[1][0]))
     game = BGEnumerator(u, type_sizes, action_sizes, type_weights=type_weights, meter=meter)
     return game.best(threshold)
