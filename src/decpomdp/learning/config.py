@@ -24,6 +24,8 @@ __all__ = [
     "SWEEP_NOTE",
     "selection_budget",
     "selection_seed",
+    "selection_field",
+    "check_selection",
 ]
 
 #: Where the step-size defaults come from (``experiments/step_size_sweep.py``, docs/learner.md).
@@ -59,6 +61,31 @@ def selection_budget(steps: int, candidates: int, runs: int, run_steps: int) -> 
             f"selection_steps"
         )
     return left // K
+
+
+#: The selection fields both learners have: default and doc (issue 23).
+_SELECTION_FIELDS = {
+    "candidates": (1, "K >= 1 learners per trial, the best by selection runs kept; every step "
+                      "counted (beyond the paper; 1 = off)"),
+    "selection_runs": (20, "M >= 1 test runs per candidate that choose among them "
+                           "(candidates > 1)"),
+    "selection_steps": (50, "steps of each selection test run (candidates > 1)"),
+}
+
+
+def selection_field(name: str, doc: str | None = None) -> Any:
+    """The dataclass field ``name`` of the selection options (``candidates``,
+    ``selection_runs``, ``selection_steps``), with its default and doc (or ``doc``)."""
+    default, text = _SELECTION_FIELDS[name]
+    return field(default=default, metadata={"doc": text if doc is None else doc})
+
+
+def check_selection(config: Any) -> None:
+    """Raise :class:`ConfigError` unless the selection options are integers >= 1."""
+    for name in _SELECTION_FIELDS:
+        value = getattr(config, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
 
 
 def check_choices(config: Any) -> None:
@@ -163,20 +190,14 @@ class LearnerConfig:
                   "the entropy of the agent's own policy (an entropy-regularised return; "
                   "0 = off, SPEC)"},
     )
-    candidates: int = field(
-        default=1,
-        metadata={"doc": "K >= 1, beyond the paper: each trial runs K learners and keeps the one "
-                  "whose mean score over selection_runs held-out test runs is highest, every "
-                  "step counted in the trial's budget (decpomdp.evaluation.selection; 1 = off)"},
+    candidates: int = selection_field(
+        "candidates",
+        "K >= 1, beyond the paper: each trial runs K learners and keeps the one whose mean "
+        "score over selection_runs held-out test runs is highest, every step counted in the "
+        "trial's budget (decpomdp.evaluation.selection; 1 = off)",
     )
-    selection_runs: int = field(
-        default=20,
-        metadata={"doc": "M >= 1 test runs per candidate that choose among them (candidates > 1)"},
-    )
-    selection_steps: int = field(
-        default=50,
-        metadata={"doc": "steps of each selection test run (candidates > 1)"},
-    )
+    selection_runs: int = selection_field("selection_runs")
+    selection_steps: int = selection_field("selection_steps")
 
     def __post_init__(self) -> None:
         self.validate()
@@ -203,10 +224,7 @@ class LearnerConfig:
         if isinstance(eta, bool) or not isinstance(eta, (int, float)) or not (
                 math.isfinite(eta) and eta >= 0):
             raise ConfigError(f"entropy_bonus must be a finite number >= 0, got {eta!r}")
-        for name in ("candidates", "selection_runs", "selection_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+        check_selection(self)
         if (isinstance(self.hat_knots, bool) or not isinstance(self.hat_knots, int)
                 or self.hat_knots < 2):
             raise ConfigError(f"hat_knots must be an integer >= 2, got {self.hat_knots!r}")

@@ -66,7 +66,14 @@ from decpomdp._kernels.inputs import (
 from decpomdp._version import __version__
 from decpomdp.beliefs import belief_combination, sequential_sum
 from decpomdp.errors import ConfigError
-from decpomdp.learning.config import SWEEP_NOTE, check_choices, selection_budget, selection_seed
+from decpomdp.learning.config import (
+    SWEEP_NOTE,
+    check_choices,
+    check_selection,
+    selection_budget,
+    selection_field,
+    selection_seed,
+)
 from decpomdp.learning.learner import block_steps, raise_first_failure, trial_streams
 from decpomdp.learning.result import NonFiniteError
 from decpomdp.statistics import Summary
@@ -126,19 +133,9 @@ class FactoredConfig:
                   "its own share r_k + 1/2 Σ_j r_kj, or its difference reward "
                   "r - r_{-k} = r_k + Σ_j r_kj (beyond the paper)"},
     )
-    candidates: int = field(
-        default=1,
-        metadata={"doc": "K >= 1 learners per trial, the best by selection runs kept; every "
-                  "step counted (beyond the paper)"},
-    )
-    selection_runs: int = field(
-        default=20,
-        metadata={"doc": "M >= 1 test runs per candidate that choose among them (candidates > 1)"},
-    )
-    selection_steps: int = field(
-        default=50,
-        metadata={"doc": "steps of each selection test run (candidates > 1)"},
-    )
+    candidates: int = selection_field("candidates")
+    selection_runs: int = selection_field("selection_runs")
+    selection_steps: int = selection_field("selection_steps")
     discount: float | None = field(
         default=None, metadata={"doc": "discount gamma in [0, 1) (default: the model's)"}
     )
@@ -159,10 +156,7 @@ class FactoredConfig:
             raise ConfigError(f"interactions must be True or False, got {self.interactions!r}")
         if self.discount is not None and not 0.0 <= float(self.discount) < 1.0:
             raise ConfigError(f"discount must lie in [0, 1), got {self.discount!r}")
-        for name in ("candidates", "selection_runs", "selection_steps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+        check_selection(self)
 
     def replace(self, **changes) -> FactoredConfig:
         """A copy with some fields changed (validated)."""
