@@ -353,3 +353,38 @@ def test_compiled_tables_equal_the_numpy_transposes_bit_for_bit(seed, sizes, swa
                                                   ("GridSmall", 6, "bound")])
 def test_auto_memoises_while_the_beliefs_are_few(problem, horizon, kind):
     assert choose_payoffs(decpomdp.load(problem).flatten(), horizon) == kind
+
+
+def test_a_gridsmall_h7_policy_is_worth_more_than_the_published_optimum():
+    """The policy FB-HSVI found for GridSmall h7 (committed), scored by brute force over all
+    joint observation histories (no node merging, plain NumPy): 4.473953, above the 4.4657
+    masplan.org lists as optimal. So that value is not this model's optimum (docs/planners.md)."""
+    import json
+    from pathlib import Path
+
+    from decpomdp.models.joint import component_table
+
+    record = json.loads((Path(__file__).parent / "data" / "gridsmall_h7_fbhsvi.json").read_text())
+    m = decpomdp.load("GridSmall").flatten()
+    H, Z = record["horizon"], m.n_observations
+    actions = [np.array(a) for a in record["actions"]]
+    offsets = [np.concatenate([[0], np.cumsum([Z[k] ** u for u in range(H)])]) for k in range(2)]
+    joint = {tuple(c): j for j, c in enumerate(component_table(m.n_actions))}
+    pairs = component_table(m.n_observations)
+
+    def value(t, p, h):  # p: P(s, joint history so far), unnormalised; h: the agents' histories
+        a = joint[tuple(int(actions[k][offsets[k][t] + h[k]]) for k in range(2))]
+        v = float(p @ m.R[a])
+        if t < H - 1:
+            after = p @ m.T[a]
+            for z, (z1, z2) in enumerate(pairs):
+                q = after * m.O[a][:, z]
+                if q.any():
+                    v += value(t + 1, q, (h[0] * Z[0] + int(z1), h[1] * Z[1] + int(z2)))
+        return v
+
+    brute = value(0, m.b0.copy(), (0, 0))
+    policy = JointPolicy(tuple(actions), m.n_actions, m.n_observations, H)
+    assert brute == pytest.approx(evaluate_policy(m, policy, 1.0), abs=1e-12)
+    assert brute == pytest.approx(record["value"], abs=1e-12)
+    assert brute > 4.4657 + 0.008  # the published h7 optimum, by far more than its rounding
