@@ -21,7 +21,7 @@ __all__ = ["summary_markdown", "normalised", "best_decentralized", "write_report
            "LEARNER_METHODS"]
 
 #: The sampled rows whose normalised scores the report tabulates, in column order.
-LEARNER_METHODS = ("paper", "tuned", "factored", "init")
+LEARNER_METHODS = ("paper", "tuned", "robust", "factored", "factored-difference", "init")
 #: Within this much (normalised) of the best decentralized value, a learner "comes close".
 CLOSE = 0.05
 
@@ -93,7 +93,8 @@ def _family(rows: dict[str, dict], kind: str) -> dict | None:
 
 
 _COLUMNS = (("random", "random"), ("init", "init"), ("paper", "paper"), ("tuned", "tuned"),
-            ("factored", "factored"))
+            ("robust", "robust"), ("factored", "factored"),
+            ("factored-difference", "factored-difference"))
 _FAMILIES = (("MBDP (best)", "mbdp"), ("JESP", "jesp"), ("exact", "exact"),
              ("FB-HSVI", "fbhsvi"), ("controllers (best)", "controllers"))
 
@@ -265,7 +266,7 @@ def write_figure(records: list[dict], path: Path) -> None:
     groups = group_rows(records)
     criteria = _criteria(records)
     fig, axes = plt.subplots(len(criteria), 1, figsize=(11, 3.6 * len(criteria)), squeeze=False)
-    series = ("paper", "tuned", "factored", "init", "best planner")
+    series = ("paper", "tuned", "robust", "factored", "init", "best planner")
     for ax, criterion in zip(axes[:, 0], criteria):
         problems = [p for (p, c), rows in groups.items() if c == criterion
                     and next(iter(rows.values()))["horizon"] is not None]

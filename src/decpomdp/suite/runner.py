@@ -220,6 +220,8 @@ def run_suite(
         cells = cells_of(spec, threads=runner.threads_per_task,
                          store=str((out / "learned").resolve()))
         records = read_finished(cells_dir, cells)
+        for index, record in records.items():  # a suite that gained methods moves its cells
+            record["index"] = index
         done = len(records)
         todo = [c for c in cells if c.index not in records]
         ran = sum(c.skipped is None for c in todo)
