@@ -199,3 +199,24 @@ def test_ray_backend_gives_the_same_records(tiny, tmp_path):
     assert (tmp_path / "ray" / "records.json").read_bytes() == (
         outcome.out / "records.json").read_bytes()
     assert ray.ran == outcome.ran
+
+
+def test_a_suite_that_gained_a_method_reuses_its_cells_at_their_new_places(tiny, tmp_path):
+    """Adding a method before others moves the later cells; the cells already run are read
+    back (nothing runs again but the new ones) and records.json numbers them by position."""
+    import shutil
+
+    spec, outcome = tiny
+    out = tmp_path / "out"
+    shutil.copytree(outcome.out, out, ignore=shutil.ignore_patterns(".lock"))
+    text = TINY.replace("[methods.mbdp-k2]", "[methods.init]\npreset = \"paper\"\n"
+                        "[methods.mbdp-k2]")
+    again = run_suite(parse_suite(text, path="grown.toml"), out, workers=1)
+    assert again.skipped == len(outcome.records)  # every earlier cell read back, none rerun
+    assert len(again.records) > len(outcome.records)
+    data = json.loads((out / "records.json").read_text())
+    assert [r["index"] for r in data["records"]] == list(range(len(data["records"])))
+    old = {r["key"]: r for r in outcome.records}
+    moved = [r for r in again.records if r["key"] in old and r["index"] != old[r["key"]]["index"]]
+    assert moved  # the inserted method did move later cells
+    assert all(r["value"] == old[r["key"]]["value"] for r in moved)
