@@ -16,9 +16,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "data"
-#: The committed reproductions: the default one, and the robust preset's (issue 23), with
-#: the learning steps per trial each ran.
-TABLES = {"table1": 10_000, "table1_robust": 100_000}
+#: The committed reproductions: the default one, the robust preset's (issue 23) and the tuned
+#: preset's, with the learning steps per trial each ran.
+TABLES = {"table1": 10_000, "table1_robust": 100_000, "table1_tuned": 100_000}
 
 
 def _record(name: str = "table1"):
@@ -67,3 +67,19 @@ def test_the_committed_rows_are_work_budgeted_and_complete(name):
             assert detail["budget"] in (None, "work"), (row["problem"], detail)
         assert re.fullmatch(r"[0-9a-f]{7,40}", json.loads(
             (DATA / f"{name}.provenance.json").read_text())["commit"])
+
+
+def test_readme_prose_on_the_tuned_table_is_its_record():
+    """The numbers README's tuned paragraph quotes come from the tuned and default records."""
+    tuned = {r["problem"]: r for r in _record("table1_tuned")["rows"]}
+    paper = {r["problem"]: r for r in _record("table1")["rows"]}
+    grid, tiger = "paper-grid", "dectiger"
+    text = " ".join((ROOT / "README.md").read_text().split())
+    for quote in (
+        f"On the grid, {tuned[grid]['mean']:.2f} is "
+        f"{tuned[grid]['mean'] - paper[grid]['mean']:.1f} above `paper`",
+        f"centralized bound, {tuned[grid]['pomdp_upper']:.2f}, so no decentralized policy",
+        f"On Dec-Tiger, −{-tuned[tiger]['mean']:.2f} is "
+        f"{tuned[tiger]['mean'] - paper[tiger]['mean']:.0f} above `paper`",
+    ):
+        assert quote in text, quote
