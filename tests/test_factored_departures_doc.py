@@ -73,3 +73,15 @@ def test_the_verdicts_follow_from_the_data(script):
     assert all(_verdict(records, script, "difference", "untrained", n)[2] > 2
                for n in (2, 4, 8, 16))  # H8 confirmed
     assert math.isfinite(records[(8, "untrained")]["summary"]["mean"])
+
+
+def test_the_locality_prose_quotes_the_cells(script):
+    """The numbers docs/locality.md's and docs/departures.md's prose add to the table."""
+    records = script.load(DATA)
+    d, se = script.difference(records[(16, "difference")], records[(16, "own")])
+    minutes = sum(r["seconds"] for r in records.values()) / 60
+    locality = " ".join((ROOT / "docs" / "locality.md").read_text().split())
+    departures = " ".join((ROOT / "docs" / "departures.md").read_text().split())
+    assert f"more than 2 s.e. only at n = 16 ({d / se:.2f})" in locality
+    assert f"(about {minutes:.0f} minutes on this machine)" in locality
+    assert f"--out results/factored-departures` ({minutes:.0f} minutes of learning" in departures

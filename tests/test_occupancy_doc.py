@@ -67,3 +67,10 @@ def test_the_prose_numbers_are_the_recorded_measurements():
         assert quote in text, quote
     paper_tiger = next(e for e in RECORD["paper"] if e["problem"] == "dectiger")
     assert paper_tiger["work"] == tiger["bg_solutions"]  # the same 13 games the record shows
+
+
+def test_the_committed_gridsmall_policy_is_quoted_from_its_file():
+    record = json.loads((ROOT / "tests" / "planning" / "data" / "gridsmall_h7_fbhsvi.json")
+                        .read_text())
+    text = " ".join((ROOT / "docs" / "planners.md").read_text().split())
+    assert f"scores the same {record['value']:.6f} by brute force" in text

@@ -43,6 +43,10 @@ def _prepare(U, swap):
     agents trade places (agent 2 is branched on): ``Mx[t2, t1, m1] = max_c U[t1, t2, m1, c]``
     and ``Ut[t2, c, t1, m1] = U[t1, t2, m1, c] - Mx[t2, t1, m1]``. Equal to the NumPy
     transposes it replaces, bit for bit (the same subtractions), without their copies.
+    The two branches differ only in which agent is branched on. Each reads ``U`` in its
+    memory order: one loop body over a transposed view was tried, and it made the
+    two-stage games 1.28x faster than the NumPy set-up instead of 1.59x
+    (benchmarks/bench_best_two.py).
     """
     T1, T2, M1, M2 = U.shape
     if not swap:
