@@ -79,7 +79,8 @@ nav:
   - API reference:
       - Overview: api/index.md
       - decpomdp: api/decpomdp.md
-      - decpomdp.beliefs: api/decpomdp.beliefs.md
+      - decpomdp.beliefs:
+          - decpomdp.beliefs: api/decpomdp.beliefs.md
       - decpomdp.budget: api/decpomdp.budget.md
       - decpomdp.cli: api/decpomdp.cli.md
       - decpomdp.commands:
@@ -126,25 +127,42 @@ nav:
           - decpomdp.models.validation: api/decpomdp.models.validation.md
       - decpomdp.planning:
           - decpomdp.planning: api/decpomdp.planning.md
-          - decpomdp.planning.acting: api/decpomdp.planning.acting.md
-          - decpomdp.planning.bayesian_game: api/decpomdp.planning.bayesian_game.md
-          - decpomdp.planning.best_response: api/decpomdp.planning.best_response.md
-          - decpomdp.planning.bruteforce: api/decpomdp.planning.bruteforce.md
-          - decpomdp.planning.controllers: api/decpomdp.planning.controllers.md
-          - decpomdp.planning.evaluate: api/decpomdp.planning.evaluate.md
-          - decpomdp.planning.gmaa: api/decpomdp.planning.gmaa.md
-          - decpomdp.planning.heuristics: api/decpomdp.planning.heuristics.md
-          - decpomdp.planning.jesp: api/decpomdp.planning.jesp.md
-          - decpomdp.planning.mbdp: api/decpomdp.planning.mbdp.md
-          - decpomdp.planning.mbdp_backup: api/decpomdp.planning.mbdp_backup.md
-          - decpomdp.planning.mbdp_beliefs: api/decpomdp.planning.mbdp_beliefs.md
-          - decpomdp.planning.mbdp_improve: api/decpomdp.planning.mbdp_improve.md
-          - decpomdp.planning.mbdp_policy: api/decpomdp.planning.mbdp_policy.md
-          - decpomdp.planning.mmdp: api/decpomdp.planning.mmdp.md
-          - decpomdp.planning.occupancy: api/decpomdp.planning.occupancy.md
-          - decpomdp.planning.policy_tree: api/decpomdp.planning.policy_tree.md
-          - decpomdp.planning.pomdp: api/decpomdp.planning.pomdp.md
+          - decpomdp.planning.bayes:
+              - decpomdp.planning.bayes: api/decpomdp.planning.bayes.md
+              - decpomdp.planning.bayes.game: api/decpomdp.planning.bayes.game.md
+              - decpomdp.planning.bayes.heuristics: api/decpomdp.planning.bayes.heuristics.md
+              - decpomdp.planning.bayes.types: api/decpomdp.planning.bayes.types.md
+          - decpomdp.planning.controllers:
+              - decpomdp.planning.controllers: api/decpomdp.planning.controllers.md
+              - decpomdp.planning.controllers.planner: api/decpomdp.planning.controllers.planner.md
+          - decpomdp.planning.exact:
+              - decpomdp.planning.exact: api/decpomdp.planning.exact.md
+              - decpomdp.planning.exact.bruteforce: api/decpomdp.planning.exact.bruteforce.md
+              - decpomdp.planning.exact.gmaa: api/decpomdp.planning.exact.gmaa.md
+          - decpomdp.planning.local:
+              - decpomdp.planning.local: api/decpomdp.planning.local.md
+              - decpomdp.planning.local.jesp: api/decpomdp.planning.local.jesp.md
+          - decpomdp.planning.mbdp:
+              - decpomdp.planning.mbdp: api/decpomdp.planning.mbdp.md
+              - decpomdp.planning.mbdp.backup: api/decpomdp.planning.mbdp.backup.md
+              - decpomdp.planning.mbdp.beliefs: api/decpomdp.planning.mbdp.beliefs.md
+              - decpomdp.planning.mbdp.improve: api/decpomdp.planning.mbdp.improve.md
+              - decpomdp.planning.mbdp.planner: api/decpomdp.planning.mbdp.planner.md
+              - decpomdp.planning.mbdp.policy: api/decpomdp.planning.mbdp.policy.md
+          - decpomdp.planning.occupancy:
+              - decpomdp.planning.occupancy: api/decpomdp.planning.occupancy.md
+              - decpomdp.planning.occupancy.search: api/decpomdp.planning.occupancy.search.md
+          - decpomdp.planning.policies:
+              - decpomdp.planning.policies: api/decpomdp.planning.policies.md
+              - decpomdp.planning.policies.acting: api/decpomdp.planning.policies.acting.md
+              - decpomdp.planning.policies.best_response: api/decpomdp.planning.policies.best_response.md
+              - decpomdp.planning.policies.evaluate: api/decpomdp.planning.policies.evaluate.md
+              - decpomdp.planning.policies.trees: api/decpomdp.planning.policies.trees.md
           - decpomdp.planning.registry: api/decpomdp.planning.registry.md
+          - decpomdp.planning.relaxations:
+              - decpomdp.planning.relaxations: api/decpomdp.planning.relaxations.md
+              - decpomdp.planning.relaxations.mmdp: api/decpomdp.planning.relaxations.mmdp.md
+              - decpomdp.planning.relaxations.pomdp: api/decpomdp.planning.relaxations.pomdp.md
           - decpomdp.planning.result: api/decpomdp.planning.result.md
       - decpomdp.policy: api/decpomdp.policy.md
       - decpomdp.problems:

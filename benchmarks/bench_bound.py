@@ -24,7 +24,7 @@ import time  # noqa: E402
 
 import decpomdp  # noqa: E402
 from decpomdp.planning import solve_mmdp_finite  # noqa: E402
-from decpomdp.planning.pomdp import pomdp_bound  # noqa: E402
+from decpomdp.planning.relaxations.pomdp import pomdp_bound  # noqa: E402
 
 
 def _load() -> str:

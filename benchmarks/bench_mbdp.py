@@ -8,7 +8,7 @@ Run: ``.venv/bin/python benchmarks/bench_mbdp.py`` (the issue's targets: ``decti
 
 Prints one row per case: problem, horizon, discount, max_trees, IMBDP's M (``-``: all),
 passes, best-response rounds run (``BR``), the exact value of the returned policy
-(:func:`decpomdp.planning.mbdp.evaluate_mbdp`), the belief backups spent (the work unit),
+(:func:`decpomdp.planning.mbdp.planner.evaluate_mbdp`), the belief backups spent (the work unit),
 the budget that cut it short (``-``: none) and the wall-clock seconds. With
 ``--monte-carlo N`` it also simulates each policy N times through
 :func:`decpomdp.evaluation.evaluate` (mean ± standard error).
@@ -26,7 +26,7 @@ import time  # noqa: E402
 
 import decpomdp  # noqa: E402
 from decpomdp.evaluation import evaluate  # noqa: E402
-from decpomdp.planning.mbdp import mbdp  # noqa: E402
+from decpomdp.planning.mbdp.planner import mbdp  # noqa: E402
 from decpomdp.statistics import Summary  # noqa: E402
 
 #: The issue's targets (gamma 0.95, horizon 50): the counting controllers' 10.874 on

@@ -28,7 +28,7 @@ import time  # noqa: E402
 import decpomdp  # noqa: E402
 from decpomdp.budget import parse_memory  # noqa: E402
 from decpomdp.planning import gmaa_ice, solve_mmdp_finite  # noqa: E402
-from decpomdp.planning.controllers import controllers  # noqa: E402
+from decpomdp.planning.controllers.planner import controllers  # noqa: E402
 
 #: Syntax-only or not flat-loadable in reasonable memory / time for a sweep.
 SKIP = {"example"}

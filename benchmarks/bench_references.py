@@ -26,8 +26,8 @@ from pathlib import Path
 
 import decpomdp
 from decpomdp.planning import solve_mmdp_finite
-from decpomdp.planning.mbdp import mbdp
-from decpomdp.planning.pomdp import pomdp_bound
+from decpomdp.planning.mbdp.planner import mbdp
+from decpomdp.planning.relaxations.pomdp import pomdp_bound
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = ("example", "fireFighting_2_4_3")

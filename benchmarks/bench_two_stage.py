@@ -25,7 +25,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import decpomdp  # noqa: E402
-from decpomdp.planning._occupancy_terminal import TwoStageGame  # noqa: E402
+from decpomdp.planning.occupancy._terminal import TwoStageGame  # noqa: E402
 
 
 def previous(game: TwoStageGame, P: np.ndarray, kernel: np.ndarray) -> np.ndarray:

@@ -50,7 +50,7 @@ def nav_pages(node) -> list[str]:
 
 def test_the_package_has_public_modules():
     modules = public_modules()
-    assert {"decpomdp.learning.learner", "decpomdp.planning.mbdp", "decpomdp.sweeps"} <= set(
+    assert {"decpomdp.learning.learner", "decpomdp.planning.mbdp.planner", "decpomdp.sweeps"} <= set(
         modules
     )
 
@@ -118,3 +118,17 @@ def test_description_after_the_colon_is_shown_as_a_description():
     assert _roles().untyped_entries(text) == (
         "Summary.\n\nParameters\n----------\nmodel\n    the model.\ngamma : float\n"
         "    The discount.\n\nNotes\n-----\nx : y.")
+
+
+def test_the_api_pages_index_and_nav_follow_the_package():
+    """``scripts/api_pages.py --write`` made the reference from the folders; nothing drifted."""
+    import importlib.util
+
+    path = ROOT / "scripts" / "api_pages.py"
+    spec = importlib.util.spec_from_file_location("api_pages", path)
+    pages = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pages)
+    changed, extra = pages.stale()
+    assert not changed and not extra, (
+        f"out of date: {[str(p) for p in changed + extra]}: run python scripts/api_pages.py --write"
+    )

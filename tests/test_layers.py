@@ -35,4 +35,4 @@ def test_imports_keep_the_layers_and_have_no_circles(capsys):
     code = lint_imports(config_filename=str(CONFIG), no_cache=True, no_logo=True)
     report = capsys.readouterr().out
     assert code == 0, report
-    assert "2 kept, 0 broken" in report, report
+    assert "3 kept, 0 broken" in report, report

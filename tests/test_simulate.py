@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import decpomdp
 from decpomdp import simulate
 from decpomdp.errors import ConfigError
-from decpomdp.planning.acting import CountingPolicy
+from decpomdp.planning.policies.acting import CountingPolicy
 
 
 @settings(max_examples=100, deadline=None)

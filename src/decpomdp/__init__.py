@@ -48,13 +48,13 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from decpomdp.learning.config import LearnerConfig
     from decpomdp.learning.factored import FactoredConfig, learn_factored
     from decpomdp.learning.learner import learn
-    from decpomdp.planning.bruteforce import brute_force
-    from decpomdp.planning.controllers import optimize_controllers
-    from decpomdp.planning.gmaa import gmaa_ice
-    from decpomdp.planning.jesp import jesp
-    from decpomdp.planning.mbdp import mbdp
-    from decpomdp.planning.mmdp import finite_horizon_mmdp, solve_mmdp
-    from decpomdp.planning.pomdp import pomdp_bound
+    from decpomdp.planning.exact.bruteforce import brute_force
+    from decpomdp.planning.controllers.planner import optimize_controllers
+    from decpomdp.planning.exact.gmaa import gmaa_ice
+    from decpomdp.planning.local.jesp import jesp
+    from decpomdp.planning.mbdp.planner import mbdp
+    from decpomdp.planning.relaxations.mmdp import finite_horizon_mmdp, solve_mmdp
+    from decpomdp.planning.relaxations.pomdp import pomdp_bound
     from decpomdp.planning.registry import PLANNERS, plan
     from decpomdp.planning.result import PlanResult
     from decpomdp.policy import Policy
@@ -76,14 +76,14 @@ _LAZY = {
     "PLANNERS": "decpomdp.planning.registry",
     "PlanResult": "decpomdp.planning.result",
     "Budget": "decpomdp.budget",
-    "gmaa_ice": "decpomdp.planning.gmaa",
-    "jesp": "decpomdp.planning.jesp",
-    "brute_force": "decpomdp.planning.bruteforce",
-    "mbdp": "decpomdp.planning.mbdp",
-    "pomdp_bound": "decpomdp.planning.pomdp",
-    "finite_horizon_mmdp": "decpomdp.planning.mmdp",
-    "optimize_controllers": "decpomdp.planning.controllers",
-    "solve_mmdp": "decpomdp.planning.mmdp",
+    "gmaa_ice": "decpomdp.planning.exact.gmaa",
+    "jesp": "decpomdp.planning.local.jesp",
+    "brute_force": "decpomdp.planning.exact.bruteforce",
+    "mbdp": "decpomdp.planning.mbdp.planner",
+    "pomdp_bound": "decpomdp.planning.relaxations.pomdp",
+    "finite_horizon_mmdp": "decpomdp.planning.relaxations.mmdp",
+    "optimize_controllers": "decpomdp.planning.controllers.planner",
+    "solve_mmdp": "decpomdp.planning.relaxations.mmdp",
 }
 
 __all__ = [

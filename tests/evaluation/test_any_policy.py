@@ -11,16 +11,16 @@ from decpomdp.evaluation import LearnedPolicy, evaluate, evaluate_learned, run_e
 from decpomdp.learning import LearnerConfig, learn
 from decpomdp.learning.learner import trial_streams
 from decpomdp.planning import evaluate_policy
-from decpomdp.planning.acting import (
+from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
     TreePolicy,
     load_policy_file,
     save_policy_file,
 )
-from decpomdp.planning.controllers import controller_system
-from decpomdp.planning.jesp import random_policy
-from decpomdp.planning.policy_tree import JointPolicy
+from decpomdp.planning.controllers.planner import controller_system
+from decpomdp.planning.local.jesp import random_policy
+from decpomdp.planning.policies.trees import JointPolicy
 from decpomdp.policy import Policy
 from decpomdp.statistics import Summary
 
@@ -132,7 +132,7 @@ def test_evaluate_rejects_what_is_not_a_policy(tiger):
 
 
 def test_mbdp_policy_file_round_trip_and_exact_value(tiger, tmp_path):
-    from decpomdp.planning.mbdp import evaluate_mbdp, mbdp
+    from decpomdp.planning.mbdp.planner import evaluate_mbdp, mbdp
 
     result = mbdp(tiger, 5, discount=0.95, max_trees=2, seed=0)
     path = tmp_path / "mbdp.json"

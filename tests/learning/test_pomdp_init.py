@@ -9,8 +9,8 @@ from decpomdp.errors import ConfigError
 from decpomdp.learning import FactoredConfig, LearnerConfig, learn
 from decpomdp.learning import init_pomdp as ip
 from decpomdp.learning.arrays import prepare
-from decpomdp.planning.mmdp import solve_mmdp
-from decpomdp.planning.pomdp import pomdp_bound
+from decpomdp.planning.relaxations.mmdp import solve_mmdp
+from decpomdp.planning.relaxations.pomdp import pomdp_bound
 
 from .conftest import random_ti
 

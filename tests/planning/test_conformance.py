@@ -21,7 +21,7 @@ import decpomdp.budget
 from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.planning import PLANNERS, PlanResult, plan
-from decpomdp.planning.acting import policy_from_record, policy_record
+from decpomdp.planning.policies.acting import policy_from_record, policy_record
 from decpomdp.policy import Policy
 
 # (method, horizon, discount, own options, work limit that binds)

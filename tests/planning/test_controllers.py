@@ -11,7 +11,7 @@ import pytest
 
 import decpomdp
 import decpomdp.budget
-import decpomdp.planning.controllers as controllers_module
+import decpomdp.planning.controllers.planner as controllers_module
 from decpomdp.budget import Budget, BudgetExceeded
 from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
@@ -21,8 +21,8 @@ from decpomdp.planning import (
     optimize_controllers,
     solve_mmdp_finite,
 )
-from decpomdp.planning.acting import ControllerPolicy
-from decpomdp.planning.controllers import ControllerResult, _evaluate, _softmax, controllers
+from decpomdp.planning.policies.acting import ControllerPolicy
+from decpomdp.planning.controllers.planner import ControllerResult, _evaluate, _softmax, controllers
 from decpomdp.policy import Policy
 from decpomdp.statistics import Summary
 

@@ -23,11 +23,11 @@ from decpomdp.planning import (
     evaluate_policy,
     gmaa_ice,
 )
-from decpomdp.planning.bayesian_game import BGEnumerator
-from decpomdp.planning.bruteforce import count_policies
-from decpomdp.planning.gmaa import cluster_types
-from decpomdp.planning.heuristics import Heuristic
-from decpomdp.planning.jesp import random_policy
+from decpomdp.planning.bayes.game import BGEnumerator
+from decpomdp.planning.exact.bruteforce import count_policies
+from decpomdp.planning.bayes.types import cluster_types
+from decpomdp.planning.bayes.heuristics import Heuristic
+from decpomdp.planning.local.jesp import random_policy
 from decpomdp.policy import Policy
 
 #: Dec-Tiger's published optimum at horizon 3, undiscounted (MADP; masplan.org).

@@ -15,7 +15,7 @@ import pytest
 
 import decpomdp
 from decpomdp.planning import JointPolicy, brute_force, evaluate_policy, gmaa_ice, solve_mmdp_finite
-from decpomdp.planning.policy_tree import history_offsets
+from decpomdp.planning.policies.trees import history_offsets
 
 GOLDEN = Path(__file__).with_name("golden_values.csv")
 #: The tags a row's ``source`` may carry (see the CSV's header).

@@ -11,7 +11,7 @@ import pytest
 import decpomdp
 from decpomdp.errors import ConfigError
 from decpomdp.planning import best_response, evaluate_policy, gmaa_ice, jesp
-from decpomdp.planning.jesp import random_policy
+from decpomdp.planning.local.jesp import random_policy
 from decpomdp.policy import Policy
 
 

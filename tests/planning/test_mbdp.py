@@ -19,10 +19,10 @@ from hypothesis import strategies as st
 
 import decpomdp
 from decpomdp.planning import evaluate_policy
-from decpomdp.planning.best_response import best_response
-from decpomdp.planning.mbdp import MBDPPolicy, evaluate_mbdp, load_mbdp_policy, mbdp
-from decpomdp.planning.mbdp_backup import Problem
-from decpomdp.planning.mbdp_improve import best_response_sweep
+from decpomdp.planning.policies.best_response import best_response
+from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, load_mbdp_policy, mbdp
+from decpomdp.planning.mbdp.backup import Problem
+from decpomdp.planning.mbdp.improve import best_response_sweep
 
 GOLDEN = Path(__file__).with_name("golden_values.csv")
 

@@ -12,7 +12,7 @@ import decpomdp
 import decpomdp.budget
 from decpomdp.budget import Budget, BudgetExceeded, resident_memory
 from decpomdp.errors import ConfigError
-from decpomdp.planning.mbdp import MBDPResult, evaluate_mbdp, mbdp
+from decpomdp.planning.mbdp.planner import MBDPResult, evaluate_mbdp, mbdp
 from decpomdp.planning.result import PlanResult
 
 
@@ -39,8 +39,8 @@ def unlimited(tiger):
 def test_the_work_is_the_number_of_belief_backups(tiger, unlimited, monkeypatch):
     import importlib
 
-    search = importlib.import_module("decpomdp.planning.mbdp")
-    improve = importlib.import_module("decpomdp.planning.mbdp_improve")
+    search = importlib.import_module("decpomdp.planning.mbdp.planner")
+    improve = importlib.import_module("decpomdp.planning.mbdp.improve")
     calls = {"select": 0, "sweep": 0}
 
     def counted(module, name, key):

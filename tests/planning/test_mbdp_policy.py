@@ -14,8 +14,8 @@ from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.models.joint import component_table
 from decpomdp.planning import evaluate_policy
-from decpomdp.planning.evaluate import joint_action_table
-from decpomdp.planning.mbdp import (
+from decpomdp.planning.policies.evaluate import joint_action_table
+from decpomdp.planning.mbdp.planner import (
     MBDPPolicy,
     evaluate_mbdp,
     load_mbdp_policy,

@@ -1,4 +1,4 @@
-"""FB-HSVI (:mod:`decpomdp.planning.occupancy`) against brute force, GMAA*-ICE and the golden
+"""FB-HSVI (:mod:`decpomdp.planning.occupancy.search`) against brute force, GMAA*-ICE and the golden
 optima; its bounds at every trial; its budgets; its pieces (occupancy states, the two-stage
 game) against independent references."""
 
@@ -30,18 +30,18 @@ from decpomdp.planning import (
     pomdp_bound,
 )
 from decpomdp.planning import occupancy as occupancy_module
-from decpomdp.planning._occupancy_bound import Payoffs, choose_payoffs
-from decpomdp.planning._occupancy_kernels import best_policy
-from decpomdp.planning._occupancy_states import (
+from decpomdp.planning.occupancy._bound import Payoffs, choose_payoffs
+from decpomdp.planning.occupancy._kernels import best_policy
+from decpomdp.planning.occupancy._states import (
     canonical_order,
     initial_state,
     joint_actions,
     state_key,
     successor,
 )
-from decpomdp.planning._occupancy_terminal import TwoStageGame
-from decpomdp.planning.bayesian_game import BGEnumerator
-from decpomdp.planning.evaluate import joint_action_table
+from decpomdp.planning.occupancy._terminal import TwoStageGame
+from decpomdp.planning.bayes.game import BGEnumerator
+from decpomdp.planning.policies.evaluate import joint_action_table
 
 GOLDEN = Path(__file__).with_name("golden_values.csv")
 

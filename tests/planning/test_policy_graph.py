@@ -17,8 +17,8 @@ from decpomdp.planning import (
     load_policy,
     save_policy,
 )
-from decpomdp.planning.evaluate import _stage_rewards_by_histories, stage_rewards
-from decpomdp.planning.jesp import random_policy
+from decpomdp.planning.policies.evaluate import _stage_rewards_by_histories, stage_rewards
+from decpomdp.planning.local.jesp import random_policy
 from decpomdp.policy import Policy
 
 

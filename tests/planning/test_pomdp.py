@@ -20,8 +20,8 @@ from decpomdp.budget import Budget, BudgetExceeded
 from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.planning import solve_mmdp_finite
-from decpomdp.planning._pomdp_kernels import sawtooth_kernel, sawtooth_reference
-from decpomdp.planning.pomdp import CentralizedPolicy, PomdpBound, bound_nbytes, pomdp_bound
+from decpomdp.planning.relaxations._pomdp_kernels import sawtooth_kernel, sawtooth_reference
+from decpomdp.planning.relaxations.pomdp import CentralizedPolicy, PomdpBound, bound_nbytes, pomdp_bound
 from decpomdp.planning.result import PlanResult
 from decpomdp.policy import Policy
 
@@ -242,7 +242,7 @@ def _old_simulate(result, n_episodes, seed, mode):
     """The Monte Carlo loop ``PomdpBound.simulate`` had before it called ``run_episodes``
     (copied from the previous release): the reference its replacement must equal bit for bit."""
     from decpomdp.models.joint import component_table
-    from decpomdp.planning.evaluate import joint_action_table
+    from decpomdp.planning.policies.evaluate import joint_action_table
     from decpomdp.simulate import realized_reward_table, sample_start, step
 
     model = result._model
@@ -309,7 +309,7 @@ def test_policy_implements_the_protocol():
 
 @pytest.mark.parametrize("mode", ["plan", "belief"])
 def test_policy_file_round_trip_acts_the_same(mode, tmp_path):
-    from decpomdp.planning.acting import load_policy_file, policy_record, save_policy_file
+    from decpomdp.planning.policies.acting import load_policy_file, policy_record, save_policy_file
 
     model = _model("paper-grid")
     result = pomdp_bound(model, 6, discount=0.95, gap=0.02, max_iterations=4)
@@ -564,7 +564,7 @@ def test_budget_during_the_fast_informed_bound_falls_back_to_the_mmdp():
 
 
 def test_corner_successors_in_chunks_give_the_same_bounds(monkeypatch):
-    import decpomdp.planning.pomdp as module
+    import decpomdp.planning.relaxations.pomdp as module
 
     model = _model("paper-grid")
     whole = pomdp_bound(model, 8, discount=0.95, tighten=1, max_iterations=4)

@@ -100,7 +100,7 @@ def _check_args(args: argparse.Namespace) -> int | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from decpomdp.planning.pomdp import pomdp_bound
+    from decpomdp.planning.relaxations.pomdp import pomdp_bound
 
     memory_limit = _check_args(args)
     # not flattened here: the bound estimates the flat size first and refuses what cannot fit

@@ -3,7 +3,7 @@
 A ``.npz`` file holds learned policies (``decpomdp learn --save``): every trial
 is tested once (``--episodes`` runs each) on its own testing stream, as in the
 reproduction. Any other file is a JSON policy file (``decpomdp plan --save``,
-:func:`decpomdp.planning.acting.save_policy_file`): policy trees, controllers,
+:func:`decpomdp.planning.policies.acting.save_policy_file`): policy trees, controllers,
 MBDP policies, counting controllers; it is run ``--episodes`` times (default
 2,000) through the one simulator, seeded by ``--seed`` (default 0).
 """
@@ -85,11 +85,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_policy_file(args: argparse.Namespace) -> int:
-    """Evaluate a JSON policy file (any kind of :mod:`decpomdp.planning.acting`)."""
+    """Evaluate a JSON policy file (any kind of :mod:`decpomdp.planning.policies.acting`)."""
     import json
 
     from decpomdp.errors import ConfigError
-    from decpomdp.planning.acting import policy_from_record, record_kind
+    from decpomdp.planning.policies.acting import policy_from_record, record_kind
     from decpomdp.statistics import Summary
 
     try:

@@ -170,7 +170,7 @@ def _save(path: str, result: Any, record: dict[str, Any], model: Any) -> None:
     """The policy file: its kind's record (``decpomdp evaluate`` reads it) and the plan keys."""
     from decpomdp._atomic import atomic_write_text
     from decpomdp._json import to_jsonable
-    from decpomdp.planning.acting import policy_record
+    from decpomdp.planning.policies.acting import policy_record
 
     saved = {**record, **policy_record(result.policy, model)}
     atomic_write_text(path, json.dumps(to_jsonable(saved), indent=1) + "\n")

@@ -134,7 +134,7 @@ class ProtocolConfig:
     decentralized_bound_work_limit: int = field(
         default=1,
         metadata={
-            "doc": "BG solutions of FB-HSVI (decpomdp.planning.occupancy) for the decentralized "
+            "doc": "BG solutions of FB-HSVI (decpomdp.planning.occupancy.search) for the decentralized "
             "upper bound per problem (0: skip the row); 1 gives its initial bound at b0, the "
             "heuristic's (Q_BG, or one Bellman step on the centralized bound); bound_time_limit "
             "is its safety stop"
@@ -388,9 +388,9 @@ def reference_rows(
 
     Returns a dict with ``init_only``, ``random`` and ``mmdp_simulated``
     (:class:`Summary`), ``mmdp_bound`` (float), ``pomdp_lower``, ``pomdp_upper`` and
-    ``pomdp_detail`` (the centralized POMDP bound, :func:`~decpomdp.planning.pomdp.pomdp_bound`),
+    ``pomdp_detail`` (the centralized POMDP bound, :func:`~decpomdp.planning.relaxations.pomdp.pomdp_bound`),
     ``decentralized_upper`` and ``decentralized_detail`` (FB-HSVI's upper bound at ``b0``,
-    :func:`~decpomdp.planning.occupancy.fbhsvi`),
+    :func:`~decpomdp.planning.occupancy.search.fbhsvi`),
     ``planner`` and ``planner_detail``.
     Each depends only on the model (its content hash), the discount, the
     protocol's seed, trials and test settings and, for the learner's untrained

@@ -69,9 +69,9 @@ def table1_markdown(rep: Reproduction) -> str:
         + ", ".join(f"{_NAMES.get(r.problem, r.problem)} {r.mmdp_simulated}" for r in rep.rows)
         + "). Centralized POMDP bound: the optimum of the team that shares every "
         "observation (an upper bound on every decentralized policy), bracketed by "
-        "point-based lower and upper bounds (decpomdp.planning.pomdp). Decentralized upper "
+        "point-based lower and upper bounds (decpomdp.planning.relaxations.pomdp). Decentralized upper "
         "bound: FB-HSVI's upper bound at b0 on the best decentralized policy "
-        "(decpomdp.planning.occupancy; "
+        "(decpomdp.planning.occupancy.search; "
         + "; ".join(
             f"{_NAMES.get(r.problem, r.problem)}: heuristic "
             f"{r.decentralized_detail.get('heuristic')}, {r.decentralized_detail.get('work')} "

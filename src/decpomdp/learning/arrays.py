@@ -19,7 +19,7 @@ from decpomdp.learning.config import LearnerConfig
 from decpomdp.learning.init_pomdp import pomdp_theta
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index, n_joint
-from decpomdp.planning.mmdp import solve_mmdp
+from decpomdp.planning.relaxations.mmdp import solve_mmdp
 
 __all__ = ["LearnerArrays", "prepare", "resolve_discount", "resolve_tracking", "n_extra_features"]
 

@@ -3,13 +3,13 @@
 The paper's optimistic initialisation ``theta = Q*/tau`` (SPEC 4) takes ``Q*`` of the
 MMDP, which assumes the state is known: on Dec-Tiger it opens a door at once. This
 option starts instead from the joint policy that the *centralized POMDP* (the team with
-free communication, :mod:`decpomdp.planning.pomdp`) would follow, as far as the
+free communication, :mod:`decpomdp.planning.relaxations.pomdp`) would follow, as far as the
 learner's linear scores ``u = b @ theta`` can express it. With ``H = fit_horizon(gamma)``,
 
     Q(b, a) = b . R[a] + gamma sum_z P(z | b, a) V(b^{a,z}),    V(b) = max_i alpha_i . b,
 
 where ``alpha_i`` are the lower bound's alpha vectors with ``H - 1`` steps to go
-(:meth:`~decpomdp.planning.pomdp.PomdpBound.lower_alpha`: exact values of conditional
+(:meth:`~decpomdp.planning.relaxations.pomdp.PomdpBound.lower_alpha`: exact values of conditional
 plans, so ``Q`` is the value of acting ``a`` and then following a plan), and
 ``P(z | b, a) V(b^{a,z}) = max_i alpha_i . tau`` with the unnormalised successor
 ``tau[y] = O[a, y, z] sum_s b[s] T[a, s, y]`` (``V`` is positively homogeneous). Then
@@ -45,7 +45,7 @@ from decpomdp._rng import RngLike, resolve_rng
 from decpomdp.budget import BudgetExceeded, is_complete
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
-from decpomdp.planning.pomdp import pomdp_bound
+from decpomdp.planning.relaxations.pomdp import pomdp_bound
 
 __all__ = [
     "fit_horizon",
@@ -70,7 +70,7 @@ FIT_TOLERANCE = 1e-2
 #: A cap on ``H`` (reached for ``gamma > 0.955``): the bound's fast informed bound alone
 #: costs ``S A`` point backups per stage, which must leave room in :data:`WORK_LIMIT`.
 MAX_FIT_HORIZON = 100
-#: Point backups of the bound (:data:`decpomdp.planning.pomdp.WORK_UNIT`; deterministic, unlike
+#: Point backups of the bound (:data:`decpomdp.planning.relaxations.pomdp.WORK_UNIT`; deterministic, unlike
 #: a time limit). At ``gamma = 0.95``, ``H = 90``: Dec-Tiger's bound converges in about 28,000;
 #: paper-grid's stops here with its lower bound within 0.3 % of what 10^6 reach, in a fifth
 #: of the time. A stop at this limit is not an error: every lower vector is a plan's value.
@@ -180,7 +180,7 @@ def pomdp_theta(model: DecPOMDP | TIDecPOMDP, gamma: float, *, work_limit: int =
     """``Q_fit (S, A)``: the fit of the centralized POMDP's look-ahead (module docstring).
 
     ``model`` : any model the learner takes (flattened here); ``gamma`` in ``[0, 1)``;
-    ``work_limit``, ``memory_limit`` : the bound's budget (:func:`~decpomdp.planning.pomdp.
+    ``work_limit``, ``memory_limit`` : the bound's budget (:func:`~decpomdp.planning.relaxations.pomdp.
     pomdp_bound`). The result (read-only) is remembered per model content, discount and
     limits for the rest of the process.
 

@@ -4,7 +4,7 @@ budget=None, **options) -> PlanResult``, and a registry that runs any of them by
 - exact: :func:`gmaa_ice` (GMAA*-ICE), :func:`fbhsvi` (heuristic search over occupancy
   states), :func:`brute_force`;
 - approximate: :func:`jesp`, :func:`mbdp` (and IMBDP), finite-state controllers
-  (:func:`decpomdp.planning.controllers.controllers`, method ``"controllers"``);
+  (:func:`decpomdp.planning.controllers.planner.controllers`, method ``"controllers"``);
 - relaxations (upper bounds on decentralized play): :func:`pomdp_bound` (the
   centralized POMDP), :func:`finite_horizon_mmdp` (the fully observable MMDP);
 - :func:`plan` runs any of them by its method name (:data:`PLANNERS`).
@@ -13,25 +13,25 @@ Every result's ``.policy`` is a :class:`decpomdp.policy.Policy`, which
 :func:`decpomdp.evaluation.evaluate` scores.
 """
 
-from decpomdp.planning.acting import (
+from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
     TreePolicy,
     load_policy_file,
     save_policy_file,
 )
-from decpomdp.planning.best_response import best_response
-from decpomdp.planning.bruteforce import brute_force
-from decpomdp.planning.controllers import (
+from decpomdp.planning.policies.best_response import best_response
+from decpomdp.planning.exact.bruteforce import brute_force
+from decpomdp.planning.controllers.planner import (
     ControllerResult,
     monte_carlo_controllers,
     optimize_controllers,
 )
-from decpomdp.planning.evaluate import MonteCarloResult, evaluate_policy, monte_carlo_policy
-from decpomdp.planning.gmaa import gmaa_ice
-from decpomdp.planning.jesp import jesp
-from decpomdp.planning.mbdp import MBDPPolicy, MBDPResult, evaluate_mbdp, mbdp, monte_carlo_mbdp
-from decpomdp.planning.mmdp import (
+from decpomdp.planning.policies.evaluate import MonteCarloResult, evaluate_policy, monte_carlo_policy
+from decpomdp.planning.exact.gmaa import gmaa_ice
+from decpomdp.planning.local.jesp import jesp
+from decpomdp.planning.mbdp.planner import MBDPPolicy, MBDPResult, evaluate_mbdp, mbdp, monte_carlo_mbdp
+from decpomdp.planning.relaxations.mmdp import (
     FiniteHorizonMMDP,
     MMDPPolicy,
     MMDPSolution,
@@ -39,9 +39,9 @@ from decpomdp.planning.mmdp import (
     solve_mmdp,
     solve_mmdp_finite,
 )
-from decpomdp.planning.occupancy import fbhsvi
-from decpomdp.planning.policy_tree import JointPolicy, PolicyGraph, load_policy, save_policy
-from decpomdp.planning.pomdp import CentralizedPolicy, PomdpBound, pomdp_bound
+from decpomdp.planning.occupancy.search import fbhsvi
+from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, load_policy, save_policy
+from decpomdp.planning.relaxations.pomdp import CentralizedPolicy, PomdpBound, pomdp_bound
 from decpomdp.planning.registry import PLANNERS, Planner, get_planner, plan
 from decpomdp.planning.result import PlanResult
 

@@ -99,14 +99,14 @@ PLANNERS: dict[str, Planner] = {
     for p in (
         Planner(
             "exact",
-            "decpomdp.planning.gmaa:gmaa_ice",
+            "decpomdp.planning.exact.gmaa:gmaa_ice",
             "optimal joint policy by GMAA*-ICE (proven optimal unless a budget stops it)",
             "BG solutions",
             (_HEURISTIC,),
         ),
         Planner(
             "fbhsvi",
-            "decpomdp.planning.occupancy:fbhsvi",
+            "decpomdp.planning.occupancy.search:fbhsvi",
             "optimal joint policy by heuristic search over occupancy states (FB-HSVI; proven "
             "optimal unless a budget stops it, then [value, upper] brackets the optimum)",
             "BG solutions",
@@ -122,20 +122,20 @@ PLANNERS: dict[str, Planner] = {
         ),
         Planner(
             "jesp",
-            "decpomdp.planning.jesp:jesp",
+            "decpomdp.planning.local.jesp:jesp",
             "best Nash equilibrium over random restarts (DP-JESP); no optimality claim",
             "best responses",
             (_RESTARTS,),
         ),
         Planner(
             "bruteforce",
-            "decpomdp.planning.bruteforce:brute_force",
+            "decpomdp.planning.exact.bruteforce:brute_force",
             "every joint policy evaluated (tiny problems only)",
             "evaluations",
         ),
         Planner(
             "mbdp",
-            "decpomdp.planning.mbdp:mbdp",
+            "decpomdp.planning.mbdp.planner:mbdp",
             "memory-bounded dynamic programming (MBDP; IMBDP with --imbdp-observations)",
             "belief backups",
             (
@@ -148,7 +148,7 @@ PLANNERS: dict[str, Planner] = {
         ),
         Planner(
             "controllers",
-            "decpomdp.planning.controllers:controllers",
+            "decpomdp.planning.controllers.planner:controllers",
             "stochastic finite-state controllers (infinite-horizon gradient ascent); value "
             "is their exact H-step score",
             "evaluations",
@@ -163,7 +163,7 @@ PLANNERS: dict[str, Planner] = {
         ),
         Planner(
             "bound",
-            "decpomdp.planning.pomdp:pomdp_bound",
+            "decpomdp.planning.relaxations.pomdp:pomdp_bound",
             "centralized POMDP bound [value, upper] (free communication: an upper bound on "
             "decentralized play)",
             "point backups",
@@ -172,7 +172,7 @@ PLANNERS: dict[str, Planner] = {
         ),
         Planner(
             "mmdp",
-            "decpomdp.planning.mmdp:finite_horizon_mmdp",
+            "decpomdp.planning.relaxations.mmdp:finite_horizon_mmdp",
             "finite-horizon MMDP (fully observable, centralized): an upper bound",
             "stages",
             decentralized=False,

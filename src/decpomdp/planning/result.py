@@ -35,8 +35,8 @@ class PlanResult:
     policy : Policy
         The best policy found, a :class:`decpomdp.policy.Policy` that
         :func:`decpomdp.evaluation.evaluate` scores: a
-        :class:`~decpomdp.planning.policy_tree.JointPolicy` (action tables) or
-        :class:`~decpomdp.planning.policy_tree.PolicyGraph` (shared subtrees), an MBDP
+        :class:`~decpomdp.planning.policies.trees.JointPolicy` (action tables) or
+        :class:`~decpomdp.planning.policies.trees.PolicyGraph` (shared subtrees), an MBDP
         policy, finite-state controllers; for the relaxations (``mmdp``, ``bound``) a
         *centralized* policy, which no team of agents that see only their own
         observations can run.

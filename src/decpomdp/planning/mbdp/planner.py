@@ -1,0 +1,629 @@
+"""Memory-bounded dynamic programming (MBDP) for finite-horizon Dec-POMDPs, with IMBDP's option.
+
+Seuken and Zilberstein, "Memory-bounded dynamic programming for Dec-POMDPs", IJCAI 2007
+(MBDP); "Improved memory-bounded dynamic programming for decentralized POMDPs", UAI 2007
+(IMBDP: observation compression).
+
+MBDP builds policy trees bottom-up, from the last stage ``t = H - 1`` to the first, and keeps
+at most ``K = max_trees`` trees per agent per stage, so that a depth-``H`` joint policy costs
+``O(H K |Z^k|)`` memory instead of the ``|A^k|^{(|Z^k|^H - 1)/(|Z^k| - 1)}`` trees of exact DP:
+
+1. **Full backup.** Agent ``k``'s candidate trees at stage ``t`` are every action ``a^k``
+   with every map ``z^k -> q'`` onto the ``K_{t+1}`` trees kept at stage ``t + 1``:
+   ``|A^k| K_{t+1}^{|Z^k|}`` of them (the last stage's candidates are the actions).
+2. **Evaluation.** A joint tree ``q = (q^1, ..., q^n)`` with joint action ``a`` and maps
+   ``m^k`` has the value vector (Seuken and Zilberstein 2007, section 3)
+
+   ``V_t(q)[s] = R[a, s] + gamma sum_{y, z} T[a, s, y] O[a, y, z] V_{t+1}(m(z))[y]``,
+   with ``m(z) = (m^1(z^1), ..., m^n(z^n))`` the joint tree of stage ``t + 1`` after ``z``.
+
+3. **Selection.** For each of up to ``K`` beliefs ``b`` of stage ``t``, sampled by the
+   heuristic portfolio (:func:`~decpomdp.planning.mbdp.beliefs.sample_beliefs`: a trajectory
+   from ``b0`` that follows the MMDP policy, or random joint actions, or the MMDP's Q on its
+   belief, drawn with given weights; the belief is the joint Bayesian belief of that
+   trajectory's actions and joint observations), keep the joint candidate
+   ``argmax_q b . V_t(q)``; each agent keeps its component. Stage 0 keeps the best joint
+   tree at ``b0``. The argmax over every candidate pair is exact but never forms their value
+   vectors (:mod:`decpomdp.planning.mbdp.backup`).
+
+**IMBDP** (``max_observations = M``): at each belief and joint action only agent ``k``'s
+``M`` most likely observations get a subtree choice in the enumeration; the others map to the
+default tree 0 (the first tree kept at stage ``t + 1``). The incomplete trees are then
+completed by a local search (this library's reading of IMBDP's completion): each agent in
+turn gives every branch its best subtree given the others' maps (one pass).
+
+**Beyond the paper** (each an option; docs/mbdp.md says why): a share of the sampled
+beliefs are one agent's own belief (``own_belief_probability``); an agent whose component of
+the best joint tree is already kept keeps its best tree not yet kept (``distinct``); later
+``passes`` also select at the beliefs the best policy so far reaches; and
+``improve_rounds`` of best-response sweeps (:mod:`decpomdp.planning.mbdp.improve`) rebuild
+each agent's trees against the others' at the multiagent beliefs of the policy's execution.
+Plain MBDP is ``own_belief_probability=0, distinct=False, passes=1, improve_rounds=0``.
+
+**Budgets** (:func:`decpomdp.budget.resolve_budget`). The work unit is the *belief backup*:
+one selection at one belief (every candidate of every agent backed up and searched there),
+in a pass or in a best-response sweep. Bottom-up DP holds no complete policy until stage 0 is
+done, so when a budget ends a pass the stages still to build are completed greedily: the
+stage in progress keeps the trees it selected so far, and every earlier stage keeps one tree
+per agent, found with ``M = 1`` (linear cost; these backups are not counted, so that a work
+budget of ``W`` always spends at most ``W``). No further passes run; a sweep that a budget
+interrupts is dropped. The result says which budget ended it. If even the greedy completion
+cannot fit in memory, :class:`~decpomdp.budget.BudgetExceeded` is raised.
+
+The returned policy is the compact :class:`~decpomdp.planning.mbdp.policy.MBDPPolicy`,
+evaluated exactly by forward propagation over (joint tree, state) per stage
+(:func:`~decpomdp.planning.mbdp.policy.evaluate_mbdp`), never by enumerating histories. This
+module re-exports the policy's names (:mod:`decpomdp.planning.mbdp.policy`) and the
+portfolio's (:mod:`decpomdp.planning.mbdp.beliefs`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from decpomdp._rng import RngLike
+from decpomdp.budget import Budget, BudgetExceeded, array_bytes
+from decpomdp.errors import ConfigError
+from decpomdp.models import DecPOMDP
+from decpomdp.models.joint import component_table, n_joint
+from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
+from decpomdp.planning.mbdp.backup import Problem, enumeration_bytes, select, stage_values
+from decpomdp.planning.mbdp.beliefs import (
+    DEFAULT_HEURISTICS,
+    HEURISTICS,
+    policy_beliefs,
+    sample_beliefs,
+)
+from decpomdp.planning.mbdp.improve import improve
+from decpomdp.planning.mbdp.policy import (
+    MBDPPolicy,
+    evaluate_mbdp,
+    load_mbdp_policy,
+    mbdp_stage_rewards,
+    monte_carlo_mbdp,
+    save_mbdp_policy,
+)
+from decpomdp.planning.result import (
+    PlanResult,
+    check_problem,
+    legacy_positional,
+    legacy_rng,
+    resolve_seed,
+)
+
+__all__ = [
+    "MBDPPolicy",
+    "MBDPResult",
+    "mbdp",
+    "evaluate_mbdp",
+    "mbdp_stage_rewards",
+    "monte_carlo_mbdp",
+    "save_mbdp_policy",
+    "load_mbdp_policy",
+    "HEURISTICS",
+    "DEFAULT_HEURISTICS",
+    "WORK_UNIT",
+]
+
+#: What MBDP's work budget counts (:attr:`PlanResult.work_unit`).
+WORK_UNIT = "belief backups"
+
+#: Belief backups between two reads of the process's resident memory (a file read).
+_MEMORY_EVERY = 8
+
+
+@dataclass(frozen=True)
+class MBDPResult(PlanResult):
+    """An MBDP policy with its exact value: a :class:`PlanResult` with MBDP's two settings.
+
+    Attributes
+    ----------
+    policy : MBDPPolicy
+    value : float
+        Exact ``sum_{t<H} gamma^t E[r_t]`` of ``policy`` from ``b0`` (:func:`evaluate_mbdp`).
+    upper : float
+        ``nan``: MBDP proves no bound (also ``upper_bound``).
+    method : str
+        ``"mbdp"`` (IMBDP is MBDP with ``max_observations`` set).
+    optimal : bool
+        Always False (MBDP claims no optimality, even when no stage was pruned).
+    seconds : float
+        Wall-clock time of the search and the evaluation.
+    budget : str or None
+        ``"work"``, ``"time"`` or ``"memory"`` when that budget cut a pass short (its
+        remaining stages were then completed greedily; the policy returned is the best
+        pass's), skipped passes or ended the best-response sweeps early, else ``None``;
+        also ``stats["budget"]``.
+    work : int
+        Belief backups spent (``work_unit`` ``"belief backups"``).
+    settings : dict
+        ``{"max_trees", "max_observations", "seed"}`` (the seed: an int, or None for a
+        Generator or SeedSequence).
+    stats : dict
+        ``trees`` (kept trees per stage, ``(H, n)``), ``beliefs`` (beliefs selected at in
+        the best pass, the greedy completion's included), ``pruned`` (whether any stage
+        dropped candidates), ``budget``, ``greedy_from_stage`` (the stage the greedy
+        completion began at, or ``None``), ``dp_value`` (``b0 . V_0`` of the best pass's
+        backed-up value vectors), ``mbdp_value`` (the exact value of that pass's policy:
+        equal to ``dp_value`` up to rounding, and at most ``value``, which the best-response
+        sweeps may raise), ``pass_values``, ``improve_rounds``, ``seed``.
+    max_trees : int
+        ``K``.
+    max_observations : int or None
+        IMBDP's ``M`` (``None``: every observation).
+    """
+
+    max_trees: int = 5
+    max_observations: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The plan keys of :meth:`PlanResult.to_dict`, with ``max_trees`` and
+        ``max_observations`` always present."""
+        return {
+            **super().to_dict(),
+            "max_trees": self.max_trees,
+            "max_observations": self.max_observations,
+        }
+
+
+@dataclass(frozen=True)
+class _Options:
+    """MBDP's own options, checked (:func:`_check_options`); ``weights`` the portfolio's."""
+
+    max_trees: int
+    max_observations: int | None
+    weights: dict[str, float]
+    belief_tries: int
+    own_belief_probability: float
+    distinct: bool
+    passes: int
+    improve_rounds: int
+
+
+def mbdp(
+    model: DecPOMDP,
+    horizon: int,
+    *legacy: Any,
+    discount: float | None = None,
+    seed: RngLike = 0,
+    budget: Budget | None = None,
+    work_limit: int | None = None,
+    time_limit: float | None = None,
+    memory_limit: int | str | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    max_trees: int = 5,
+    max_observations: int | None = None,
+    heuristics: dict[str, float] | None = None,
+    belief_tries: int = 4,
+    own_belief_probability: float = 0.5,
+    distinct: bool = True,
+    passes: int = 3,
+    improve_rounds: int = 4,
+    rng: RngLike = None,
+) -> MBDPResult:
+    """Memory-bounded dynamic programming (MBDP), or IMBDP with ``max_observations``.
+
+    Parameters
+    ----------
+    model : DecPOMDP or TIDecPOMDP
+        The model (a TI model is flattened).
+    horizon : int
+        ``H >= 1`` stages.
+    *legacy
+        ``discount, max_trees`` given positionally, the call form of earlier releases
+        (deprecated: a DeprecationWarning).
+    discount : float, optional
+        ``gamma`` in ``[0, 1]`` (default: the model's).
+    seed : int, SeedSequence or Generator
+        The seed of the belief sampling (``rng=`` is its deprecated name).
+    budget, work_limit, time_limit, memory_limit
+        The budget (:func:`decpomdp.budget.resolve_budget`): a ready
+        :class:`~decpomdp.budget.Budget`, or a limit in belief backups (deterministic),
+        seconds and bytes of resident memory (default: half of the machine's); see the
+        module docstring for what happens when one runs out.
+    progress : callable, optional
+        Called with ``{"doing": "sampling beliefs", "beliefs", "bytes"}`` before the
+        portfolio is sampled and after each stage of each pass with ``{"done", "stage",
+        "trees", "pass", "work", "bytes"}`` (``bytes``: the stage's largest array).
+    max_trees : int
+        ``K >= 1``, trees kept per agent per stage. A stage whose candidates number at most
+        ``K`` for an agent keeps them all (no pruning), so a large ``K`` is exact DP.
+    max_observations : int, optional
+        IMBDP's ``M >= 1``: observations per agent searched at each belief (``None``: all,
+        plain MBDP).
+    heuristics : dict, optional
+        The portfolio, ``{name: weight}`` over ``"mmdp"``, ``"qmdp"``, ``"random"``
+        (:func:`~decpomdp.planning.mbdp.beliefs.sample_beliefs`); default
+        :data:`DEFAULT_HEURISTICS`.
+    belief_tries : int
+        Beliefs sampled per kept tree: a stage stops selecting once every agent has ``K``
+        distinct trees or ``belief_tries * K`` beliefs were tried.
+    own_belief_probability : float
+        The share of sampled trajectories whose belief is one agent's own (its observations
+        only, the heuristic's joint actions known) instead of the joint one.
+    distinct : bool
+        When an agent's component of the best joint tree is already kept, keep its best tree
+        not yet kept instead (:func:`~decpomdp.planning.mbdp.backup.select`); False is
+        MBDP's plain rule.
+    passes : int
+        MBDP passes; pass ``i > 1`` selects first at the beliefs that the best policy so far
+        reaches (:func:`~decpomdp.planning.mbdp.beliefs.policy_beliefs`), then at the
+        portfolio's. The best pass is kept (``stats["pass_values"]`` lists them all).
+    improve_rounds : int
+        Rounds of best-response sweeps after the passes (0: none), each sweep kept only when
+        it raises the exact value (:func:`~decpomdp.planning.mbdp.improve.improve`).
+    rng : deprecated
+        The earlier name of ``seed``.
+
+    Returns
+    -------
+    MBDPResult
+        The best policy found with its exact value; ``work_unit`` ``"belief backups"``.
+
+    Raises
+    ------
+    ConfigError
+        A bad horizon, discount, option, seed or budget.
+
+    Seuken and Zilberstein, IJCAI 2007 (Algorithm 1, MBDP); UAI 2007 (IMBDP).
+    """
+    started = time.perf_counter()
+    discount, max_trees = legacy_positional(
+        "mbdp", legacy, ("discount", "max_trees"), {"discount": discount, "max_trees": max_trees}
+    )
+    seed = legacy_rng("mbdp", seed, rng)
+    flat, H, gamma = check_problem(model, horizon, discount)
+    assert H is not None
+    opts = _check_options(
+        max_trees, max_observations, heuristics, belief_tries, own_belief_probability,
+        distinct, passes, improve_rounds,
+    )
+    gen, seed_value = resolve_seed(seed)
+    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
+    spent_before = budget.work
+    policy, stats, cut_by = _run(Problem(flat, gamma), H, opts, gen, budget, progress)
+    return MBDPResult(
+        policy=policy,
+        value=stats.pop("value"),
+        upper=math.nan,
+        horizon=H,
+        discount=gamma,
+        method="mbdp",
+        optimal=False,
+        seconds=time.perf_counter() - started,
+        stats={**stats, "seed": seed_value},
+        budget=cut_by,
+        work=budget.work - spent_before,
+        work_unit=WORK_UNIT,
+        settings={
+            "max_trees": opts.max_trees,
+            "max_observations": opts.max_observations,
+            "seed": seed_value,
+        },
+        max_trees=opts.max_trees,
+        max_observations=opts.max_observations,
+    )
+
+
+def _run(
+    P: Problem,
+    H: int,
+    opts: _Options,
+    gen: np.random.Generator,
+    budget: Budget,
+    progress: Callable[[dict[str, Any]], None] | None,
+) -> tuple[MBDPPolicy, dict[str, Any], str | None]:
+    """The portfolio, the passes and the sweeps: the policy, its stats (``value`` among them)
+    and the budget that cut the run short (else None)."""
+    meter = Meter(budget, every=_MEMORY_EVERY, work=1)  # one unit per belief backup
+    with guarded("running MBDP"):
+        beliefs = _portfolio(P, H, opts, gen, budget, progress)
+        policy, stats, values, cut_by = _passes(P, H, beliefs, opts, budget, meter, progress)
+        rounds_done = 0
+        stats["mbdp_value"] = stats["value"]
+        if P.n > 1 and cut_by is None:
+            policy, value, rounds_done, cut_by = improve(
+                P, policy, stats["value"], opts.max_trees, opts.improve_rounds, meter
+            )
+            stats["value"] = value
+            stats["trees"] = [list(policy.n_trees(t)) for t in range(H)]
+    stats["improve_rounds"] = rounds_done
+    stats["budget"] = cut_by
+    stats["pass_values"] = values
+    return policy, stats, cut_by
+
+
+def _portfolio(
+    P: Problem,
+    H: int,
+    opts: _Options,
+    gen: np.random.Generator,
+    budget: Budget,
+    progress: Callable[[dict[str, Any]], None] | None,
+) -> np.ndarray:
+    """``(H, K * belief_tries, S)``: the portfolio's beliefs, after saying their size."""
+    n_traj = opts.max_trees * opts.belief_tries
+    nbytes = array_bytes((H, n_traj, P.S))
+    if progress is not None:
+        progress({"doing": "sampling beliefs", "beliefs": H * n_traj, "bytes": nbytes})
+    budget.reserve(nbytes, "the sampled beliefs")
+    return sample_beliefs(P, H, n_traj, opts.weights, opts.own_belief_probability, gen)
+
+
+def _passes(
+    P: Problem,
+    H: int,
+    beliefs: np.ndarray,
+    opts: _Options,
+    budget: Budget,
+    meter: Meter,
+    progress: Callable[[dict[str, Any]], None] | None,
+) -> tuple[MBDPPolicy, dict[str, Any], list[float], str | None]:
+    """The MBDP passes: the best pass's policy and stats, every pass's value, and the budget
+    that cut a pass short or left passes unrun (else None)."""
+    best: tuple[MBDPPolicy, dict[str, Any]] | None = None
+    policy_points: list[list[np.ndarray]] | None = None
+    values: list[float] = []
+    cut_by: str | None = None
+    for pass_ in range(opts.passes):
+        if pass_ > 0:
+            cut_by = cut_by or _spent(budget)
+            if cut_by is not None:
+                break
+        points = [list(beliefs[t]) for t in range(H)]
+        if policy_points is not None:  # the previous pass's own beliefs first
+            points = [policy_points[t] + points[t] for t in range(H)]
+        policy, stats = _dp(P, H, points, opts, budget, meter, progress, pass_)
+        value = evaluate_mbdp(P.m, policy, P.gamma)
+        values.append(value)
+        stats["value"] = value
+        cut_by = cut_by or stats["budget"]
+        if best is None or value > best[1]["value"]:
+            best = (policy, stats)
+        if pass_ + 1 < opts.passes:
+            policy_points = policy_beliefs(P.m, best[0], beliefs.shape[1])
+    assert best is not None
+    return best[0], best[1], values, cut_by
+
+
+def _spent(budget: Budget) -> str | None:
+    """The budget already used up (work before time: work is deterministic), else None."""
+    if budget.out_of_work():
+        return "work"
+    if budget.out_of_time():
+        return "time"
+    return None
+
+
+@dataclass
+class _Stage:
+    """Agent ``k``'s kept trees of one stage: ``actions[k] (K,)``, ``maps[k] (K, |Z^k|)``."""
+
+    actions: list[np.ndarray]
+    maps: list[np.ndarray]
+    V: np.ndarray  # (K^1, ..., K^n, S) value vectors of every kept joint tree
+
+
+@dataclass
+class _PassState:
+    """What one pass has met so far: the greedy completion's first stage and its cause."""
+
+    greedy_from: int | None = None
+    ended_by: str | None = None
+    pruned: bool = False
+    n_beliefs: int = 0
+
+
+def _dp(
+    P: Problem,
+    H: int,
+    points: list[list[np.ndarray]],
+    opts: _Options,
+    budget: Budget,
+    meter: Meter,
+    progress: Callable[[dict[str, Any]], None] | None,
+    pass_: int = 0,
+) -> tuple[MBDPPolicy, dict[str, Any]]:
+    """One bottom-up MBDP pass with the beliefs ``points[t]`` of each stage.
+
+    Returns the policy and its ``stats`` (see :class:`MBDPResult`).
+    """
+    n = P.n
+    stages: list[_Stage] = []
+    Vn = np.zeros((1,) * n + (P.S,))  # beyond the last stage: one empty tree, value 0
+    state = _PassState()
+    for t in range(H - 1, -1, -1):
+        stage, nbytes = _build_stage(P, t, points, Vn, opts, budget, meter, state)
+        stages.append(stage)
+        Vn = stage.V
+        if progress is not None:
+            trees = [a.size for a in stage.actions]
+            progress({"done": H - t, "stage": t, "trees": trees, "pass": pass_,
+                      "work": budget.work, "bytes": nbytes})
+    stages.reverse()
+    start = np.zeros(n, dtype=np.int64)
+    policy = MBDPPolicy(
+        [st.actions for st in stages], [st.maps for st in stages[:-1]], start, P.A, P.Z
+    )
+    return policy, {
+        "trees": [list(policy.n_trees(t)) for t in range(H)],
+        "beliefs": state.n_beliefs,
+        "pruned": state.pruned,
+        "budget": state.ended_by,
+        "greedy_from_stage": state.greedy_from,
+        "dp_value": float(stages[0].V[tuple(start)] @ P.m.b0),
+    }
+
+
+def _build_stage(
+    P: Problem,
+    t: int,
+    points: list[list[np.ndarray]],
+    Vn: np.ndarray,
+    opts: _Options,
+    budget: Budget,
+    meter: Meter,
+    state: _PassState,
+) -> tuple[_Stage, int]:
+    """Stage ``t``'s kept trees and their value vectors (``Vn``: stage ``t + 1``'s), and the
+    bytes of its largest array."""
+    n = P.n
+    K_next = Vn.shape[:-1]
+    if state.greedy_from is None and budget.out_of_work():
+        state.greedy_from, state.ended_by = t, "work"  # checked first: the same on any machine
+    greedy = state.greedy_from is not None
+    K = 1 if greedy else opts.max_trees
+    M = 1 if greedy else opts.max_observations
+    searched = [P.Z[k] if M is None else min(M, P.Z[k]) for k in range(n)]
+    need = enumeration_bytes(K_next, P.Z, searched)
+    if not greedy and not budget.fits(need):
+        state.greedy_from, state.ended_by, K, M = t, "memory", 1, 1
+        need = enumeration_bytes(K_next, P.Z, [1] * n)
+    budget.reserve(need, f"the stage-{t} backup")
+    n_cands = [P.A[k] * K_next[k] ** P.Z[k] for k in range(n)]
+    keep_all = [n_cands[k] <= K and t > 0 for k in range(n)]
+    if t > 0:
+        state.pruned = state.pruned or any(n_cands[k] > K for k in range(n))
+    chosen: list[dict[tuple, int]] = [{} for _ in range(n)]
+    if not all(keep_all):
+        stage_points = [P.m.b0] if t == 0 else points[t]
+        _select_at(P, t, stage_points, Vn, K, M, keep_all, chosen, opts, budget, meter, state)
+    actions, tree_maps = _kept_trees(P, K_next, keep_all, chosen)
+    Q = int(np.prod([a.size for a in actions]))
+    values_bytes = array_bytes((Q, n_joint(P.Z), P.S))
+    budget.reserve(values_bytes, f"the stage-{t} values")
+    V = stage_values(P, actions, tree_maps, Vn)
+    return _Stage(actions, tree_maps, V), max(need, values_bytes)
+
+
+def _select_at(
+    P: Problem,
+    t: int,
+    stage_points: list[np.ndarray],
+    Vn: np.ndarray,
+    K: int,
+    M: int | None,
+    keep_all: list[bool],
+    chosen: list[dict[tuple, int]],
+    opts: _Options,
+    budget: Budget,
+    meter: Meter,
+    state: _PassState,
+) -> None:
+    """Select stage ``t``'s trees at its beliefs until each agent has ``K`` or they run out.
+
+    Each belief of the full search is one belief backup (``meter``). The stage's first one
+    only spends work (:func:`_build_stage` saw work left), so that every agent gets a tree;
+    from the second on, a budget that runs out ends the selection and starts the greedy
+    completion (:class:`_PassState`).
+    """
+    n = P.n
+    seen: set[bytes] = set()
+    for b in stage_points:
+        key = np.round(b, 12).tobytes()
+        if key in seen and not opts.distinct:
+            continue  # the same belief would select the same trees again
+        seen.add(key)
+        if state.greedy_from is None:
+            if all(keep_all[k] or chosen[k] for k in range(n)):
+                try:
+                    meter.tick(f"selecting the trees of stage {t}")
+                except BudgetExceeded as error:
+                    state.greedy_from, state.ended_by = t, error.budget
+                    break
+            else:
+                budget.spend(1, f"selecting the trees of stage {t}")
+        state.n_beliefs += 1
+        select(P, b, Vn, M, K, keep_all, chosen, opts.distinct and t > 0)
+        if t == 0 or all(keep_all[k] or len(chosen[k]) >= K for k in range(n)):
+            break
+
+
+def _kept_trees(
+    P: Problem, K_next: tuple[int, ...], keep_all: list[bool], chosen: list[dict[tuple, int]]
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Each agent's kept trees as ``actions (K,)`` and ``maps (K, |Z^k|)``: every candidate
+    where ``keep_all``, else the ones ``chosen`` in the order they were chosen."""
+    actions, tree_maps = [], []
+    for k in range(P.n):
+        if keep_all[k]:
+            table = component_table((K_next[k],) * P.Z[k])
+            acts_k = np.repeat(np.arange(P.A[k]), table.shape[0])
+            maps_k = np.tile(table, (P.A[k], 1))
+        else:
+            trees = np.array(list(chosen[k]), dtype=np.int64).reshape(-1, 1 + P.Z[k])
+            acts_k, maps_k = trees[:, 0], trees[:, 1:]
+        actions.append(np.ascontiguousarray(acts_k, dtype=np.int64))
+        tree_maps.append(np.ascontiguousarray(maps_k, dtype=np.int64))
+    return actions, tree_maps
+
+
+def _is_count(value: Any, low: int) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool) and value >= low
+
+
+def _check_options(
+    max_trees: Any,
+    max_observations: Any,
+    heuristics: Any,
+    belief_tries: Any,
+    own_belief_probability: Any,
+    distinct: Any,
+    passes: Any,
+    improve_rounds: Any,
+) -> _Options:
+    """The checked options (a :class:`ConfigError` names the bad one)."""
+    for name, value, low in (
+        ("max_trees", max_trees, 1),
+        ("belief_tries", belief_tries, 1),
+        ("passes", passes, 1),
+        ("improve_rounds", improve_rounds, 0),
+    ):
+        if not _is_count(value, low):
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    if max_observations is not None and not _is_count(max_observations, 1):
+        raise ConfigError(
+            f"max_observations must be an integer >= 1 or None, got {max_observations!r}"
+        )
+    p = own_belief_probability
+    if isinstance(p, bool) or not (isinstance(p, int | float) and 0 <= p <= 1):
+        raise ConfigError(f"own_belief_probability must lie in [0, 1], got {p!r}")
+    if not isinstance(distinct, bool | np.bool_):
+        raise ConfigError(f"distinct must be True or False, got {distinct!r}")
+    return _Options(
+        int(max_trees),
+        None if max_observations is None else int(max_observations),
+        _check_heuristics(heuristics),
+        int(belief_tries),
+        float(p),
+        bool(distinct),
+        int(passes),
+        int(improve_rounds),
+    )
+
+
+def _check_heuristics(heuristics: Any) -> dict[str, float]:
+    """The portfolio's weights (default :data:`DEFAULT_HEURISTICS`), checked."""
+    try:
+        weights = dict(DEFAULT_HEURISTICS if heuristics is None else heuristics)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"heuristics must be a {{name: weight}} dict, got {heuristics!r}"
+        ) from None
+    for name, weight in weights.items():
+        if name not in HEURISTICS:
+            raise ConfigError(
+                f"heuristics: unknown heuristic {name!r}; choose from {', '.join(HEURISTICS)}"
+            )
+        ok = isinstance(weight, int | float) and not isinstance(weight, bool)
+        if not (ok and math.isfinite(weight) and weight >= 0):
+            raise ConfigError(f"heuristics: weight of {name!r} must be >= 0, got {weight!r}")
+    if not sum(weights.values()) > 0:
+        raise ConfigError("heuristics: the weights must not all be 0")
+    return weights
