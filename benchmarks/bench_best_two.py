@@ -27,7 +27,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import decpomdp  # noqa: E402
-from decpomdp.planning import _occupancy_kernels as OK  # noqa: E402
+from decpomdp.planning.occupancy import _kernels as OK  # noqa: E402
 from decpomdp.planning._budgeting import Meter  # noqa: E402
 
 
@@ -85,7 +85,8 @@ def same(a, b) -> bool:
 
 def recorded_games(problem: str, horizon: int, work: int) -> list[tuple]:
     """The games a search's ``best_policy`` calls solve, with their thresholds, as asked."""
-    from decpomdp.planning import occupancy, plan
+    from decpomdp.planning import plan
+    from decpomdp.planning.occupancy import search as occupancy
 
     games: list[tuple] = []
     solve = occupancy.best_policy

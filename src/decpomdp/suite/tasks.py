@@ -83,7 +83,8 @@ def _release() -> None:
     """Drop every model this worker holds (the suite's, the MMDP's and controllers' caches)."""
     import gc
 
-    from decpomdp.planning import controllers, mmdp
+    from decpomdp.planning.controllers import planner as controllers
+    from decpomdp.planning.relaxations import mmdp
 
     _model.cache_clear()
     _flat.cache_clear()
