@@ -86,3 +86,24 @@ def test_every_subcommand_prints_its_help(capsys):
             main([name, "--help"])
         assert done.value.code == 0, name
         assert f"usage: decpomdp {name}" in capsys.readouterr().out
+
+
+def test_add_command_runs_its_function_and_refills_its_description():
+    """add_command: the parser runs the function given and keeps the description as one line."""
+    import argparse
+    import importlib
+
+    from decpomdp.cli import build_parser
+    from decpomdp.commands._common import add_command
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    for name, parser in sub.choices.items():
+        module = importlib.import_module(f"decpomdp.commands.{name}")
+        assert parser.get_default("func") is module.run, name
+        assert parser.description == " ".join(parser.description.split()), name
+    top = argparse.ArgumentParser(prog="x")
+    mine = add_command(top.add_subparsers(dest="command"), "demo", len, help="a demo",
+                       description="""Two  lines
+        of prose.""")
+    assert mine.description == "Two lines of prose." and mine.get_default("func") is len
+    assert top.parse_args(["demo"]).func is len

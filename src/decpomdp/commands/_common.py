@@ -1,4 +1,7 @@
-"""Shared pieces of the subcommands: problem arguments, JSON output, config options.
+"""Shared pieces of the subcommands: their parsers, problem arguments, JSON output, config options.
+
+``add_command`` adds a subcommand's parser: its line in ``decpomdp --help``, the paragraph
+atop its own ``--help`` and the function that runs it.
 
 ``add_config_options`` builds argparse options from a config dataclass (one
 ``--field-name`` per field, its help from the field's ``doc`` metadata), and
@@ -13,11 +16,13 @@ import dataclasses
 import json
 import sys
 import typing
+from collections.abc import Callable
 from typing import Any
 
 from decpomdp._json import to_jsonable
 
 __all__ = [
+    "add_command",
     "add_problem_argument",
     "add_config_options",
     "config_from_args",
@@ -28,6 +33,24 @@ __all__ = [
     "probability",
     "use_progress",
 ]
+
+
+def add_command(
+    sub: argparse._SubParsersAction,
+    name: str,
+    run: Callable[[argparse.Namespace], int],
+    help: str,
+    description: str,
+) -> argparse.ArgumentParser:
+    """The parser of subcommand ``name``, which runs ``run(args)`` (its exit code).
+
+    ``help`` is the command's line in ``decpomdp --help`` (and in README's table);
+    ``description`` is the paragraph atop ``decpomdp NAME --help``, written as prose across
+    lines: its runs of whitespace become single spaces (argparse refills it anyway).
+    """
+    parser = sub.add_parser(name, help=help, description=" ".join(description.split()))
+    parser.set_defaults(func=run)
+    return parser
 
 
 def add_problem_argument(parser: argparse.ArgumentParser) -> None:

@@ -8,22 +8,22 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from decpomdp.commands._common import positive_int, print_json, use_progress
+from decpomdp.commands._common import add_command, positive_int, print_json, use_progress
 
 #: Exit status when the run finished but a check failed (values kept in records.json).
 CHECK_FAILED = 3
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "benchmark",
+    p = add_command(
+        sub, "benchmark", run,
         help="run the suite benchmark: every bundled problem against every method",
-        description="Run every unfinished cell (problem x criterion x method) of a suite file "
-        "(default: the shipped suite, every bundled problem at the paper's criterion and the "
-        "literature's), one JSON record per cell, then write records.json (values and checks), "
-        "timings.json (seconds and provenance) and summary.md. Rerunning skips finished cells, "
-        "so an interrupted run resumes. Exit status 3: a check failed (see summary.md). "
-        "See docs/guide/benchmarks.md.",
+        description="""Run every unfinished cell (problem x criterion x method) of a suite file
+        (default: the shipped suite, every bundled problem at the paper's criterion and the
+        literature's), one JSON record per cell, then write records.json (values and checks),
+        timings.json (seconds and provenance) and summary.md. Rerunning skips finished cells,
+        so an interrupted run resumes. Exit status 3: a check failed (see summary.md). See
+        docs/guide/benchmarks.md.""",
     )
     p.add_argument("file", metavar="SUITE.toml", nargs="?", default=None,
                    help="the suite file (default: the shipped suite; --quick: the quick one)")
@@ -49,7 +49,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "the page)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
 
 
 def _spec(args: argparse.Namespace):

@@ -18,19 +18,24 @@ import math
 import sys
 
 from decpomdp.budget import parse_memory
-from decpomdp.commands._common import PlannerProgress, add_problem_argument, print_json
+from decpomdp.commands._common import (
+    PlannerProgress,
+    add_command,
+    add_problem_argument,
+    print_json,
+)
 from decpomdp.errors import ConfigError
 from decpomdp.problems import load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "bound",
+    p = add_command(
+        sub, "bound", run,
         help="centralized POMDP bound: lower and upper bounds with free communication",
-        description="Bracket the optimal H-step value of the centralized POMDP (every agent "
-        "sees every observation): a point-based lower bound (the exact value of a centralized "
-        "policy) and a fast-informed/sawtooth upper bound, which bounds every decentralized "
-        "policy from above.",
+        description="""Bracket the optimal H-step value of the centralized POMDP (every agent
+        sees every observation): a point-based lower bound (the exact value of a centralized
+        policy) and a fast-informed/sawtooth upper bound, which bounds every decentralized
+        policy from above.""",
     )
     add_problem_argument(p)
     p.add_argument("--horizon", type=int, required=True, help="number of steps H >= 1")
@@ -72,7 +77,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated beliefs (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
 
 
 def _check_args(args: argparse.Namespace) -> int | None:

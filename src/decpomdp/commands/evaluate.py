@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from decpomdp.commands._common import non_negative_int, positive_int, print_json
+from decpomdp.commands._common import add_command, non_negative_int, positive_int, print_json
 from decpomdp.commands.learn import summary
 from decpomdp.evaluation import evaluate
 from decpomdp.learning import LearnResult
@@ -20,12 +20,12 @@ from decpomdp.problems import load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "evaluate",
+    p = add_command(
+        sub, "evaluate", run,
         help="test saved policies (SPEC 6)",
-        description="Load policies saved by `decpomdp learn --save FILE`, reload their model "
-        "(by the name in the file, or --problem) and test them; a model whose arrays differ "
-        "from the one they were learned on is refused.",
+        description="""Load policies saved by `decpomdp learn --save FILE`, reload their model
+        (by the name in the file, or --problem) and test them; a model whose arrays differ from
+        the one they were learned on is refused.""",
     )
     p.add_argument("file", metavar="FILE",
                    help="a .npz written by `decpomdp learn --save`, or a JSON policy file")
@@ -42,7 +42,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="testing seed (default: each trial's own testing stream)")
     p.add_argument("--engine", choices=("compiled", "reference"), default="compiled")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,23 +4,22 @@ from __future__ import annotations
 
 import argparse
 
-from decpomdp.commands._common import print_json
+from decpomdp.commands._common import add_command, print_json
 from decpomdp.problems import available, load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "info",
+    p = add_command(
+        sub, "info", run,
         help="print a model's agents, states, actions, observations and discount",
-        description="Print the sizes of a model. PROBLEM is a bundled name or a path; "
-        "with --list (or no PROBLEM) list the bundled problems.",
+        description="""Print the sizes of a model. PROBLEM is a bundled name or a path; with
+        --list (or no PROBLEM) list the bundled problems.""",
     )
     p.add_argument(
         "problem", metavar="PROBLEM", nargs="?", help="bundled name or path to a model file"
     )
     p.add_argument("--list", action="store_true", help="list the bundled problem names")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
 
 
 def describe(model) -> dict:

@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from decpomdp.commands._common import (
+    add_command,
     add_config_options,
     add_problem_argument,
     config_from_args,
@@ -23,12 +24,12 @@ from decpomdp.problems import load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "learn",
+    p = add_command(
+        sub, "learn", run,
         help="learn policies with the natural actor-critic of Melo (ECAI 2008) and test them",
-        description="Learn TRIALS independent trials of STEPS steps (SPEC 4-5), then test each "
-        "trial's frozen policies for TEST_STEPS steps from b0 (SPEC 6) and report the "
-        "discounted scores.",
+        description="""Learn TRIALS independent trials of STEPS steps (SPEC 4-5), then test
+        each trial's frozen policies for TEST_STEPS steps from b0 (SPEC 6) and report the
+        discounted scores.""",
     )
     add_problem_argument(p)
     p.add_argument("--steps", type=non_negative_int, default=None,
@@ -62,7 +63,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="factored: the shared team reward in each TD error (the paper), "
                        "the robot's own share, or its difference reward r - r_{-k} (beyond the "
                        "paper) (default: shared)")
-    p.set_defaults(func=run)
 
 
 #: LearnerConfig options the factored learner does not have.

@@ -10,19 +10,19 @@ from __future__ import annotations
 import argparse
 import time
 
-from decpomdp.commands._common import add_problem_argument, print_json
+from decpomdp.commands._common import add_command, add_problem_argument, print_json
 from decpomdp.errors import ConfigError
 from decpomdp.planning import solve_mmdp
 from decpomdp.problems import load
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "mmdp",
+    p = add_command(
+        sub, "mmdp", run,
         help="value iteration on the underlying MMDP (centralized, fully observable bound)",
-        description="Solve the MMDP (joint state observed by a central controller) by value "
-        "iteration to a sup-norm error below 1e-10 and print b0 @ V*; with --horizon H, by "
-        "backward induction over H stages (the finite-horizon value of Table 1).",
+        description="""Solve the MMDP (joint state observed by a central controller) by value
+        iteration to a sup-norm error below 1e-10 and print b0 @ V*; with --horizon H, by
+        backward induction over H stages (the finite-horizon value of Table 1).""",
     )
     add_problem_argument(p)
     p.add_argument(
@@ -34,7 +34,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="finite horizon H >= 1: the value of sum_{t<H} gamma^t r_t (default: infinite)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

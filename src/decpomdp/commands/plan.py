@@ -18,7 +18,12 @@ import math
 import sys
 from typing import Any
 
-from decpomdp.commands._common import PlannerProgress, add_problem_argument, print_json
+from decpomdp.commands._common import (
+    PlannerProgress,
+    add_command,
+    add_problem_argument,
+    print_json,
+)
 from decpomdp.errors import ConfigError
 from decpomdp.planning.registry import OPTIONS, PLANNERS, get_planner
 from decpomdp.problems import load
@@ -28,13 +33,13 @@ METHODS = tuple(PLANNERS)
 
 def register(sub: argparse._SubParsersAction) -> None:
     lines = "; ".join(f"{p.name}: {p.summary}" for p in PLANNERS.values())
-    p = sub.add_parser(
-        "plan",
+    p = add_command(
+        sub, "plan", run,
         help="plan with any registered method: exact (GMAA*-ICE), fbhsvi (occupancy-state "
         "HSVI), jesp, bruteforce, mbdp, controllers, bound, mmdp",
-        description="Finite horizon: --horizon H [--method NAME]. Infinite horizon: "
-        f"--controller-size N alone (stochastic finite-state controllers, discount < 1). "
-        f"Methods: {lines}.",
+        description=f"""Finite horizon: --horizon H [--method NAME]. Infinite horizon:
+        --controller-size N alone (stochastic finite-state controllers, discount < 1).
+        Methods: {lines}.""",
     )
     add_problem_argument(p)
     p.add_argument("--horizon", type=int, default=None, help="number of stages H >= 1")
@@ -84,7 +89,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--save", default=None, metavar="FILE", help="write the policy as JSON")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
 
 
 def _check_args(args: argparse.Namespace) -> None:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 from decpomdp._atomic import atomic_write_text
 from decpomdp.commands._common import (
+    add_command,
     add_config_options,
     config_from_args,
     print_json,
@@ -28,12 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     from decpomdp.evaluation.protocol import ProtocolConfig
     from decpomdp.learning import LearnerConfig
 
-    p = sub.add_parser(
-        "reproduce",
+    p = add_command(
+        sub, "reproduce", run,
         help="reproduce the paper's Table 1 and Figure 3 on paper-grid and dectiger",
-        description="Run the SPEC 6 protocol: per problem, --trials independent learners of "
-        "--steps steps, each tested once for --test-steps steps; print Table 1 beside the "
-        "paper's values and reference rows, and write tables and figures to --out.",
+        description="""Run the SPEC 6 protocol: per problem, --trials independent learners of
+        --steps steps, each tested once for --test-steps steps; print Table 1 beside the
+        paper's values and reference rows, and write tables and figures to --out.""",
     )
     from decpomdp.commands.learn import add_preset_option
 
@@ -60,7 +61,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.set_defaults(func=run)
 
 
 def _ablation_line(row: AblationRow) -> str:

@@ -5,17 +5,17 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from decpomdp.commands._common import positive_int, print_json, use_progress
+from decpomdp.commands._common import add_command, positive_int, print_json, use_progress
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "sweep",
+    p = add_command(
+        sub, "sweep", run,
         help="run a resumable parameter sweep (local process pool or Ray)",
-        description="Run every unfinished cell (problem x config point) of a sweep file, one "
-        "JSON file per cell, then write summary.csv, summary.md and sensitivity.png. "
-        "Rerunning skips finished cells, so an interrupted sweep resumes. "
-        "See docs/sweeps.md for the file format.",
+        description="""Run every unfinished cell (problem x config point) of a sweep file, one
+        JSON file per cell, then write summary.csv, summary.md and sensitivity.png. Rerunning
+        skips finished cells, so an interrupted sweep resumes. See docs/sweeps.md for the file
+        format.""",
     )
     p.add_argument("file", metavar="FILE.toml", help="the sweep file")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -33,7 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="list the cells, their seeds and whether they are done; run nothing")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
