@@ -1,9 +1,11 @@
 """MADP's ``.dpomdp`` format (SPEC 2): reader and writer (the public functions).
 
-The work is split by concern: the parser in :mod:`decpomdp.io._dpomdp_parse`,
-the reward table and the expected-reward maths in
-:mod:`decpomdp.io._dpomdp_rewards`, the writer in :mod:`decpomdp.io._dpomdp_write`;
-this module turns what a file declares into a model.
+The work is split by concern: the parser in :mod:`decpomdp.io._dpomdp_parse` (the
+entries) over :mod:`decpomdp.io._dpomdp_header` (the header) and
+:mod:`decpomdp.io._dpomdp_lines` (lines, numbers, rows and matrices), the reward
+table and the expected-reward maths in :mod:`decpomdp.io._dpomdp_rewards`, the
+writer in :mod:`decpomdp.io._dpomdp_write`; this module turns what a file declares
+into a model.
 
 The format is documented by the comments of ``problems/example.dpomdp``. A
 file is a header (``agents``, ``discount``, ``values``, ``states``, ``start``,
@@ -39,7 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from decpomdp.errors import ModelError, ParseError
-from decpomdp.io._dpomdp_parse import HEADER, _Parsed, parse_text
+from decpomdp.io._dpomdp_header import HEADER
+from decpomdp.io._dpomdp_parse import _Parsed, parse_text
 from decpomdp.io._dpomdp_rewards import expected_reward
 from decpomdp.io._dpomdp_write import format_dpomdp, write_dpomdp
 from decpomdp.io._source import decode, read_bytes
@@ -79,23 +82,10 @@ def _build(parsed: _Parsed, path: str, name: str, validate: bool) -> DecPOMDP:
     for array in (parsed.T, parsed.O, parsed.R, parsed.b0, parsed.R_next, parsed.R_obs):
         if isinstance(array, np.ndarray) and array.dtype == np.float64:
             array.flags.writeable = False  # handed over to the model: shared, not copied
+    # the fields of _Parsed are the model's arguments, but for the header's line numbers
+    arguments = {key: value for key, value in vars(parsed).items() if key != "header_lines"}
     try:
-        return DecPOMDP(
-            n_actions=parsed.n_actions,
-            n_observations=parsed.n_observations,
-            T=parsed.T,
-            O=parsed.O,
-            R=parsed.R,
-            b0=parsed.b0,
-            discount=parsed.discount,
-            R_next=parsed.R_next,
-            R_obs=parsed.R_obs,
-            state_names=parsed.state_names,
-            action_names=parsed.action_names,
-            observation_names=parsed.observation_names,
-            name=name,
-            validate=validate,
-        )
+        return DecPOMDP(**arguments, name=name, validate=validate)
     except ModelError as e:
         raise ModelError(f"{path}: {e}") from e
 
