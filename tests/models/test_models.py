@@ -179,3 +179,36 @@ def test_writeable_arrays_are_copied_read_only_ones_shared():
     frozen = kw["T"].copy()
     frozen.flags.writeable = False
     assert DecPOMDP(**{**kw, "T": frozen}).T is frozen
+
+
+@pytest.mark.parametrize("make", ["flat", "ti", "robot-grid"])
+def test_with_discount_copies_once_and_shares_the_arrays(make):
+    """Every model's with_discount (one replace_discount): the model itself at its own
+    discount or None, else a copy at the new one (the flat and TI models share their arrays)."""
+    from decpomdp.problems import load
+
+    rng = np.random.default_rng(3)
+    model = {
+        "flat": lambda: DecPOMDP(**random_flat(rng)),
+        "ti": lambda: random_ti(rng, (2, 2), (2, 3), (2, 2)),
+        "robot-grid": lambda: load("robot-grid:agents=2"),
+    }[make]()
+    assert model.with_discount(None) is model
+    assert model.with_discount(model.discount) is model
+    other = model.with_discount(0.5)
+    assert type(other) is type(model) and other.discount == 0.5 and model.discount != 0.5
+    if make == "robot-grid":
+        np.testing.assert_array_equal(other.local_T, model.local_T)
+    else:
+        assert other.R is model.R and other.b0 is model.b0  # read-only: shared, not copied
+    assert other.content_hash() != model.content_hash()
+    assert other.with_discount(model.discount).content_hash() == model.content_hash()
+
+
+def test_unnamed_agents_get_default_names_per_agent():
+    rng = np.random.default_rng(4)
+    flat = DecPOMDP(**random_flat(rng, n_actions=(2, 3), n_obs=(2, 1)))
+    ti = random_ti(rng, (2, 3), (2, 2), (2, 1))
+    for model in (flat, ti):
+        assert model.action_names == (("a0", "a1"), ("a0", "a1", "a2"))
+        assert model.observation_names == (("o0", "o1"), ("o0",))

@@ -16,7 +16,8 @@ from decpomdp.models.validation import (
     check_shape,
 )
 
-__all__ = ["DecPOMDP", "default_names", "joint_names", "freeze"]
+__all__ = ["DecPOMDP", "default_names", "per_agent_default_names", "joint_names", "freeze",
+           "replace_discount"]
 
 
 def freeze(array: np.ndarray | None, dtype: type = np.float64) -> np.ndarray | None:
@@ -45,6 +46,22 @@ def freeze(array: np.ndarray | None, dtype: type = np.float64) -> np.ndarray | N
 def default_names(prefix: str, count: int) -> tuple[str, ...]:
     """``(prefix0, prefix1, ...)``: names for unnamed states, actions or observations."""
     return tuple(f"{prefix}{i}" for i in range(count))
+
+
+def per_agent_default_names(prefix: str, counts: tuple[int, ...]) -> tuple[tuple[str, ...], ...]:
+    """One :func:`default_names` tuple per agent: ``counts[k]`` names for agent ``k``."""
+    return tuple(default_names(prefix, n) for n in counts)
+
+
+def replace_discount(model, discount: float | None):
+    """``model`` (a dataclass model) with another discount, not validated again.
+
+    The copy is ``dataclasses.replace(model, discount=..., validate=False)``;
+    ``None``, or the model's own discount, returns ``model`` itself.
+    """
+    if discount is None or float(discount) == model.discount:
+        return model
+    return dataclasses.replace(model, discount=float(discount), validate=False)
 
 
 def joint_names(names: tuple[tuple[str, ...], ...], index: int) -> str:
@@ -124,13 +141,9 @@ class DecPOMDP:
         if not self.state_names:
             set_(self, "state_names", default_names("s", S))
         if not self.action_names:
-            set_(self, "action_names", tuple(default_names("a", n) for n in self.n_actions))
+            set_(self, "action_names", per_agent_default_names("a", self.n_actions))
         if not self.observation_names:
-            set_(
-                self,
-                "observation_names",
-                tuple(default_names("o", n) for n in self.n_observations),
-            )
+            set_(self, "observation_names", per_agent_default_names("o", self.n_observations))
         set_(self, "state_names", tuple(self.state_names))
         set_(self, "action_names", tuple(tuple(n) for n in self.action_names))
         set_(self, "observation_names", tuple(tuple(n) for n in self.observation_names))
@@ -183,10 +196,8 @@ class DecPOMDP:
         return np.broadcast_to(self.R[:, :, None], self.T.shape)
 
     def with_discount(self, discount: float | None) -> DecPOMDP:
-        """A copy with another discount (``None``: unchanged)."""
-        if discount is None or float(discount) == self.discount:
-            return self
-        return dataclasses.replace(self, discount=float(discount), validate=False)
+        """A copy with another discount (``None``: unchanged); see :func:`replace_discount`."""
+        return replace_discount(self, discount)
 
     def joint_action_name(self, a: int) -> str:
         """Name of joint action ``a``, for example ``"listen open-left"``."""

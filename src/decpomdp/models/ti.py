@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
-from decpomdp.models.decpomdp import DecPOMDP, default_names, freeze, joint_names
+from decpomdp.models.decpomdp import (
+    DecPOMDP,
+    default_names,
+    freeze,
+    joint_names,
+    per_agent_default_names,
+    replace_discount,
+)
 from decpomdp.models.joint import component_table, n_joint
 from decpomdp.models.validation import (
     ModelError,
@@ -99,13 +105,9 @@ class TIDecPOMDP:
                 tuple(default_names("x", n) for n in self.n_local_states),
             )
         if not self.action_names:
-            set_(self, "action_names", tuple(default_names("a", n) for n in self.n_actions))
+            set_(self, "action_names", per_agent_default_names("a", self.n_actions))
         if not self.observation_names:
-            set_(
-                self,
-                "observation_names",
-                tuple(default_names("o", n) for n in self.n_observations),
-            )
+            set_(self, "observation_names", per_agent_default_names("o", self.n_observations))
         if self.validate:
             self._validate()
 
@@ -243,9 +245,7 @@ class TIDecPOMDP:
         return np.broadcast_to(self.R[:, :, None], (*self.R.shape, self.n_states))
 
     def with_discount(self, discount: float | None) -> TIDecPOMDP:
-        if discount is None or float(discount) == self.discount:
-            return self
-        return dataclasses.replace(self, discount=float(discount), validate=False)
+        return replace_discount(self, discount)
 
     def content_hash(self) -> str:
         h = hashlib.sha256()

@@ -48,6 +48,7 @@ import numpy as np
 
 from decpomdp.budget import array_bytes
 from decpomdp.models import ModelError, TIDecPOMDP
+from decpomdp.models.decpomdp import replace_discount
 from decpomdp.models.joint import component_table
 from decpomdp.problems.grid import ACTIONS, OBSERVATIONS
 
@@ -198,9 +199,7 @@ class RobotGrid:
 
     # -- the model as a whole -----------------------------------------------
     def with_discount(self, discount: float | None) -> RobotGrid:
-        if discount is None or float(discount) == self.discount:
-            return self
-        return dataclasses.replace(self, discount=float(discount), validate=False)
+        return replace_discount(self, discount)
 
     def content_hash(self) -> str:
         """SHA-256 of the pieces, the sizes and the discount."""
