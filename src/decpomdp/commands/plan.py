@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         used = [q.name for q in PLANNERS.values() if option in q.options]
         p.add_argument(option.cli_flag, dest=option.dest, type=option.type, default=None,
                        metavar=option.metavar, help=f"{option.help} [{', '.join(used)}]",
-                       **({"choices": option.choices} if option.choices else {}))
+                       choices=option.choices or None)
     p.add_argument(
         "--work-limit",
         type=int,
