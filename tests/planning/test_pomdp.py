@@ -21,7 +21,12 @@ from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.planning import solve_mmdp_finite
 from decpomdp.planning.relaxations._pomdp_kernels import sawtooth_kernel, sawtooth_reference
-from decpomdp.planning.relaxations.pomdp import CentralizedPolicy, PomdpBound, bound_nbytes, pomdp_bound
+from decpomdp.planning.relaxations.pomdp import (
+    CentralizedPolicy,
+    PomdpBound,
+    bound_nbytes,
+    pomdp_bound,
+)
 from decpomdp.planning.result import PlanResult
 from decpomdp.policy import Policy
 
@@ -564,11 +569,11 @@ def test_budget_during_the_fast_informed_bound_falls_back_to_the_mmdp():
 
 
 def test_corner_successors_in_chunks_give_the_same_bounds(monkeypatch):
-    import decpomdp.planning.relaxations.pomdp as module
+    import decpomdp.planning.relaxations._pomdp_solver as solver
 
     model = _model("paper-grid")
     whole = pomdp_bound(model, 8, discount=0.95, tighten=1, max_iterations=4)
-    monkeypatch.setattr(module, "_CORNER_CHUNK", 20_000)  # a few states per chunk
+    monkeypatch.setattr(solver, "_CORNER_CHUNK", 20_000)  # a few states per chunk
     chunked = pomdp_bound(model, 8, discount=0.95, tighten=1, max_iterations=4)
     assert chunked.upper == pytest.approx(whole.upper, abs=1e-12)
     assert chunked.lower == pytest.approx(whole.lower, abs=1e-12)

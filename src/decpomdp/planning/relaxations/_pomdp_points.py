@@ -1,4 +1,5 @@
-"""Stage-wise point sets of the centralized POMDP bound (private to :mod:`planning.pomdp`).
+"""Stage-wise point sets of the centralized POMDP bound (private to
+:mod:`~decpomdp.planning.relaxations.pomdp`).
 
 Two stores, one entry per stage ``k`` = steps to go (``k = 0`` is the end of
 the horizon, where both bounds are exactly 0):
@@ -8,7 +9,8 @@ the horizon, where both bounds are exactly 0):
   and, per joint observation ``z``, the index ``succ[k][i, z]`` of the plan it
   continues with at stage ``k - 1``. Vectors are only appended (or removed by
   :meth:`LowerSets.prune`, which remaps the indices), so the property holds at
-  any moment and ``max_i alpha[k][i] . b`` is the value of a policy.
+  any moment and ``max_i alpha[k][i] . b`` is the value of a policy. :class:`_Plans` is
+  their frozen copy in a result (:func:`_reachable`: the plans a policy can reach).
 - :class:`UpperSets`: per stage the fast-informed-bound Q-vectors ``fib[k] (S, A)``,
   corner values ``corner[k] (S,)`` and belief points ``(b_i, v_i)`` with
   ``v_i >= V*_k(b_i)``; the upper bound at a belief is the smaller of the FIB
@@ -32,12 +34,17 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from decpomdp.budget import Budget, array_bytes
-from decpomdp.planning.relaxations._pomdp_kernels import prepare, sawtooth_prepared, sawtooth_reference
+from decpomdp.planning.relaxations._pomdp_kernels import (
+    prepare,
+    sawtooth_prepared,
+    sawtooth_reference,
+)
 
 __all__ = [
     "LowerSets",
@@ -309,3 +316,33 @@ def fast_informed_backup(
             axis=2
         ).sum(axis=1)
     return out
+
+
+@dataclass(frozen=True)
+class _Plans:
+    """The lower bound's conditional plans (a frozen copy of :class:`LowerSets`)."""
+
+    alpha: tuple[np.ndarray, ...]  # alpha[k] (N_k, S), k = steps to go
+    action: tuple[np.ndarray, ...]  # action[k] (N_k,) joint action
+    succ: tuple[np.ndarray, ...]  # succ[k] (N_k, Z) index into stage k - 1
+
+
+
+def _reachable(plans: _Plans, horizon: int, b0: np.ndarray) -> _Plans:
+    """The plans that the plan-mode policy can reach from ``b0``'s best plan, renumbered.
+
+    Stage ``H`` keeps the start plan alone (so ``argmax_i alpha_i . b0`` still picks it),
+    each stage below the plans a kept plan continues with; ``succ`` is remapped.
+    """
+    keep = [np.zeros(1, dtype=np.int64) for _ in range(horizon + 1)]
+    keep[horizon] = np.array([int(np.argmax(plans.alpha[horizon] @ b0))])
+    for k in range(horizon, 1, -1):
+        keep[k - 1] = np.unique(plans.succ[k][keep[k]])
+    succ = [plans.succ[0][keep[0]]]
+    for k in range(1, horizon + 1):
+        succ.append(np.searchsorted(keep[k - 1], plans.succ[k][keep[k]]).astype(np.int64))
+    return _Plans(
+        alpha=tuple(plans.alpha[k][keep[k]] for k in range(horizon + 1)),
+        action=tuple(plans.action[k][keep[k]] for k in range(horizon + 1)),
+        succ=tuple(succ),
+    )
