@@ -11,6 +11,7 @@ import pytest
 
 import decpomdp
 import decpomdp.budget
+import decpomdp.planning.controllers._restarts as restarts_module
 import decpomdp.planning.controllers.planner as controllers_module
 from decpomdp.budget import Budget, BudgetExceeded
 from decpomdp.errors import ConfigError
@@ -21,8 +22,10 @@ from decpomdp.planning import (
     optimize_controllers,
     solve_mmdp_finite,
 )
+from decpomdp.planning.controllers._restarts import _softmax
+from decpomdp.planning.controllers._system import _evaluate
+from decpomdp.planning.controllers.planner import ControllerResult, controllers
 from decpomdp.planning.policies.acting import ControllerPolicy
-from decpomdp.planning.controllers.planner import ControllerResult, _evaluate, _softmax, controllers
 from decpomdp.policy import Policy
 from decpomdp.statistics import Summary
 
@@ -288,7 +291,8 @@ def test_work_counts_every_evaluation_and_the_default_is_finite(tiger95, monkeyp
         calls["n"] += 1
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(controllers_module, "_evaluate", counting)
+    monkeypatch.setattr(controllers_module, "_evaluate", counting)  # the final re-evaluation
+    monkeypatch.setattr(restarts_module, "_evaluate", counting)  # the search's
     r = optimize_controllers(tiger95, 2, discount=0.95, seed=3, **SMALL)
     assert r.budget is None and r.restarts == 3
     assert r.work == calls["n"] - 1

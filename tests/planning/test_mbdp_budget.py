@@ -39,7 +39,7 @@ def unlimited(tiger):
 def test_the_work_is_the_number_of_belief_backups(tiger, unlimited, monkeypatch):
     import importlib
 
-    search = importlib.import_module("decpomdp.planning.mbdp.planner")
+    search = importlib.import_module("decpomdp.planning.mbdp._passes")
     improve = importlib.import_module("decpomdp.planning.mbdp.improve")
     calls = {"select": 0, "sweep": 0}
 
