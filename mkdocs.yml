@@ -131,6 +131,7 @@ nav:
               - decpomdp.planning.bayes: api/decpomdp.planning.bayes.md
               - decpomdp.planning.bayes.game: api/decpomdp.planning.bayes.game.md
               - decpomdp.planning.bayes.heuristics: api/decpomdp.planning.bayes.heuristics.md
+              - decpomdp.planning.bayes.stages: api/decpomdp.planning.bayes.stages.md
               - decpomdp.planning.bayes.types: api/decpomdp.planning.bayes.types.md
           - decpomdp.planning.controllers:
               - decpomdp.planning.controllers: api/decpomdp.planning.controllers.md

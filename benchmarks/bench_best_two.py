@@ -27,8 +27,8 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import decpomdp  # noqa: E402
-from decpomdp.planning.occupancy import _kernels as OK  # noqa: E402
 from decpomdp.planning._budgeting import Meter  # noqa: E402
+from decpomdp.planning.occupancy import _kernels as OK  # noqa: E402
 
 
 def previous_two(u, sizes, actions, weights, threshold):
@@ -86,7 +86,7 @@ def same(a, b) -> bool:
 def recorded_games(problem: str, horizon: int, work: int) -> list[tuple]:
     """The games a search's ``best_policy`` calls solve, with their thresholds, as asked."""
     from decpomdp.planning import plan
-    from decpomdp.planning.occupancy import search as occupancy
+    from decpomdp.planning.occupancy import _search as occupancy
 
     games: list[tuple] = []
     solve = occupancy.best_policy

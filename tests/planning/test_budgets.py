@@ -20,7 +20,7 @@ from decpomdp.planning import (
     jesp,
     optimize_controllers,
 )
-from decpomdp.planning.exact import gmaa as gmaa_module
+from decpomdp.planning.bayes import stages as stages_module
 
 
 @pytest.fixture
@@ -76,7 +76,7 @@ def test_memory_error_inside_the_search_becomes_a_memory_budget(monkeypatch):
     def boom(P):
         raise MemoryError("Unable to allocate 8.00 GiB")
 
-    monkeypatch.setattr(gmaa_module, "cluster_types", boom)
+    monkeypatch.setattr(stages_module, "cluster_types", boom)  # in GMAA*-ICE's next stage
     model = _model("dectiger")
     result = gmaa_ice(model, 4, discount=1.0)
     assert result.budget == "memory" and not result.optimal

@@ -29,18 +29,13 @@ from decpomdp.planning import (
     plan,
     pomdp_bound,
 )
-from decpomdp.planning.occupancy import search as occupancy_module
+from decpomdp.planning.bayes.game import BGEnumerator
+from decpomdp.planning.bayes.stages import initial_state, joint_actions
+from decpomdp.planning.occupancy import _search as occupancy_module
 from decpomdp.planning.occupancy._bound import Payoffs, choose_payoffs
 from decpomdp.planning.occupancy._kernels import best_policy
-from decpomdp.planning.occupancy._states import (
-    canonical_order,
-    initial_state,
-    joint_actions,
-    state_key,
-    successor,
-)
+from decpomdp.planning.occupancy._states import canonical_order, state_key, successor
 from decpomdp.planning.occupancy._terminal import TwoStageGame
-from decpomdp.planning.bayes.game import BGEnumerator
 from decpomdp.planning.policies.evaluate import joint_action_table
 
 GOLDEN = Path(__file__).with_name("golden_values.csv")

@@ -1,8 +1,10 @@
-"""Bayesian games and the heuristics that score them, shared by the exact planners.
+"""Bayesian games, their stages and their heuristics, shared by the exact planners.
 
 - :mod:`~decpomdp.planning.bayes.game`: a collaborative Bayesian game's solutions in
   decreasing order of value (:class:`BGEnumerator`);
 - :mod:`~decpomdp.planning.bayes.types`: lossless clustering of a stage's types;
+- :mod:`~decpomdp.planning.bayes.stages`: a stage's distribution over (types, state), its
+  successor under a decision rule, its payoffs and the policy graph over its types;
 - :mod:`~decpomdp.planning.bayes.heuristics`: the admissible Q heuristics (Q_MDP, Q_POMDP,
   Q_BG) that give a Bayesian game its payoffs.
 """

@@ -49,13 +49,19 @@ from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
-from decpomdp.models.joint import component_table
 from decpomdp.planning._blas import single_threaded_blas
 from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
 from decpomdp.planning.bayes.game import BGEnumerator
-from decpomdp.planning.bayes.types import cluster_types
-from decpomdp.planning.policies.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.bayes.heuristics import HEURISTICS, Heuristic, choose_heuristic
+from decpomdp.planning.bayes.stages import (
+    initial_state,
+    joint_actions,
+    next_types,
+    rule_stage,
+    type_graph,
+    type_payoffs,
+)
+from decpomdp.planning.policies.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph
 from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
 
@@ -121,44 +127,17 @@ class _Search:
         }
 
     # -- building a node's Bayesian game ------------------------------------
-    def _joint_actions(self, beta: tuple[np.ndarray, ...], sizes: tuple[int, ...]) -> np.ndarray:
-        tcomp = component_table(sizes)
-        return self.ja[tuple(beta[k][tcomp[:, k]] for k in range(self.n))]
-
     def _build(self, node: _Node) -> None:
+        """``node``'s stage: its distribution over (types, state), from its parent's under
+        the parent's decision rule (clustered), its rewards and its Bayesian game."""
         m = self.m
         if node.parent is None:
-            P = m.b0.reshape((1,) * self.n + (m.n_states,)).astype(float)
+            P = initial_state(m)
             succ = None
         else:
-            parent = node.parent
-            Pp = parent.P
-            sizes = Pp.shape[:-1]
-            flat = Pp.reshape(-1, m.n_states)
-            # the successor distribution, its transposed copy and clustering's copies
-            self.budget.reserve(
-                6 * array_bytes((flat.shape[0], m.n_states, m.n_joint_observations)),
-                f"the stage-{node.t} Bayesian game ({flat.shape[0]} joint types)",
-            )
-            a = self._joint_actions(node.beta, sizes)
-            nxt = np.empty((flat.shape[0], m.n_states, m.n_joint_observations))
-            for action in np.unique(a):
-                rows = a == action
-                nxt[rows] = (flat[rows] @ m.T[action])[:, :, None] * m.O[action][None]
-            # joint observations unravel C-order, last agent fastest (models.joint)
-            X = nxt.reshape(tuple(sizes) + (m.n_states,) + tuple(m.n_observations))
-            del nxt
-            axes = []
-            for k in range(self.n):
-                axes += [k, self.n + 1 + k]
-            X = X.transpose(axes + [self.n])
-            # pre-type (old type, z) has index old * |Z^k| + z, as a history extension
-            X = X.reshape(
-                tuple(sizes[k] * m.n_observations[k] for k in range(self.n)) + (m.n_states,)
-            )
-            P, relabel = cluster_types(X)
-            del X
-            succ = [relabel[k].reshape(sizes[k], m.n_observations[k]) for k in range(self.n)]
+            Pp = node.parent.P
+            a = joint_actions(self.ja, node.beta, Pp.shape[:-1])
+            P, succ = next_types(m, Pp, a, self.budget, f"the stage-{node.t} Bayesian game")
         flat = P.reshape(-1, m.n_states)
         prob = flat.sum(axis=1)
         self.budget.reserve(
@@ -169,9 +148,7 @@ class _Search:
         if k_left == 1:
             u = reward
         else:
-            u = np.zeros_like(reward)
-            live = prob > 0
-            u[live] = prob[live, None] * self.Q(flat[live] / prob[live, None], k_left)
+            u = type_payoffs(flat, lambda b: self.Q(b, k_left), m.n_joint_actions)
         bg = BGEnumerator(u, P.shape[:-1], m.n_actions, type_weights=prob, meter=self.meter)
         # assigned last: a budget that runs out above leaves the node as it was
         node.P, node.succ, node.reward, node.bg = P, succ, reward, bg
@@ -205,7 +182,7 @@ class _Search:
             node.bg, node.P, node.bound = None, None, -np.inf
             return None
         score, beta = found
-        a = self._joint_actions(beta, node.P.shape[:-1])
+        a = joint_actions(self.ja, beta, node.P.shape[:-1])
         base = node.base + scale * float(node.reward[np.arange(a.size), a].sum())
         child = _Node(node.t + 1, base, min(node.bound, node.base + scale * score), node, beta)
         self.stats["children_generated"] += 1
@@ -231,28 +208,15 @@ class _Search:
         actions: list[list[np.ndarray]] = [[] for _ in range(n)]
         successors: list[list[np.ndarray]] = [[] for _ in range(n)]
         for k in range(n):
-            Zk = self.m.n_observations[k]
             zero_node = False  # whether stage t has the extra action-0 node
             for t in range(H):
-                acts = np.asarray(chain[t][1][k], dtype=np.int64)
-                if zero_node:
-                    acts = np.append(acts, 0)
-                actions[k].append(acts)
-                if t + 1 == H:
-                    break
-                nxt = np.asarray(chain[t + 1][0].succ[k], dtype=np.int64)
-                n_next = len(chain[t + 1][1][k])
-                if zero_node:
-                    nxt = np.vstack([nxt, np.full((1, Zk), -1, dtype=np.int64)])
-                zero_node = bool((nxt < 0).any())
-                successors[k].append(np.where(nxt < 0, n_next, nxt))
-        return PolicyGraph(
-            tuple(tuple(a) for a in actions),
-            tuple(tuple(x) for x in successors),
-            self.m.n_actions,
-            self.m.n_observations,
-            H,
-        )
+                last = t + 1 == H
+                zero_node = rule_stage(
+                    actions[k], successors[k], chain[t][1][k],
+                    None if last else chain[t + 1][0].succ[k],
+                    0 if last else len(chain[t + 1][1][k]), zero_node,
+                )
+        return type_graph(self.m, H, actions, successors)
 
     # -- the search ------------------------------------------------------------
     def run(self, progress: Callable[[dict[str, Any]], None] | None) -> str | None:

@@ -56,11 +56,12 @@ import numpy as np
 from decpomdp.budget import Budget, BudgetExceeded
 from decpomdp.models import DecPOMDP
 from decpomdp.planning._budgeting import Meter
+from decpomdp.planning.bayes.heuristics import Heuristic, choose_heuristic
+from decpomdp.planning.bayes.stages import type_payoffs
+from decpomdp.planning.bayes.types import cluster_types
 from decpomdp.planning.occupancy._kernels import best_policy
 from decpomdp.planning.occupancy._states import canonical_order, mdp_values
 from decpomdp.planning.occupancy._terminal import TwoStageGame
-from decpomdp.planning.bayes.types import cluster_types
-from decpomdp.planning.bayes.heuristics import Heuristic, choose_heuristic
 from decpomdp.planning.relaxations.pomdp import PomdpBound, pomdp_bound
 
 __all__ = ["PAYOFFS", "Payoffs", "choose_payoffs"]
@@ -78,8 +79,9 @@ _AUTO_CHUNK = 256
 
 
 def choose_payoffs(model: DecPOMDP, horizon: int) -> str:
-    """``"auto"``: the memoised heuristic (:func:`~decpomdp.planning.bayes.heuristics.choose_heuristic`)
-    while the beliefs it needs, those reachable from ``b0`` within ``H - 2`` steps, are at most
+    """``"auto"``: the memoised heuristic
+    (:func:`~decpomdp.planning.bayes.heuristics.choose_heuristic`) while the beliefs it
+    needs, those reachable from ``b0`` within ``H - 2`` steps, are at most
     :data:`_AUTO_BELIEFS` (Dec-Tiger: a few dozen), else ``"bound"`` (GridSmall from ``H = 6``).
     """
     kind = choose_heuristic(model)
@@ -180,11 +182,8 @@ class Payoffs:
         if 3 <= k <= self.depth:
             return self._per_belief(flat, lambda b: self._recursive(b, k))
         if self.heuristic is not None:
-            prob = flat.sum(axis=1)
-            u = np.zeros_like(reward)
-            live = prob > 0
-            u[live] = prob[live, None] * self.heuristic(flat[live] / prob[live, None], k)
-            return u
+            heuristic = self.heuristic
+            return type_payoffs(flat, lambda b: heuristic(b, k), self.m.n_joint_actions)
         m, bound = self.m, self.bound
         assert bound is not None
         u = reward
@@ -202,13 +201,10 @@ class Payoffs:
 
     def _per_belief(self, flat: np.ndarray, q: Callable[[np.ndarray], np.ndarray]
                     ) -> np.ndarray:
-        """``u[theta] = P(theta) q(b_theta)`` (``q``: ``(A,)`` per belief), 0 where
-        ``P(theta) = 0``."""
-        prob = flat.sum(axis=1)
-        u = np.zeros((flat.shape[0], self.m.n_joint_actions))
-        for row in np.nonzero(prob > 0)[0]:
-            u[row] = prob[row] * q(flat[row] / prob[row])
-        return u
+        """``u[theta] = P(theta) q(b_theta)`` (``q``: ``(A,)`` per belief, asked belief by
+        belief in the joint types' order), 0 where ``P(theta) = 0``."""
+        A = self.m.n_joint_actions
+        return type_payoffs(flat, lambda b: np.array([q(row) for row in b]).reshape(-1, A), A)
 
     def _eta1(self, b: np.ndarray, a: int) -> np.ndarray:
         """``eta_1(b, a)`` over ``(z^1, ..., z^n, s')`` (joint observations unravel last agent

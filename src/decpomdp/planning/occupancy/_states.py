@@ -27,52 +27,23 @@ is searched as a graph, each occupancy state once.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from decpomdp.budget import Budget, array_bytes
+from decpomdp.budget import Budget
 from decpomdp.models import DecPOMDP
-from decpomdp.models.joint import component_table
-from decpomdp.planning.bayes.types import cluster_types
+from decpomdp.planning.bayes.stages import next_types
 from decpomdp.planning.relaxations.mmdp import solve_mmdp_finite
 
 __all__ = [
-    "initial_state",
     "successor",
     "canonical_order",
     "state_key",
-    "joint_actions",
     "blind_values",
     "mdp_values",
 ]
 
 #: Decimals of the probabilities in an occupancy state's key.
 _KEY_DECIMALS = 12
-
-
-def initial_state(model: DecPOMDP) -> np.ndarray:
-    """``eta_0 = b0``: one (empty) history per agent, ``(1, ..., 1, S)``."""
-    return model.b0.reshape((1,) * model.n_agents + (model.n_states,)).astype(float)
-
-
-def joint_actions(ja: np.ndarray, beta: tuple[np.ndarray, ...], sizes: tuple[int, ...]
-                  ) -> np.ndarray:
-    """The joint action ``d(theta)`` of each joint type, ``(prod(sizes),)``.
-
-    ``ja`` is :func:`decpomdp.planning.policies.evaluate.joint_action_table` of the action sizes;
-    ``beta[k] (sizes[k],)`` agent ``k``'s decision rule over its types.
-    """
-    tcomp = _type_table(tuple(int(n) for n in sizes))
-    return ja[tuple(beta[k][tcomp[:, k]] for k in range(len(sizes)))]
-
-
-@functools.lru_cache(maxsize=4096)
-def _type_table(sizes: tuple[int, ...]) -> np.ndarray:
-    """:func:`~decpomdp.models.joint.component_table` of ``sizes``, kept (read-only)."""
-    table = component_table(sizes)
-    table.setflags(write=False)
-    return table
 
 
 def successor(
@@ -84,7 +55,8 @@ def successor(
     ----------
     model : flat Dec-POMDP.
     P : (n_1, ..., n_n, S) the occupancy state at stage ``t``.
-    actions : (prod n_k,) the joint action of each joint type (:func:`joint_actions`).
+    actions : (prod n_k,) the joint action of each joint type
+        (:func:`~decpomdp.planning.bayes.stages.joint_actions`).
     budget : the memory of the successor's arrays is reserved in it first.
     t : the stage of ``P`` (for the budget's message).
 
@@ -94,37 +66,10 @@ def successor(
         canonical order, and per agent ``succ[k] (n_k, |Z^k|)``: the type that type
         ``tau`` moves to on observation ``z`` (``-1``: probability zero).
     """
-    n, S = model.n_agents, model.n_states
-    sizes = P.shape[:-1]
-    flat = P.reshape(-1, S)
-    budget.reserve(
-        6 * array_bytes((flat.shape[0], S, model.n_joint_observations)),
-        f"the stage-{t + 1} occupancy state ({flat.shape[0]} joint types)",
-    )
-    nxt = np.empty((flat.shape[0], S, model.n_joint_observations))
-    for action in np.unique(actions):
-        rows = actions == action
-        # [OM-transition]: sum_s eta(s, theta) T^a(s, s') O^a(s', z), joint types taking a
-        nxt[rows] = (flat[rows] @ model.T[action])[:, :, None] * model.O[action][None]
-    # joint observations unravel C-order, last agent fastest (models.joint)
-    X = nxt.reshape(tuple(sizes) + (S,) + tuple(model.n_observations))
-    del nxt
-    axes: list[int] = []
-    for k in range(n):
-        axes += [k, n + 1 + k]
-    # agent k's extended history (type tau, observation z) is pre-type tau * |Z^k| + z
-    X = X.transpose(axes + [n]).reshape(
-        tuple(sizes[k] * model.n_observations[k] for k in range(n)) + (S,)
-    )
-    clustered, relabel = cluster_types(X)
-    del X
+    # [OM-transition], clustered: sum_s eta(s, theta) T^a(s, s') O^a(s', z), a = d(theta)
+    clustered, succ = next_types(model, P, actions, budget, f"the stage-{t + 1} occupancy state")
     canonical, rank = canonical_order(clustered)
-    succ = [
-        np.where(relabel[k] >= 0, rank[k][np.maximum(relabel[k], 0)], -1).reshape(
-            sizes[k], model.n_observations[k]
-        )
-        for k in range(n)
-    ]
+    succ = [np.where(s >= 0, rank[k][np.maximum(s, 0)], -1) for k, s in enumerate(succ)]
     return canonical, succ
 
 
