@@ -51,20 +51,11 @@ def successor(
 ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The next occupancy state under a decision rule ([OM-transition]), compressed and canonical.
 
-    Parameters
-    ----------
-    model : flat Dec-POMDP.
-    P : (n_1, ..., n_n, S) the occupancy state at stage ``t``.
-    actions : (prod n_k,) the joint action of each joint type
-        (:func:`~decpomdp.planning.bayes.stages.joint_actions`).
-    budget : the memory of the successor's arrays is reserved in it first.
-    t : the stage of ``P`` (for the budget's message).
-
-    Returns
-    -------
-    (P', succ) : the next occupancy state ``(n'_1, ..., n'_n, S)``, clustered and in
-        canonical order, and per agent ``succ[k] (n_k, |Z^k|)``: the type that type
-        ``tau`` moves to on observation ``z`` (``-1``: probability zero).
+    :func:`~decpomdp.planning.bayes.stages.next_types` of the occupancy state ``P`` at stage
+    ``t`` (its arguments, ``t`` naming the stage in the budget's message), with each agent's
+    types then put in canonical order (:func:`canonical_order`): ``(P', succ)``, ``succ[k]
+    (n_k, |Z^k|)`` the canonical type that type ``tau`` moves to on observation ``z``
+    (``-1``: probability zero).
     """
     # [OM-transition], clustered: sum_s eta(s, theta) T^a(s, s') O^a(s', z), a = d(theta)
     clustered, succ = next_types(model, P, actions, budget, f"the stage-{t + 1} occupancy state")
