@@ -65,10 +65,10 @@ def main(argv: list[str] | None = None) -> int:
         seconds = time.perf_counter() - start
         mmdp = solve_mmdp_finite(model, args.horizon, args.discount).value
         print(
-            f"{name:<12} {args.horizon:>3} {args.discount:>5g} {result.lower:>11.4f} "
+            f"{name:<12} {args.horizon:>3} {args.discount:>5g} {result.value:>11.4f} "
             f"{result.upper:>11.4f} {100 * result.gap:>7.3f} {seconds:>8.1f} "
-            f"{result.work:>10} {result.n_points:>7} "
-            f"{'met' if result.converged else (result.budget or 'no'):>6} {mmdp:>9.3f}",
+            f"{result.work:>10} {result.extra.n_points:>7} "
+            f"{'met' if result.extra.converged else (result.budget or 'no'):>6} {mmdp:>9.3f}",
             flush=True,
         )
     print(f"load average after: {_load()}")

@@ -55,7 +55,7 @@ def _exact(name: str, horizon: int, discount: float | None, limit: float, memory
         gamma = 1.0 if discount is None else discount
         result = gmaa_ice(model, horizon, discount=gamma, time_limit=limit, memory_limit=memory)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-        queue.put(("ok", result.value, result.upper_bound, result.optimal, result.budget,
+        queue.put(("ok", result.value, result.upper, result.optimal, result.budget,
                    result.stats["max_types"], result.stats["policy_nodes"], peak))
     except Exception as error:  # noqa: BLE001 - report and keep sweeping
         queue.put(("error", f"{type(error).__name__}: {error}"))

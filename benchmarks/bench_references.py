@@ -100,9 +100,9 @@ def main(argv: list[str] | None = None) -> int:
                                         work_limit=args.bound_work_limit,
                                         time_limit=args.bound_time_limit,
                                         memory_limit=memory, seed=0)
-                    br = f"[{bound.lower:.4f}, {bound.upper:.4f}]" + (
+                    br = f"[{bound.value:.4f}, {bound.upper:.4f}]" + (
                         f" ({bound.budget})" if bound.budget else "")
-                    ok = "yes" if bound.converged else "no"
+                    ok = "yes" if bound.extra.converged else "no"
                 except decpomdp.DecPOMDPError as error:
                     br, ok = f"n/a ({type(error).__name__})", "-"
                 t_b = time.perf_counter() - start

@@ -14,7 +14,6 @@ from decpomdp.planning import evaluate_policy
 from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
-    TreePolicy,
     load_policy_file,
     save_policy_file,
 )
@@ -49,7 +48,7 @@ def test_policy_tree_monte_carlo_matches_its_exact_value(tiger):
     for seed in range(3):
         tree = random_policy(model, 4, rng=seed)
         exact = evaluate_policy(model, tree)
-        scores = evaluate(model, TreePolicy(tree), test_steps=4, episodes=3000, seed=seed)
+        scores = evaluate(model, tree, test_steps=4, episodes=3000, seed=seed)
         assert scores.shape == (1, 3000)
         assert _within(Summary.of(scores[0]), exact), (seed, exact, Summary.of(scores[0]))
 
@@ -57,7 +56,7 @@ def test_policy_tree_monte_carlo_matches_its_exact_value(tiger):
 def test_policy_tree_refuses_to_act_past_its_horizon():
     model = decpomdp.load("dectiger")
     with pytest.raises(ConfigError, match="horizon 2"):
-        evaluate(model, TreePolicy(random_policy(model, 2, rng=0)), test_steps=3)
+        evaluate(model, random_policy(model, 2, rng=0), test_steps=3)
 
 
 def _random_controllers(model, n_nodes, rng):
@@ -104,7 +103,7 @@ def test_counting_controllers_need_dec_tiger_names(grid):
 def test_policy_files_round_trip_every_kind(tiger, tmp_path):
     rng = np.random.default_rng(0)
     kinds = [
-        TreePolicy(random_policy(tiger, 3, rng=1)),
+        random_policy(tiger, 3, rng=1),
         ControllerPolicy(*_random_controllers(tiger, 2, rng)),
         CountingPolicy(tiger, margin=2, reward_aware=True),
     ]
@@ -112,8 +111,7 @@ def test_policy_files_round_trip_every_kind(tiger, tmp_path):
         path = tmp_path / f"{type(policy).__name__}.json"
         save_policy_file(path, policy, tiger)
         again = load_policy_file(path, tiger)
-        # a tree file loads as the tables themselves (a Policy), not as the old wrapper
-        assert type(again) is (JointPolicy if isinstance(policy, TreePolicy) else type(policy))
+        assert type(again) is type(policy)
         a = evaluate(tiger, policy, test_steps=3, episodes=50, seed=4)
         b = evaluate(tiger, again, test_steps=3, episodes=50, seed=4)
         np.testing.assert_array_equal(a, b)

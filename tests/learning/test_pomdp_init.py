@@ -32,7 +32,7 @@ def _look_ahead(flat, bound, steps, gamma, b, a):
         joint = predicted * flat.O[a, :, z]
         p = joint.sum()
         if p > 0:
-            q += gamma * p * bound.bounds_at(joint / p, steps)[0]  # the lower bound at b^{a,z}
+            q += gamma * p * bound.extra.bounds_at(joint / p, steps)[0]  # the lower bound at b^{a,z}
     return q
 
 
@@ -47,7 +47,7 @@ def test_targets_match_a_plain_look_ahead(tiger, tiger_bound):
     bound, H = tiger_bound
     flat = tiger.flatten()
     beliefs = np.array([[0.5, 0.5], [0.7, 0.3], [0.85, 0.15], [0.03, 0.97], [1.0, 0.0]])
-    got = ip.pomdp_targets(flat, bound.lower_alpha(H - 1), 0.95, beliefs)
+    got = ip.pomdp_targets(flat, bound.extra.lower_alpha(H - 1), 0.95, beliefs)
     want = np.array([[_look_ahead(flat, bound, H - 1, 0.95, b, a)
                       for a in range(flat.n_joint_actions)] for b in beliefs])
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
@@ -57,13 +57,13 @@ def test_targets_match_a_plain_look_ahead(tiger, tiger_bound):
 
 def test_lower_alpha_is_a_checked_copy(tiger_bound):
     bound, H = tiger_bound
-    alpha = bound.lower_alpha(H)
-    assert alpha.shape[1] == 2 and np.isclose(np.max(alpha @ np.array([0.5, 0.5])), bound.lower)
-    np.testing.assert_array_equal(bound.lower_alpha(0), np.zeros((1, 2)))
+    alpha = bound.extra.lower_alpha(H)
+    assert alpha.shape[1] == 2 and np.isclose(np.max(alpha @ np.array([0.5, 0.5])), bound.value)
+    np.testing.assert_array_equal(bound.extra.lower_alpha(0), np.zeros((1, 2)))
     alpha[:] = 0.0
-    assert np.isclose(np.max(bound.lower_alpha(H) @ np.array([0.5, 0.5])), bound.lower)
+    assert np.isclose(np.max(bound.extra.lower_alpha(H) @ np.array([0.5, 0.5])), bound.value)
     with pytest.raises(ConfigError, match="steps"):
-        bound.lower_alpha(H + 1)
+        bound.extra.lower_alpha(H + 1)
 
 
 def test_the_fit_is_exact_where_q_is_linear():

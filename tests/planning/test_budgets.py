@@ -59,7 +59,7 @@ def test_exact_planner_below_its_memory_need_names_the_budget():
     assert result.budget == "memory" and result.stats["budget"] == "memory"
     assert not result.optimal
     _check_lower_bound(model, result, 1.0)
-    assert result.upper_bound >= 10.381624999999936 - 1e-9  # the optimum, still bounded
+    assert result.upper >= 10.381624999999936 - 1e-9  # the optimum, still bounded
 
 
 def test_exact_planner_keeps_its_incumbent_when_memory_runs_out_mid_search(growing_memory):
@@ -69,7 +69,7 @@ def test_exact_planner_keeps_its_incumbent_when_memory_runs_out_mid_search(growi
     _check_lower_bound(model, result, 1.0)
     # the dive found a real policy before the budget ended the search
     assert result.value > -12.0  # always listening scores -12
-    assert result.value <= 10.381624999999936 + 1e-9 <= result.upper_bound + 2e-9
+    assert result.value <= 10.381624999999936 + 1e-9 <= result.upper + 2e-9
 
 
 def test_memory_error_inside_the_search_becomes_a_memory_budget(monkeypatch):
@@ -81,7 +81,7 @@ def test_memory_error_inside_the_search_becomes_a_memory_budget(monkeypatch):
     result = gmaa_ice(model, 4, discount=1.0)
     assert result.budget == "memory" and not result.optimal
     _check_lower_bound(model, result, 1.0)
-    assert np.isfinite(result.upper_bound) and result.upper_bound >= 4.80275515625
+    assert np.isfinite(result.upper) and result.upper >= 4.80275515625
 
 
 def test_jesp_keeps_its_best_policy_when_memory_runs_out(growing_memory):
@@ -142,8 +142,8 @@ def test_a_tiny_time_limit_returns_within_the_limit(run, ticking_clock):
     elapsed = ticking_clock.now() - start
     assert _within(limit, elapsed), elapsed
     assert result.budget == "time" and not result.optimal
-    if not np.isnan(result.upper_bound):
-        assert result.upper_bound >= result.value - 1e-9
+    if not np.isnan(result.upper):
+        assert result.upper >= result.value - 1e-9
 
 
 def test_time_limited_results_carry_the_exact_value_of_their_policy(ticking_clock):
@@ -151,7 +151,7 @@ def test_time_limited_results_carry_the_exact_value_of_their_policy(ticking_cloc
     result = gmaa_ice(model, 7, discount=1.0, time_limit=1.0)
     assert result.budget == "time"
     _check_lower_bound(model, result, 1.0)
-    assert result.upper_bound >= result.value
+    assert result.upper >= result.value
 
 
 def test_controllers_time_limit(ticking_clock):
@@ -280,7 +280,7 @@ def test_jesp_work_limit_is_deterministic_and_counts_best_responses(fast_clock):
 def test_brute_force_work_limit_is_deterministic(fast_clock):
     model = _model("dectiger")
     a = brute_force(model, 3, discount=1.0, work_limit=300)
-    b = brute_force(model, 3, discount=1.0, max_evaluations=300)
+    b = brute_force(model, 3, discount=1.0, work_limit=300)
     assert a.budget == b.budget == "work" and a.work == a.stats["evaluated"] == 300
     assert _fingerprint(a) == _fingerprint(b)
     _check_lower_bound(model, a, 1.0)

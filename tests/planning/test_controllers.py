@@ -17,7 +17,6 @@ from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.planning import (
     PlanResult,
-    monte_carlo_controllers,
     optimize_controllers,
     solve_mmdp_finite,
 )
@@ -47,7 +46,7 @@ def tiger_plan(tiger95):
 
 @pytest.fixture(scope="module")
 def tiger_controllers(tiger_plan):
-    return tiger_plan.controllers
+    return tiger_plan.extra
 
 
 def _reference_score(model, psi, eta, iota, gamma, horizon):
@@ -343,23 +342,6 @@ def test_a_budget_with_no_room_raises(tiger95):
     with pytest.raises(BudgetExceeded) as info:
         optimize_controllers(tiger95, 2, discount=0.95, memory_limit=1024)
     assert info.value.budget == "memory"
-
-
-# -- the deprecated Monte Carlo check -----------------------------------------------------------
-
-
-def test_monte_carlo_controllers_is_a_deprecated_run_episodes(tiger95, tiger_controllers):
-    """The old call returns what :func:`evaluate` gives with the same seed, as a Summary that
-    keeps the old names."""
-    with pytest.warns(DeprecationWarning, match="evaluate"):
-        mc = monte_carlo_controllers(tiger95, tiger_controllers, horizon=30, n_episodes=400,
-                                     rng=4)
-    scores = evaluate(tiger95, ControllerPolicy.from_result(tiger_controllers), test_steps=30,
-                      episodes=400, discount=0.95, seed=4)
-    expected = Summary.of(scores)
-    assert isinstance(mc, Summary)
-    assert (mc.mean, mc.stderr, mc.n) == (expected.mean, expected.stderr, expected.n)
-    assert mc.std_error == mc.stderr and mc.n_episodes == 400 and mc.ci95 == expected.ci95
 
 
 def _counting_controller(margin: int):

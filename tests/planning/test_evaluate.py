@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import decpomdp
+from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.models.joint import joint_index
 from decpomdp.planning import (
@@ -18,7 +19,6 @@ from decpomdp.planning import (
     evaluate_policy,
     gmaa_ice,
     load_policy,
-    monte_carlo_policy,
     save_policy,
 )
 from decpomdp.planning.policies.evaluate import stage_rewards
@@ -89,17 +89,6 @@ def test_monte_carlo_with_realized_rewards_on_the_paper_grid():
     assert abs(mc.mean - exact) <= 3.3 * mc.stderr
 
 
-def test_deprecated_monte_carlo_policy_is_the_one_simulator():
-    """monte_carlo_policy warns and gives exactly what evaluate gives for the same seed."""
-    model = decpomdp.load("dectiger").flatten()
-    policy = random_policy(model, 3, rng=1)
-    with pytest.warns(DeprecationWarning, match="evaluate"):
-        mc = monte_carlo_policy(model, policy, n_episodes=500, discount=0.9, rng=4)
-    scores = evaluate(model, policy, test_steps=3, episodes=500, discount=0.9, seed=4)
-    reference = Summary.of(scores)
-    assert (mc.mean, mc.std_error, mc.n_episodes) == (reference.mean, reference.stderr, 500)
-
-
 def test_per_stage_rewards_sum_to_the_value():
     model = decpomdp.load("dectiger").flatten()
     policy = JointPolicy.constant(model, 5, (0, 0))  # always listen
@@ -121,9 +110,9 @@ def test_policy_round_trips_through_json(tmp_path):
 
 
 def test_policy_tables_are_checked():
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(ConfigError, match="shape"):
         JointPolicy((np.zeros(2, int), np.zeros(3, int)), (3, 3), (2, 2), 2)
-    with pytest.raises(ValueError, match="actions must lie"):
+    with pytest.raises(ConfigError, match="actions must lie"):
         JointPolicy((np.full(3, 5), np.zeros(3, int)), (3, 3), (2, 2), 2)
 
 

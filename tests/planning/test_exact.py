@@ -24,7 +24,7 @@ from decpomdp.planning import (
     gmaa_ice,
 )
 from decpomdp.planning.bayes.game import BGEnumerator
-from decpomdp.planning.exact.bruteforce import count_policies
+from decpomdp.planning.exact.bruteforce import DEFAULT_WORK_LIMIT, count_policies
 from decpomdp.planning.bayes.types import cluster_types
 from decpomdp.planning.bayes.heuristics import Heuristic
 from decpomdp.planning.local.jesp import random_policy
@@ -48,7 +48,7 @@ def test_exact_equals_brute_force_on_random_models(
     random_model, seed, n_states, n_actions, n_obs, horizon, discount, heuristic
 ):
     model = random_model(np.random.default_rng(seed), n_states, n_actions, n_obs)
-    oracle = brute_force(model, horizon, discount=discount, max_evaluations=3000)
+    oracle = brute_force(model, horizon, discount=discount, work_limit=3000)
     if not oracle.optimal:
         # too many policies for the oracle: its work limit stopped it where it says
         assert oracle.budget == "work" and oracle.work == 3000
@@ -132,7 +132,7 @@ def test_time_limit_returns_best_found_and_says_it_is_not_optimal(ticking_clock)
     result = gmaa_ice(model, 8, discount=1.0, time_limit=0.5)
     assert ticking_clock.now() - start < 30
     assert not result.optimal and result.budget == "time" and not result.complete
-    assert result.upper_bound >= result.value
+    assert result.upper >= result.value
     assert evaluate_policy(model, result.policy, 1.0) == pytest.approx(result.value)
 
 
@@ -179,16 +179,14 @@ def test_a_non_model_is_a_config_error():
         gmaa_ice("dectiger", 2)
 
 
-def test_the_old_positional_discount_still_works_with_a_warning():
+def test_discount_is_a_keyword_and_the_default_is_the_model_s():
     model = decpomdp.load("dectiger")  # its own discount is 1
-    with pytest.warns(DeprecationWarning, match="discount"):
-        old = gmaa_ice(model, 3, 0.95)
-    new = gmaa_ice(model, 3, discount=0.95)
-    assert old.discount == new.discount == 0.95
-    assert old.value == new.value == pytest.approx(4.39470828125, abs=1e-9)  # golden row
+    assert gmaa_ice(model, 3, discount=0.95).value == pytest.approx(4.39470828125, abs=1e-9)
     assert gmaa_ice(model, 3).value == pytest.approx(TIGER_3, abs=1e-9)
-    with pytest.raises(ConfigError, match="positional"):
-        gmaa_ice(model, 3, 1.0, "qbg")
+    with pytest.raises(TypeError, match="positional"):
+        gmaa_ice(model, 3, 0.95)
+    with pytest.raises(ConfigError, match="unknown option 'heuristics'"):
+        gmaa_ice(model, 3, heuristics="qbg")
 
 
 def test_the_result_speaks_the_planner_vocabulary():
@@ -197,7 +195,7 @@ def test_the_result_speaks_the_planner_vocabulary():
     assert isinstance(result, PlanResult) and isinstance(result.policy, Policy)
     assert result.method == "exact" and result.optimal and result.budget is None
     assert result.complete
-    assert result.upper == result.upper_bound == result.value
+    assert result.upper == result.value
     assert result.value == pytest.approx(evaluate_policy(model, result.policy, 1.0), abs=1e-12)
     # one unit per step: each child generated, each last-stage BG solved, and each node
     # found exhausted (at most once per node expanded)
@@ -253,16 +251,18 @@ def test_brute_force_counts_its_evaluations_as_work():
     for result in (answered, exhaustive):
         assert result.method == "bruteforce" and result.work_unit == "evaluations"
         assert result.optimal and result.upper == result.value == pytest.approx(-4.0)
-        assert result.settings == {} and isinstance(result.policy, Policy)
+        assert result.settings == {"seed": 0} and isinstance(result.policy, Policy)
 
 
-def test_max_evaluations_is_the_default_work_limit():
+def test_brute_force_has_a_default_work_limit():
     model = decpomdp.load("dectiger").flatten()
     total = count_policies(model, 2)[0]  # agent 0's 27 trees; agent 1 best-responds
     # a limit of exactly the enumeration's size does not bind; one fewer does
-    full = brute_force(model, 2, discount=1.0, max_evaluations=total)
+    assert brute_force(model, 2, discount=1.0).stats["budget"] is None
+    assert DEFAULT_WORK_LIMIT == 2_000_000
+    full = brute_force(model, 2, discount=1.0, work_limit=total)
     assert full.optimal and full.budget is None and full.work == total
-    short = brute_force(model, 2, discount=1.0, max_evaluations=total - 1)
+    short = brute_force(model, 2, discount=1.0, work_limit=total - 1)
     assert short.budget == "work" and short.work == total - 1 and not short.optimal
     assert math.isnan(short.upper) and short.complete  # a work stop is deterministic
     # horizon 3 (2187 trees): the value is the best of the part enumerated, the best
@@ -273,35 +273,35 @@ def test_max_evaluations_is_the_default_work_limit():
                       1, 1.0)[1]
         for t in tables
     )
-    head = brute_force(model, 3, discount=1.0, max_evaluations=40)
+    head = brute_force(model, 3, discount=1.0, work_limit=40)
     assert head.budget == "work" and head.work == head.stats["evaluated"] == 40
     assert head.stats["evaluations"] == 2187
     assert head.value == pytest.approx(best, abs=1e-12) and head.value < TIGER_3
     assert evaluate_policy(model, head.policy, 1.0) == pytest.approx(head.value, abs=1e-12)
-    # work_limit is the same budget, and overrides max_evaluations
-    again = brute_force(model, 3, discount=1.0, work_limit=40, max_evaluations=5)
+    # a ready budget is the same limit
+    again = brute_force(model, 3, discount=1.0, budget=decpomdp.Budget(work_limit=40))
     assert again.value == head.value and again.work == 40
 
 
 def test_brute_force_bad_arguments():
     model = decpomdp.load("dectiger")
-    with pytest.raises(ConfigError, match="max_evaluations"):
-        brute_force(model, 2, max_evaluations=0)
+    with pytest.raises(ConfigError, match="work_limit"):
+        brute_force(model, 2, work_limit=0)
     with pytest.raises(ConfigError, match="horizon"):
         brute_force(model, 0)
     with pytest.raises(ConfigError, match="discount"):
         brute_force(model, 2, discount=2.0)
-    with pytest.warns(DeprecationWarning, match="discount"):
-        assert brute_force(model, 2, 1.0).value == pytest.approx(-4.0)
+    with pytest.raises(TypeError, match="positional"):
+        brute_force(model, 2, 1.0)
 
 
 def test_brute_force_reports_progress_without_changing_its_result(monkeypatch):
     model = decpomdp.load("dectiger").flatten()
-    plain = brute_force(model, 3, discount=1.0, max_evaluations=30)
+    plain = brute_force(model, 3, discount=1.0, work_limit=30)
     ticks = iter(range(10**6))
     monkeypatch.setattr(time, "perf_counter", lambda: float(next(ticks)))  # 1 s a call
     reports: list[dict] = []
-    watched = brute_force(model, 3, discount=1.0, max_evaluations=30, progress=reports.append)
+    watched = brute_force(model, 3, discount=1.0, work_limit=30, progress=reports.append)
     assert watched.value == plain.value and watched.work == plain.work == 30
     assert [r["done"] for r in reports] == list(range(1, 31))
     assert all(r["total"] == 2187 for r in reports)

@@ -75,16 +75,14 @@ def test_each_restart_ends_in_an_equilibrium():
         assert value <= result.value + 1e-9
 
 
-def test_the_old_call_forms_still_work_with_warnings():
+def test_only_the_vocabulary_call_form_is_taken():
+    """``discount`` by keyword only, and the seed as ``seed`` (no ``rng=``): anything else
+    is refused, the unknown keyword by name."""
     model = decpomdp.load("dectiger").flatten()
-    new = jesp(model, 3, discount=1.0, restarts=3, seed=5)
-    with pytest.warns(DeprecationWarning) as caught:
-        old = jesp(model, 3, 1.0, restarts=3, rng=5)
-    messages = " ".join(str(w.message) for w in caught)
-    assert "discount" in messages and "rng" in messages
-    assert old.stats == new.stats and old.value == new.value
-    with pytest.raises(ConfigError, match="seed"):
-        jesp(model, 3, discount=1.0, seed=2, rng=5)
+    with pytest.raises(TypeError, match="positional"):
+        jesp(model, 3, 1.0, restarts=3)
+    with pytest.raises(ConfigError, match="unknown option 'rng'"):
+        jesp(model, 3, discount=1.0, restarts=3, rng=5)
 
 
 @pytest.mark.parametrize(

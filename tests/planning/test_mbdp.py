@@ -78,7 +78,7 @@ def test_never_above_the_exact_optimum(problem, discount, horizon, optimum):
 def test_imbdp_with_every_observation_is_mbdp(tiger):
     a = mbdp(tiger, 8, discount=0.95, max_trees=3, seed=4)
     b = mbdp(tiger, 8, discount=0.95, max_trees=3, seed=4, max_observations=2)
-    assert a.policy.to_dict() == b.policy.to_dict() and b.max_observations == 2
+    assert a.policy.to_dict() == b.policy.to_dict() and b.settings["max_observations"] == 2
 
 
 def test_later_passes_keep_the_best_policy():

@@ -12,7 +12,7 @@ import decpomdp
 import decpomdp.budget
 from decpomdp.budget import Budget, BudgetExceeded, resident_memory
 from decpomdp.errors import ConfigError
-from decpomdp.planning.mbdp.planner import MBDPResult, evaluate_mbdp, mbdp
+from decpomdp.planning.mbdp.planner import evaluate_mbdp, mbdp
 from decpomdp.planning.result import PlanResult
 
 
@@ -21,7 +21,7 @@ def tiger():
     return decpomdp.load("dectiger")
 
 
-def _same(a: MBDPResult, b: MBDPResult) -> None:
+def _same(a: PlanResult, b: PlanResult) -> None:
     """Bit-identical results: value, policy, budget, work and stats."""
     assert a.value == b.value and a.policy.to_dict() == b.policy.to_dict()
     assert (a.budget, a.work) == (b.budget, b.work)
@@ -152,9 +152,9 @@ def test_the_memory_budget_completes_greedily_or_says_so():
 
 
 def test_the_result_is_a_plan_result(unlimited):
-    assert isinstance(unlimited, PlanResult) and isinstance(unlimited, MBDPResult)
+    assert type(unlimited) is PlanResult and unlimited.extra is None
     assert unlimited.method == "mbdp" and unlimited.optimal is False
-    assert math.isnan(unlimited.upper) and math.isnan(unlimited.upper_bound)
+    assert math.isnan(unlimited.upper) and math.isnan(unlimited.to_dict()["upper_bound"])
     assert unlimited.settings == {"max_trees": 3, "max_observations": None, "seed": 0}
     record = unlimited.to_dict()
     old_keys = {"method", "horizon", "discount", "value", "optimal", "upper_bound", "seconds",
@@ -165,16 +165,11 @@ def test_the_result_is_a_plan_result(unlimited):
     assert unlimited.stats["seed"] == 0
 
 
-def test_old_call_forms_warn_and_give_the_same_result(tiger, unlimited):
-    with pytest.warns(DeprecationWarning, match="positional"):
-        old = mbdp(tiger, 10, 0.95, 3)
-    _same(old, unlimited)
-    with pytest.warns(DeprecationWarning, match="rng"):
-        renamed = mbdp(tiger, 10, discount=0.95, max_trees=3, rng=0)
-    _same(renamed, unlimited)
-    with pytest.warns(DeprecationWarning):
-        other = mbdp(tiger, 10, 0.95, max_trees=3, rng=7)
-    _same(other, mbdp(tiger, 10, discount=0.95, max_trees=3, seed=7))
+def test_only_the_keyword_call_form_is_taken(tiger):
+    with pytest.raises(TypeError, match="positional"):
+        mbdp(tiger, 10, 0.95, 3)
+    with pytest.raises(ConfigError, match="unknown option 'rng'"):
+        mbdp(tiger, 10, discount=0.95, max_trees=3, rng=0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the keyword form warns about nothing
         mbdp(tiger, 3, discount=0.95, max_trees=2, seed=1)

@@ -21,7 +21,6 @@ from decpomdp.planning.mbdp.planner import (
     load_mbdp_policy,
     mbdp,
     mbdp_stage_rewards,
-    monte_carlo_mbdp,
     save_mbdp_policy,
 )
 from decpomdp.policy import Policy
@@ -82,7 +81,7 @@ def _random_policy(rng, model, horizon: int, max_k: int = 3) -> MBDPPolicy:
 
 
 def _old_monte_carlo_loop(model, policy: MBDPPolicy, n_episodes: int, gamma: float, seed):
-    """The per-episode loop ``monte_carlo_mbdp`` ran before it became a wrapper: one
+    """The per-episode loop the MBDP simulation ran before the one simulator: one
     ``gen.random(1 + H (n + 2))`` per episode, the policy's own tables walked by hand."""
     flat = model.flatten()
     gen = np.random.default_rng(seed)
@@ -180,9 +179,6 @@ def test_evaluate_gives_the_old_monte_carlo_numbers_bit_for_bit(problem, horizon
                       seed=seed)
     assert scores.shape == (1, episodes)
     np.testing.assert_array_equal(scores[0], reference)
-    with pytest.warns(DeprecationWarning, match="monte_carlo_mbdp"):
-        summary = monte_carlo_mbdp(model, policy, episodes, 0.95, rng=seed)
-    assert summary == Summary.of(reference)
 
 
 def test_random_policies_simulate_as_the_old_loop(random_model):
@@ -213,12 +209,10 @@ def test_exact_value_lies_in_the_monte_carlo_ci(problem, horizon, episodes):
     assert summary.stderr > 0
 
 
-def test_monte_carlo_mbdp_checks_its_arguments(tiger):
+def test_a_policy_of_another_model_does_not_fit(tiger):
     policy = mbdp(tiger, 3, discount=0.95, max_trees=2).policy
-    with pytest.warns(DeprecationWarning), pytest.raises(ConfigError, match="n_episodes"):
-        monte_carlo_mbdp(tiger, policy, 1)
-    with pytest.warns(DeprecationWarning), pytest.raises(ConfigError, match="does not fit"):
-        monte_carlo_mbdp(decpomdp.load("paper-grid"), policy, 10)
+    with pytest.raises(ConfigError, match="does not fit"):
+        evaluate_mbdp(decpomdp.load("paper-grid"), policy)
 
 
 # -- files ----------------------------------------------------------------------------------

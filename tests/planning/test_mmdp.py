@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.planning import solve_mmdp
 from decpomdp.problems import dec_tiger
@@ -55,7 +56,7 @@ def test_dectiger_mmdp_value_is_400():
 
 
 def test_discount_one_is_refused():
-    with pytest.raises(ValueError, match=r"discount in \[0, 1\)"):
+    with pytest.raises(ConfigError, match=r"discount in \[0, 1\)"):
         solve_mmdp(dec_tiger())
 
 

@@ -102,7 +102,7 @@ def test_equals_brute_force_on_random_models(
     random_model, seed, n_states, n_actions, n_obs, horizon, discount, heuristic
 ):
     model = random_model(np.random.default_rng(seed), n_states, n_actions, n_obs)
-    oracle = brute_force(model, horizon, discount=discount, max_evaluations=3000)
+    oracle = brute_force(model, horizon, discount=discount, work_limit=3000)
     if not oracle.optimal:
         return  # too many policies for the oracle
     result = fbhsvi(model, horizon, discount=discount, heuristic=heuristic)

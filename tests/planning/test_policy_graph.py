@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import decpomdp
+from decpomdp.errors import ConfigError
 from decpomdp.budget import Budget, BudgetExceeded
 from decpomdp.planning import (
     JointPolicy,
@@ -147,9 +148,9 @@ def test_evaluation_keeps_a_budget():
 
 
 def test_graph_validation():
-    with pytest.raises(ValueError, match="stage 0"):
+    with pytest.raises(ConfigError, match="stage 0"):
         PolicyGraph(((np.zeros(2, int),),), ((),), (2,), (2,), 1)
-    with pytest.raises(ValueError, match="successors must lie"):
+    with pytest.raises(ConfigError, match="successors must lie"):
         PolicyGraph(
             ((np.zeros(1, int), np.zeros(1, int)),), ((np.array([[0, 3]]),),), (2,), (2,), 2
         )

@@ -21,7 +21,12 @@ from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.planning import solve_mmdp_finite
 from decpomdp.planning.relaxations._pomdp_kernels import sawtooth_kernel, sawtooth_reference
-from decpomdp.planning.relaxations.pomdp import CentralizedPolicy, PomdpBound, bound_nbytes, pomdp_bound
+from decpomdp.planning.relaxations.pomdp import (
+    CentralizedBound,
+    CentralizedPolicy,
+    bound_nbytes,
+    pomdp_bound,
+)
 from decpomdp.planning.result import PlanResult
 from decpomdp.policy import Policy
 
@@ -90,8 +95,8 @@ def test_dectiger_equals_exhaustive_search(horizon, gamma):
     model = _model("dectiger")
     exact = belief_tree_optimum(model, horizon, gamma)
     result = pomdp_bound(model, horizon, discount=gamma, gap=0.0)
-    assert result.converged and result.budget is None
-    assert result.lower == pytest.approx(exact, abs=1e-9)
+    assert result.extra.converged and result.budget is None
+    assert result.value == pytest.approx(exact, abs=1e-9)
     assert result.upper == pytest.approx(exact, abs=1e-9)
 
 
@@ -105,7 +110,7 @@ def test_bounds_hold_at_arbitrary_beliefs_and_stages(interpolation):
     for belief in [*np.eye(2), *rng.dirichlet([0.5, 0.5], size=3)]:
         for steps in range(0, 4):
             exact = belief_tree_optimum(model, steps, 0.9, belief)
-            lower, upper = result.bounds_at(belief, steps)
+            lower, upper = result.extra.bounds_at(belief, steps)
             assert lower <= exact + 1e-9 <= upper + 2e-9
 
 
@@ -116,22 +121,22 @@ def test_upper_values_is_the_batch_of_bounds_at_and_positively_homogeneous():
     rng = np.random.default_rng(1)
     beliefs = np.vstack([np.eye(2), rng.dirichlet([0.5, 0.5], size=5)])
     for steps in range(0, 6):
-        batch = result.upper_values(steps, beliefs)
-        one = [result.bounds_at(b, steps)[1] for b in beliefs]
+        batch = result.extra.upper_values(steps, beliefs)
+        one = [result.extra.bounds_at(b, steps)[1] for b in beliefs]
         np.testing.assert_allclose(batch, one, rtol=0, atol=1e-12)
         scale = rng.uniform(0.1, 3.0, size=len(beliefs))
-        np.testing.assert_allclose(result.upper_values(steps, beliefs * scale[:, None]),
+        np.testing.assert_allclose(result.extra.upper_values(steps, beliefs * scale[:, None]),
                                    scale * batch, rtol=1e-12, atol=1e-12)
     with pytest.raises(ConfigError, match="steps must be an integer in"):
-        result.upper_values(6, beliefs)
+        result.extra.upper_values(6, beliefs)
     with pytest.raises(ConfigError, match="2-d array"):
-        result.upper_values(1, beliefs[0])
+        result.extra.upper_values(1, beliefs[0])
 
 
 def test_corner_interpolation_also_reaches_the_optimum():
     model = _model("dectiger")
     result = pomdp_bound(model, 3, discount=1.0, gap=0.0, interpolation="corner")
-    assert result.lower == pytest.approx(13.0154875, abs=1e-9)
+    assert result.value == pytest.approx(13.0154875, abs=1e-9)
     assert result.upper == pytest.approx(13.0154875, abs=1e-9)
 
 
@@ -157,15 +162,15 @@ def test_random_tiny_models_equal_exhaustive_search(
     exact = belief_tree_optimum(model, horizon, gamma)
     loose = pomdp_bound(model, horizon, discount=gamma, gap=0.5, seed=seed, tighten=tighten,
                         max_iterations=1, batch=2, simulated=2)
-    assert loose.lower <= exact + 1e-9 <= loose.upper + 2e-9
+    assert loose.value <= exact + 1e-9 <= loose.upper + 2e-9
     for steps in range(horizon + 1):
         for belief in np.eye(model.n_states):
-            lower, upper = loose.bounds_at(belief, steps)
+            lower, upper = loose.extra.bounds_at(belief, steps)
             assert lower <= belief_tree_optimum(model, steps, gamma, belief) + 1e-9 <= upper + 2e-9
     tight = pomdp_bound(model, horizon, discount=gamma, gap=0.0, seed=seed, tighten=tighten,
                         spread=spread)
-    assert tight.converged
-    assert tight.lower == pytest.approx(exact, abs=1e-8)
+    assert tight.extra.converged
+    assert tight.value == pytest.approx(exact, abs=1e-8)
     assert tight.upper == pytest.approx(exact, abs=1e-8)
 
 
@@ -192,16 +197,16 @@ def test_brackets_the_decentralized_optimum_and_stays_below_the_mmdp(row):
     model = _model(name)
     result = pomdp_bound(model, horizon, discount=gamma, gap=0.01, time_limit=20)
     mmdp = solve_mmdp_finite(model, horizon, gamma).value
-    assert result.lower <= result.upper + 1e-9
+    assert result.value <= result.upper + 1e-9
     assert result.upper >= optimum - 1e-9  # no decentralized policy beats the bound
     assert result.upper <= mmdp + 1e-9  # and it is tighter than full observability
-    assert result.lower <= mmdp + 1e-9
+    assert result.value <= mmdp + 1e-9
 
 
 def test_plans_are_exact_values_of_their_conditional_plans():
     model = _model("dectiger")
     result = pomdp_bound(model, 6, discount=0.95, gap=0.0)
-    plans = result._plans
+    plans = result.extra._plans
     M = model.T[:, None, :, :] * model.O.transpose(0, 2, 1)[:, :, None, :]
     for k in range(1, 7):
         for i, alpha in enumerate(plans.alpha[k]):
@@ -210,14 +215,14 @@ def test_plans_are_exact_values_of_their_conditional_plans():
                 M[a, z] @ plans.alpha[k - 1][plans.succ[k][i, z]] for z in range(M.shape[1])
             )
             np.testing.assert_allclose(alpha, rebuilt, atol=1e-9)
-    assert result.lower == pytest.approx(float(np.max(plans.alpha[6] @ model.b0)))
+    assert result.value == pytest.approx(float(np.max(plans.alpha[6] @ model.b0)))
 
 
 @pytest.mark.parametrize("name,horizon", [("dectiger", 50), ("paper-grid", 50), ("recycling", 7)])
 def test_exact_value_of_the_plan_policy_is_the_lower_bound(name, horizon):
     # forward propagation of (state, plan), independent of the alpha vectors
     result = pomdp_bound(_model(name), horizon, discount=0.95, time_limit=3)
-    assert result.plan_value() == pytest.approx(result.lower, rel=1e-10, abs=1e-10)
+    assert result.extra.plan_value() == pytest.approx(result.value, rel=1e-10, abs=1e-10)
 
 
 @pytest.mark.parametrize("name,horizon", [("dectiger", 8), ("paper-grid", 6)])
@@ -228,25 +233,25 @@ def test_policy_simulation_matches_the_lower_bound(name, horizon):
     scores = evaluate(model, result.policy, test_steps=horizon, episodes=3000, discount=0.95,
                       seed=7)[0]
     se = scores.std(ddof=1) / np.sqrt(len(scores))
-    assert abs(scores.mean() - result.lower) <= 4.0 * se + 1e-9
+    assert abs(scores.mean() - result.value) <= 4.0 * se + 1e-9
     again = evaluate(model, result.policy, test_steps=horizon, episodes=3000, discount=0.95,
                      seed=7)[0]
     assert np.array_equal(scores, again)  # seeded, and the policy resets between runs
-    greedy = evaluate(model, result.centralized_policy("belief"), test_steps=horizon,
+    greedy = evaluate(model, result.extra.centralized_policy("belief"), test_steps=horizon,
                       episodes=3000, discount=0.95, seed=7)[0]
     se_g = greedy.std(ddof=1) / np.sqrt(len(greedy))
-    assert greedy.mean() >= result.lower - 4.0 * se_g
+    assert greedy.mean() >= result.value - 4.0 * se_g
 
 
 def _old_simulate(result, n_episodes, seed, mode):
-    """The Monte Carlo loop ``PomdpBound.simulate`` had before it called ``run_episodes``
+    """The Monte Carlo loop the bound's own simulation had before it called ``run_episodes``
     (copied from the previous release): the reference its replacement must equal bit for bit."""
     from decpomdp.models.joint import component_table
     from decpomdp.planning.policies.evaluate import joint_action_table
     from decpomdp.simulate import realized_reward_table, sample_start, step
 
-    model = result._model
-    policy = result.centralized_policy(mode)
+    model = result.extra._model
+    policy = result.extra.centralized_policy(mode)
     gen = np.random.default_rng(seed)
     reward = realized_reward_table(model)
     n = model.n_agents
@@ -272,16 +277,13 @@ def _old_simulate(result, n_episodes, seed, mode):
 
 @pytest.mark.parametrize("name,horizon", [("dectiger", 12), ("paper-grid", 6)])
 @pytest.mark.parametrize("mode", ["plan", "belief"])
-def test_evaluate_and_deprecated_simulate_equal_the_old_loop_bit_for_bit(name, horizon, mode):
+def test_evaluate_equals_the_old_loop_bit_for_bit(name, horizon, mode):
     model = _model(name)
     result = pomdp_bound(model, horizon, discount=0.95, gap=0.02, max_iterations=3)
     want = _old_simulate(result, 400, 11, mode)
-    policy = result.policy if mode == "plan" else result.centralized_policy(mode)
+    policy = result.policy if mode == "plan" else result.extra.centralized_policy(mode)
     got = evaluate(model, policy, test_steps=horizon, episodes=400, discount=0.95, seed=11)
     assert got.shape == (1, 400) and np.array_equal(got[0], want)
-    with pytest.warns(DeprecationWarning, match="evaluate"):
-        old = result.simulate(400, 11, mode=mode)
-    assert np.array_equal(old, want)
 
 
 def test_policy_implements_the_protocol():
@@ -299,12 +301,11 @@ def test_policy_implements_the_protocol():
         policy.act(np.zeros(2))
     policy.reset()
     assert policy.act(np.zeros(2)).shape == (2,)
-    assert result.centralized_policy("belief").mode == "belief"
+    assert result.extra.centralized_policy("belief").mode == "belief"
     with pytest.raises(ConfigError):
-        result.centralized_policy("other")
+        result.extra.centralized_policy("other")
     with pytest.raises(ConfigError, match="built by hand"):
-        PomdpBound(policy=None, value=0.0, upper=0.0, horizon=1, discount=1.0, method="bound",
-                   optimal=True, seconds=0.0).centralized_policy()
+        CentralizedBound(horizon=1, discount=1.0).centralized_policy()
 
 
 @pytest.mark.parametrize("mode", ["plan", "belief"])
@@ -313,7 +314,7 @@ def test_policy_file_round_trip_acts_the_same(mode, tmp_path):
 
     model = _model("paper-grid")
     result = pomdp_bound(model, 6, discount=0.95, gap=0.02, max_iterations=4)
-    policy = result.centralized_policy(mode)
+    policy = result.extra.centralized_policy(mode)
     save_policy_file(tmp_path / "bound.json", policy, model)
     again = load_policy_file(tmp_path / "bound.json", model)
     assert isinstance(again, CentralizedPolicy) and again.mode == mode
@@ -324,45 +325,28 @@ def test_policy_file_round_trip_acts_the_same(mode, tmp_path):
     kept = sum(len(x) for x in record["action"])
     if mode == "plan":  # only the plans reachable from the start plan are written
         assert record["kind"] == "centralized-pomdp" and len(record["action"][6]) == 1
-        assert kept < result.n_alpha
+        assert kept < result.extra.n_alpha
     else:
-        assert kept == result.n_alpha
+        assert kept == result.extra.n_alpha
     with pytest.raises(ConfigError, match="needs its model"):
         CentralizedPolicy.from_record(record, None)
 
 
-def test_deprecated_policy_call_returns_the_policy_in_that_mode():
-    result = pomdp_bound(_model("dectiger"), 4, discount=1.0, gap=0.0)
-    with pytest.warns(DeprecationWarning, match="centralized_policy"):
-        belief = result.policy("belief")
-    with pytest.warns(DeprecationWarning):
-        plan = result.policy()
-    assert belief.mode == "belief" and plan.mode == "plan" and plan is not result.policy
-    with pytest.warns(DeprecationWarning), pytest.raises(ConfigError):
-        result.policy("other")
-
-
-def test_legacy_positional_discount_warns_and_gives_the_same_result():
+def test_only_the_keyword_call_form_is_taken():
     model = _model("dectiger")
-    with pytest.warns(DeprecationWarning, match="discount") as caught:
-        old = pomdp_bound(model, 5, 0.95, gap=0.0)
-    assert caught[0].filename == __file__  # it names the caller's line
-    new = pomdp_bound(model, 5, discount=0.95, gap=0.0)
-    assert (old.lower, old.upper, old.n_points, old.work) == (
-        new.lower, new.upper, new.n_points, new.work)
-    assert old.discount == 0.95 and model.discount == 1.0  # the positional value was used
-    with pytest.raises(ConfigError, match="positional"):
-        pomdp_bound(model, 5, 0.95, 0.01)
+    with pytest.raises(TypeError, match="positional"):
+        pomdp_bound(model, 5, 0.95, gap=0.0)
+    assert not callable(pomdp_bound(model, 2, discount=1.0).policy)  # a Policy, not a method
 
 
 def test_the_result_is_a_plan_result_with_the_old_and_the_new_keys():
     model = _model("dectiger")
     result = pomdp_bound(model, 3, discount=1.0, gap=0.0, seed=4)
     exact = belief_tree_optimum(model, 3, 1.0)
-    assert isinstance(result, PlanResult) and result.method == "bound"
-    assert result.value == result.lower == pytest.approx(exact, abs=1e-9)
-    assert result.optimal and result.converged and result.complete
-    assert result.upper_bound == result.upper
+    assert type(result) is PlanResult and result.method == "bound"
+    assert isinstance(result.extra, CentralizedBound)
+    assert result.value == pytest.approx(exact, abs=1e-9)
+    assert result.optimal and result.extra.converged and result.complete
     assert result.work_unit == "point backups" and result.work > 0
     assert result.stats["work"] == result.work and result.stats["budget"] is None
     assert result.settings["seed"] == 4 and result.settings["tighten"] == 3
@@ -375,9 +359,10 @@ def test_the_result_is_a_plan_result_with_the_old_and_the_new_keys():
                 "work_limit", "time_limit", "seed", "batch", "interpolation"):
         assert key in record
     assert record["gap_target"] == 0.0 and record["value"] == record["lower"]
+    assert record["upper_bound"] == record["upper"] == result.upper
     json.dumps(record)  # every key is JSON as it is
     loose = pomdp_bound(_model("paper-grid"), 20, discount=0.95, max_iterations=1)
-    assert not loose.optimal and loose.upper - loose.lower > 1e-6
+    assert not loose.optimal and loose.upper - loose.value > 1e-6
 
 
 def test_time_budget_returns_valid_bounds_in_time(ticking_clock):
@@ -386,9 +371,9 @@ def test_time_budget_returns_valid_bounds_in_time(ticking_clock):
     result = pomdp_bound(model, 50, discount=0.95, time_limit=1.0)
     elapsed = ticking_clock.now() - start
     assert elapsed <= 1.0 * 1.1 + 2.0
-    assert result.budget == "time" and result.converged is False and not result.complete
+    assert result.budget == "time" and result.extra.converged is False and not result.complete
     mmdp = solve_mmdp_finite(model, 50, 0.95).value
-    assert result.stats["blind_lower"] <= result.lower <= result.upper
+    assert result.stats["blind_lower"] <= result.value <= result.upper
     assert result.upper <= result.stats["fib_upper"] + 1e-9 and result.upper <= mmdp + 1e-9
     record = result.to_dict()
     assert record["budget"] == "time" and record["converged"] is False
@@ -396,20 +381,20 @@ def test_time_budget_returns_valid_bounds_in_time(ticking_clock):
 
 def _key(result):
     """What must be bit-identical between two runs: both bounds, the point sets, the work."""
-    return (result.lower.hex(), result.upper.hex(), result.n_points, result.n_alpha,
-            result.n_beliefs, result.iterations, result.work, result.budget)
+    return (result.value.hex(), result.upper.hex(), result.extra.n_points, result.extra.n_alpha,
+            result.extra.n_beliefs, result.extra.iterations, result.work, result.budget)
 
 
 def test_a_work_limit_at_the_full_run_s_work_changes_nothing_and_one_less_stops():
     model = _model("dectiger")
     full = pomdp_bound(model, 10, discount=0.95, gap=0.001)
-    assert full.budget is None and full.converged
+    assert full.budget is None and full.extra.converged
     same = pomdp_bound(model, 10, discount=0.95, gap=0.001, work_limit=full.work)
     assert _key(same) == _key(full)
     short = pomdp_bound(model, 10, discount=0.95, gap=0.001, work_limit=full.work - 1)
     assert short.budget == "work" and short.complete and short.work <= full.work - 1
-    assert short.lower <= full.upper + 1e-9 and full.lower <= short.upper + 1e-9
-    assert short.plan_value() == pytest.approx(short.lower, abs=1e-9)  # still an exact policy
+    assert short.value <= full.upper + 1e-9 and full.value <= short.upper + 1e-9
+    assert short.extra.plan_value() == pytest.approx(short.value, abs=1e-9)  # still an exact policy
 
 
 def test_work_limited_runs_are_identical_on_a_slow_clock_where_time_limited_ones_are_cut(
@@ -432,10 +417,10 @@ def test_work_is_checked_before_time():
     # both limits are spent at the first check (the first stage of the FIB): work is named
     budget = Budget(time_limit=1e-9, work_limit=1)
     result = pomdp_bound(_model("paper-grid"), 5, discount=0.95, budget=budget)
-    assert result.budget == "work" and result.work == 0 and result.n_points == 0
+    assert result.budget == "work" and result.work == 0 and result.extra.n_points == 0
     # the FIB never ran: the blind plans and the MMDP bracket the optimum
     assert result.upper == pytest.approx(solve_mmdp_finite(_model("paper-grid"), 5, 0.95).value)
-    assert result.lower == pytest.approx(result.stats["blind_lower"])
+    assert result.value == pytest.approx(result.stats["blind_lower"])
 
 
 def _tiny_ti_model():
@@ -486,7 +471,7 @@ def test_a_factored_model_gives_the_bound_of_its_flat_form_and_says_what_it_buil
     result = pomdp_bound(model, 4, discount=0.9, gap=0.0, progress=events.append)
     flat = pomdp_bound(model.flatten(), 4, discount=0.9, gap=0.0)
     assert _key(result) == _key(flat)
-    assert result.lower == pytest.approx(belief_tree_optimum(model.flatten(), 4, 0.9), abs=1e-9)
+    assert result.value == pytest.approx(belief_tree_optimum(model.flatten(), 4, 0.9), abs=1e-9)
     built = [e["building"] for e in events if "building" in e]
     assert built[:2] == ["flat model", "initial bounds"]
     assert built[2:] == ["fast informed bound"] * 4
@@ -495,7 +480,7 @@ def test_a_factored_model_gives_the_bound_of_its_flat_form_and_says_what_it_buil
     assert [e["stage"] for e in fib] == [1, 2, 3, 4] and fib[0]["eta_seconds"] is None
     assert all(e["eta_seconds"] >= 0.0 for e in fib[1:])
     done = [e for e in events if "done" in e]
-    assert [e["done"] for e in done] == list(range(1, result.iterations + 1))
+    assert [e["done"] for e in done] == list(range(1, result.extra.iterations + 1))
     works = [e["work"] for e in done]
     assert works == sorted(works) and works[-1] <= result.work
     # flattened already: nothing more to build, so no flat-model event
@@ -546,10 +531,10 @@ class _FailingBudget(Budget):
 def test_memory_budget_ends_the_run_with_valid_bounds(n):
     model = _model("dectiger")
     exact = pomdp_bound(model, 10, discount=1.0, gap=0.0)
-    assert exact.converged and exact.upper - exact.lower < 1e-9
+    assert exact.extra.converged and exact.upper - exact.value < 1e-9
     result = pomdp_bound(model, 10, discount=1.0, gap=0.0, budget=_FailingBudget(n))
-    assert result.budget == "memory" and not result.converged
-    assert result.lower <= exact.lower + 1e-9 and exact.upper <= result.upper + 1e-9
+    assert result.budget == "memory" and not result.extra.converged
+    assert result.value <= exact.value + 1e-9 and exact.upper <= result.upper + 1e-9
     scores = evaluate(model, result.policy, test_steps=10, episodes=10, discount=1.0, seed=0)
     assert scores.shape == (1, 10)  # its policy still runs
 
@@ -557,10 +542,10 @@ def test_memory_budget_ends_the_run_with_valid_bounds(n):
 def test_budget_during_the_fast_informed_bound_falls_back_to_the_mmdp():
     model = _model("paper-grid")
     result = pomdp_bound(model, 20, discount=0.95, budget=_FailingBudget(2))
-    assert result.budget == "memory" and not result.converged and result.n_points == 0
+    assert result.budget == "memory" and not result.extra.converged and result.extra.n_points == 0
     assert result.upper == pytest.approx(solve_mmdp_finite(model, 20, 0.95).value)
-    assert result.lower <= result.upper
-    assert result.plan_value() == pytest.approx(result.lower)
+    assert result.value <= result.upper
+    assert result.extra.plan_value() == pytest.approx(result.value)
 
 
 def test_corner_successors_in_chunks_give_the_same_bounds(monkeypatch):
@@ -571,7 +556,7 @@ def test_corner_successors_in_chunks_give_the_same_bounds(monkeypatch):
     monkeypatch.setattr(module, "_CORNER_CHUNK", 20_000)  # a few states per chunk
     chunked = pomdp_bound(model, 8, discount=0.95, tighten=1, max_iterations=4)
     assert chunked.upper == pytest.approx(whole.upper, abs=1e-12)
-    assert chunked.lower == pytest.approx(whole.lower, abs=1e-12)
+    assert chunked.value == pytest.approx(whole.value, abs=1e-12)
 
 
 def test_memory_budget_before_anything_fits_raises():
@@ -584,7 +569,7 @@ def test_reference_engine_gives_the_same_bounds():
     model = _model("dectiger")
     a = pomdp_bound(model, 10, discount=0.95, gap=0.001, engine="compiled")
     b = pomdp_bound(model, 10, discount=0.95, gap=0.001, engine="reference")
-    assert a.lower == pytest.approx(b.lower, abs=1e-9)
+    assert a.value == pytest.approx(b.value, abs=1e-9)
     assert a.upper == pytest.approx(b.upper, abs=1e-9)
 
 
@@ -592,7 +577,7 @@ def test_same_seed_same_result():
     model = _model("paper-grid")
     a = pomdp_bound(model, 8, discount=0.95, max_iterations=3, seed=3)
     b = pomdp_bound(model, 8, discount=0.95, max_iterations=3, seed=3)
-    assert (a.lower, a.upper, a.n_points) == (b.lower, b.upper, b.n_points)
+    assert (a.value, a.upper, a.extra.n_points) == (b.value, b.upper, b.extra.n_points)
 
 
 @pytest.mark.parametrize(

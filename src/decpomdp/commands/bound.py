@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             f"{100 * result.gap:.3g}% is above the target {100 * args.gap:.3g}%",
             file=sys.stderr,
         )
-    elif not result.converged:
+    elif not result.extra.converged:
         print(
             f"decpomdp bound: exploration found nothing left to improve at a gap of "
             f"{100 * result.gap:.3g}% (target {100 * args.gap:.3g}%)",
@@ -138,10 +138,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result.to_dict())
         return 0
-    state = "converged" if result.converged else "NOT converged"
+    state = "converged" if result.extra.converged else "NOT converged"
     print(
-        f"{model.name}: centralized POMDP value in [{result.lower:.6f}, {result.upper:.6f}] "
+        f"{model.name}: centralized POMDP value in [{result.value:.6f}, {result.upper:.6f}] "
         f"for horizon {result.horizon} (discount {result.discount:g}, gap "
-        f"{100 * result.gap:.3g}%, {state}, {result.seconds:.2f} s, {result.n_points} points)"
+        f"{100 * result.gap:.3g}%, {state}, {result.seconds:.2f} s, {result.extra.n_points} points)"
     )
     return 0

@@ -41,13 +41,6 @@ def run(args: argparse.Namespace) -> int:
     model = load(args.problem)
     if args.horizon is not None:
         return _run_finite(args, model)
-    discount = model.discount if args.discount is None else args.discount
-    if not 0.0 <= discount < 1.0:
-        # TODO(issue 14): drop once planning.mmdp raises ConfigError itself (same message)
-        raise ConfigError(
-            f"the MMDP value needs a discount in [0, 1), got {discount} "
-            "(pass discount=0.95, or --discount on the command line)"
-        )
     start = time.perf_counter()
     solution = solve_mmdp(model, discount=args.discount)
     seconds = time.perf_counter() - start

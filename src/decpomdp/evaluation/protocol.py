@@ -443,7 +443,7 @@ def reference_rows(
                      seed=config.seed, work_limit=config.bound_work_limit,
                      time_limit=config.bound_time_limit, memory_limit=4 * 2**30)
         detail = bound.to_dict()
-        return {"pomdp_lower": bound.lower, "pomdp_upper": bound.upper,
+        return {"pomdp_lower": bound.value, "pomdp_upper": bound.upper,
                 "pomdp_detail": {k: detail[k] for k in detail if k not in ("lower", "upper")}}
 
     def decentralized() -> dict:

@@ -9,8 +9,8 @@ learner's linear scores ``u = b @ theta`` can express it. With ``H = fit_horizon
     Q(b, a) = b . R[a] + gamma sum_z P(z | b, a) V(b^{a,z}),    V(b) = max_i alpha_i . b,
 
 where ``alpha_i`` are the lower bound's alpha vectors with ``H - 1`` steps to go
-(:meth:`~decpomdp.planning.relaxations.pomdp.PomdpBound.lower_alpha`: exact values of conditional
-plans, so ``Q`` is the value of acting ``a`` and then following a plan), and
+(:meth:`~decpomdp.planning.relaxations.pomdp.CentralizedBound.lower_alpha`: exact values of
+conditional plans, so ``Q`` is the value of acting ``a`` and then following a plan), and
 ``P(z | b, a) V(b^{a,z}) = max_i alpha_i . tau`` with the unnormalised successor
 ``tau[y] = O[a, y, z] sum_s b[s] T[a, s, y]`` (``V`` is positively homogeneous). Then
 
@@ -211,7 +211,7 @@ def pomdp_theta(model: DecPOMDP | TIDecPOMDP, gamma: float, *, work_limit: int =
             "smaller model"
         )
     beliefs = fit_beliefs(flat)
-    theta = fit_theta(beliefs, pomdp_targets(flat, bound.lower_alpha(H - 1), float(gamma),
+    theta = fit_theta(beliefs, pomdp_targets(flat, bound.extra.lower_alpha(H - 1), float(gamma),
                                              beliefs))
     theta.setflags(write=False)
     if len(_FITS) >= _MAX_FITS:

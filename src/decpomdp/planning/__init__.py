@@ -7,7 +7,9 @@ budget=None, **options) -> PlanResult``, and a registry that runs any of them by
   (:func:`decpomdp.planning.controllers.planner.controllers`, method ``"controllers"``);
 - relaxations (upper bounds on decentralized play): :func:`pomdp_bound` (the
   centralized POMDP), :func:`finite_horizon_mmdp` (the fully observable MMDP);
-- :func:`plan` runs any of them by its method name (:data:`PLANNERS`).
+- :func:`plan` runs any of them by its method name (:data:`PLANNERS`);
+  :mod:`decpomdp.planning.harness` gives each of them the one signature and result;
+- :func:`clear_caches` drops what they keep between calls.
 
 Every result's ``.policy`` is a :class:`decpomdp.policy.Policy`, which
 :func:`decpomdp.evaluation.evaluate` scores.
@@ -16,21 +18,16 @@ Every result's ``.policy`` is a :class:`decpomdp.policy.Policy`, which
 from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
-    TreePolicy,
     load_policy_file,
     save_policy_file,
 )
 from decpomdp.planning.policies.best_response import best_response
 from decpomdp.planning.exact.bruteforce import brute_force
-from decpomdp.planning.controllers.planner import (
-    ControllerResult,
-    monte_carlo_controllers,
-    optimize_controllers,
-)
-from decpomdp.planning.policies.evaluate import MonteCarloResult, evaluate_policy, monte_carlo_policy
+from decpomdp.planning.controllers.planner import ControllerResult, optimize_controllers
+from decpomdp.planning.policies.evaluate import evaluate_policy
 from decpomdp.planning.exact.gmaa import gmaa_ice
 from decpomdp.planning.local.jesp import jesp
-from decpomdp.planning.mbdp.planner import MBDPPolicy, MBDPResult, evaluate_mbdp, mbdp, monte_carlo_mbdp
+from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, mbdp
 from decpomdp.planning.relaxations.mmdp import (
     FiniteHorizonMMDP,
     MMDPPolicy,
@@ -41,9 +38,20 @@ from decpomdp.planning.relaxations.mmdp import (
 )
 from decpomdp.planning.occupancy.search import fbhsvi
 from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, load_policy, save_policy
-from decpomdp.planning.relaxations.pomdp import CentralizedPolicy, PomdpBound, pomdp_bound
+from decpomdp.planning.relaxations.pomdp import CentralizedBound, CentralizedPolicy, pomdp_bound
 from decpomdp.planning.registry import PLANNERS, Planner, get_planner, plan
 from decpomdp.planning.result import PlanResult
+
+
+def clear_caches() -> None:
+    """Drop what the planners keep between calls (the MMDP's memoised solutions, the
+    controllers' ``T O`` products): a process that is done with its models frees them."""
+    from decpomdp.planning.controllers.planner import _TO_CACHE
+    from decpomdp.planning.relaxations.mmdp import _solve_mmdp
+
+    _solve_mmdp.cache_clear()
+    _TO_CACHE.clear()
+
 
 __all__ = [
     "plan",
@@ -51,6 +59,7 @@ __all__ = [
     "Planner",
     "get_planner",
     "PlanResult",
+    "clear_caches",
     "gmaa_ice",
     "fbhsvi",
     "brute_force",
@@ -66,12 +75,10 @@ __all__ = [
     "MMDPPolicy",
     "JointPolicy",
     "PolicyGraph",
-    "TreePolicy",
     "ControllerPolicy",
     "CountingPolicy",
     "MBDPPolicy",
-    "MBDPResult",
-    "PomdpBound",
+    "CentralizedBound",
     "CentralizedPolicy",
     "ControllerResult",
     "optimize_controllers",
@@ -81,9 +88,4 @@ __all__ = [
     "load_policy_file",
     "save_policy",
     "load_policy",
-    # deprecated (one release): decpomdp.evaluation.evaluate is the one Monte Carlo path
-    "monte_carlo_policy",
-    "MonteCarloResult",
-    "monte_carlo_controllers",
-    "monte_carlo_mbdp",
 ]

@@ -2,16 +2,22 @@
 
 Every planner here is called the same way, ``planner(model, horizon, *, discount=None,
 seed=0, budget=None, work_limit=None, time_limit=None, memory_limit=None,
-progress=None, **options)``, and returns a :class:`~decpomdp.planning.result.PlanResult`;
+progress=None, **options)``, and returns a :class:`~decpomdp.planning.result.PlanResult`
+(the harness, :mod:`decpomdp.planning.harness`, gives each that signature);
 :func:`plan` is the one verb that runs any of them by name. The CLI (``decpomdp plan``)
 builds its options from :attr:`Planner.options` and loops over this table; a new planner
-added here reaches the CLI, the benchmarks and :func:`decpomdp.evaluation.evaluate`
-without a line of glue.
+added here reaches the CLI, the benchmarks, the suite and
+:func:`decpomdp.evaluation.evaluate` without a line of glue. What a caller needs to know
+about a planner it asks the registry: its work unit (read from the planner itself), what
+it claims (:attr:`Planner.proves_optima`, :attr:`Planner.bounds`,
+:attr:`Planner.decentralized`) and whether it takes a problem at a criterion
+(:meth:`Planner.applicable`), decided from the sizes alone.
 """
 
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -54,6 +60,10 @@ class Option:
         return self.cli_flag.lstrip("-").replace("-", "_")
 
 
+#: ``refuses(model, horizon, discount, options) -> reason or None`` (:meth:`Planner.applicable`).
+Refusal = Callable[[Any, int, float, dict[str, Any]], str | None]
+
+
 @dataclass(frozen=True)
 class Planner:
     """A registered planner.
@@ -64,26 +74,100 @@ class Planner:
     target : ``"module:function"``, the planner in the vocabulary's signature (imported
         when first used, so that the registry costs no import time; :attr:`function`).
     summary : one line: what it computes and what its value means.
-    work_unit : what its work budget counts.
-    options : its own options (beyond the vocabulary's).
+    options : its own options (beyond the vocabulary's) that the CLI offers.
     decentralized : False for the relaxations (``mmdp``, ``bound``), whose policies are
         centralized and whose values are upper bounds on decentralized play.
     infinite_horizon : True when ``horizon=None`` (the discounted infinite horizon) is allowed.
+    proves_optima : True when a result that no budget stopped has ``optimal`` True: its
+        value is the optimum (for a relaxation, the relaxation's).
+    bounds : True when ``upper`` bounds the decentralized optimum from above (also when a
+        budget stopped the run).
+    refuses : why the planner cannot take a problem at a criterion, from the sizes alone
+        (:meth:`applicable`); ``None``: it takes every one.
     """
 
     name: str
     target: str
     summary: str
-    work_unit: str
     options: tuple[Option, ...] = ()
     decentralized: bool = True
     infinite_horizon: bool = False
+    proves_optima: bool = False
+    bounds: bool = False
+    refuses: Refusal | None = None
 
     @property
     def function(self) -> Callable[..., PlanResult]:
         """The planner itself."""
         module, _, attribute = self.target.partition(":")
         return getattr(importlib.import_module(module), attribute)
+
+    @property
+    def work_unit(self) -> str:
+        """What its work budget counts (the planner's own, :mod:`decpomdp.planning.harness`)."""
+        return str(self.function.work_unit)  # type: ignore[attr-defined]
+
+    def applicable(self, model: Any, criterion: tuple[int, float],
+                   options: dict[str, Any] | None = None) -> str | None:
+        """Why the planner cannot run on ``model`` at ``criterion = (H, gamma)``, or ``None``.
+
+        Decided from the model's sizes alone, before anything runs. ``options`` are the
+        planner's own options as they would be given (``n_nodes``, ``max_trees``,
+        ``max_observations``) and the caller's caps on the problem's size: ``max_tree_nodes``
+        (JESP: the nodes of one policy tree, default 100 000), ``max_system`` (controllers:
+        the ``N^2 |S|`` equations of one evaluation, default 4096), ``max_combinations`` and
+        ``min_observations`` (MBDP: the ``K^M`` subtree choices of a backup; IMBDP only where
+        an agent has that many observations).
+        """
+        if self.refuses is None:
+            return None
+        horizon, discount = criterion
+        return self.refuses(model, int(horizon), float(discount), dict(options or {}))
+
+
+def _big(n: int) -> str:
+    return f"{n:,}" if n < 10**9 else f"about 10^{math.log10(n):.0f}"
+
+
+def _jesp_refuses(model: Any, horizon: int, discount: float,
+                  options: dict[str, Any]) -> str | None:
+    n_obs = tuple(model.n_observations)
+    nodes = max((z**horizon - 1) // (z - 1) if z > 1 else horizon for z in n_obs)
+    most = int(options.get("max_tree_nodes", 100_000))
+    if nodes > most:
+        return (f"a policy tree of horizon {horizon} has {_big(nodes)} nodes per agent "
+                f"(|Z_i| = {max(n_obs)}), over this row's max_tree_nodes {most}")
+    return None
+
+
+def _mbdp_refuses(model: Any, horizon: int, discount: float,
+                  options: dict[str, Any]) -> str | None:
+    n_obs = tuple(model.n_observations)
+    if "min_observations" in options and max(n_obs) < options["min_observations"]:
+        return (f"every agent has at most {max(n_obs)} observations: IMBDP's observation "
+                f"pruning (M = {options.get('max_observations')}) is plain MBDP here")
+    if "max_combinations" in options:
+        k = int(options.get("max_trees", 5))
+        z = min(max(n_obs), int(options.get("max_observations", max(n_obs))))
+        if k**z > options["max_combinations"]:
+            return (f"a backup chooses one of K = {k} subtrees for each of {z} observations: "
+                    f"{_big(k**z)} combinations per agent and action, over this row's "
+                    f"max_combinations {options['max_combinations']}")
+    return None
+
+
+def _controllers_refuse(model: Any, horizon: int, discount: float,
+                        options: dict[str, Any]) -> str | None:
+    if discount >= 1.0:
+        return "controllers optimise a discounted infinite-horizon value (gamma < 1)"
+    if model.n_agents != 2:
+        return "the controller search is written for two agents"
+    system = int(options.get("n_nodes", 2)) ** 2 * int(model.n_states)
+    most = int(options.get("max_system", 4096))
+    if system > most:
+        return (f"one evaluation solves N^2 |S| = {system} linear equations, over this "
+                f"row's max_system {most} (its cost is cubic)")
+    return None
 
 
 _RESTARTS = Option("restarts", int, "random restarts")
@@ -101,15 +185,15 @@ PLANNERS: dict[str, Planner] = {
             "exact",
             "decpomdp.planning.exact.gmaa:gmaa_ice",
             "optimal joint policy by GMAA*-ICE (proven optimal unless a budget stops it)",
-            "BG solutions",
             (_HEURISTIC,),
+            proves_optima=True,
+            bounds=True,
         ),
         Planner(
             "fbhsvi",
             "decpomdp.planning.occupancy.search:fbhsvi",
             "optimal joint policy by heuristic search over occupancy states (FB-HSVI; proven "
             "optimal unless a budget stops it, then [value, upper] brackets the optimum)",
-            "BG solutions",
             (_HEURISTIC, _GAP, Option("bound_work_limit", int,
                                       "with --heuristic bound (or auto's choice of it): point "
                                       "backups of the centralized bound it starts from "
@@ -119,25 +203,26 @@ PLANNERS: dict[str, Planner] = {
              Option("recursion", int, "the recursive payoffs up to this many steps to go: "
                     "each a nested search with the joint history made public (default 0: off; "
                     "e.g. 7 proves Dec-Tiger h8)")),
+            proves_optima=True,
+            bounds=True,
         ),
         Planner(
             "jesp",
             "decpomdp.planning.local.jesp:jesp",
             "best Nash equilibrium over random restarts (DP-JESP); no optimality claim",
-            "best responses",
             (_RESTARTS,),
+            refuses=_jesp_refuses,
         ),
         Planner(
             "bruteforce",
             "decpomdp.planning.exact.bruteforce:brute_force",
             "every joint policy evaluated (tiny problems only)",
-            "evaluations",
+            proves_optima=True,
         ),
         Planner(
             "mbdp",
             "decpomdp.planning.mbdp.planner:mbdp",
             "memory-bounded dynamic programming (MBDP; IMBDP with --imbdp-observations)",
-            "belief backups",
             (
                 Option("max_trees", int, "mbdp: policy trees kept per agent per stage "
                        "(default 5)", metavar="K"),
@@ -145,13 +230,13 @@ PLANNERS: dict[str, Planner] = {
                        "observations per agent (IMBDP; default all)",
                        flag="--imbdp-observations", metavar="M"),
             ),
+            refuses=_mbdp_refuses,
         ),
         Planner(
             "controllers",
             "decpomdp.planning.controllers.planner:controllers",
             "stochastic finite-state controllers (infinite-horizon gradient ascent); value "
             "is their exact H-step score",
-            "evaluations",
             (
                 Option("n_nodes", int, "optimise N-node stochastic controllers per agent "
                        "(alone: the infinite-horizon problem)", flag="--controller-size",
@@ -160,22 +245,25 @@ PLANNERS: dict[str, Planner] = {
                 Option("iterations", int, "gradient steps per controller restart"),
             ),
             infinite_horizon=True,
+            refuses=_controllers_refuse,
         ),
         Planner(
             "bound",
             "decpomdp.planning.relaxations.pomdp:pomdp_bound",
             "centralized POMDP bound [value, upper] (free communication: an upper bound on "
             "decentralized play)",
-            "point backups",
             (_GAP,),
             decentralized=False,
+            proves_optima=True,
+            bounds=True,
         ),
         Planner(
             "mmdp",
             "decpomdp.planning.relaxations.mmdp:finite_horizon_mmdp",
             "finite-horizon MMDP (fully observable, centralized): an upper bound",
-            "stages",
             decentralized=False,
+            proves_optima=True,
+            bounds=True,
         ),
     )
 }

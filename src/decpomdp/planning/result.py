@@ -1,18 +1,17 @@
 """The planner vocabulary (SPEC 10): the one result every planner returns, and the checks
-and call forms they share.
+every planner shares.
 
 Every planner is ``planner(model, horizon, *, discount=None, seed=0, budget=None,
 **its own options)`` (with ``work_limit``, ``time_limit`` and ``memory_limit`` as the
 parts of a budget, :func:`decpomdp.budget.resolve_budget`) and returns a
-:class:`PlanResult`. :func:`check_problem` validates the shared arguments the same way
-in every planner; :func:`legacy_positional` keeps the call forms of earlier releases
-working for one release, with a :class:`DeprecationWarning`.
+:class:`PlanResult`; :mod:`decpomdp.planning.harness` gives every planner that signature.
+:func:`check_problem` validates the shared arguments and :func:`resolve_seed` the seed
+(recorded by the one rule of :func:`seed_record`) the same way in every planner.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,7 +22,7 @@ from decpomdp.budget import is_complete
 from decpomdp.errors import ConfigError
 from decpomdp.policy import Policy
 
-__all__ = ["PlanResult", "check_problem", "resolve_seed", "legacy_positional", "legacy_rng"]
+__all__ = ["PlanResult", "check_problem", "resolve_seed", "seed_record"]
 
 
 @dataclass(frozen=True)
@@ -67,7 +66,15 @@ class PlanResult:
         Units of work spent (``work_unit``: expansions, evaluations, backups, ...).
     work_unit : str
     settings : dict
-        The method's own options as run (seed, trees, restarts, ...): keys of its JSON.
+        The method's own options as run (trees, restarts, ...) and ``seed``
+        (:func:`seed_record`): keys of its JSON.
+    extra : object or None
+        The family's typed extra, for callers that need more than the policy: the
+        centralized bound's :class:`~decpomdp.planning.relaxations.pomdp.CentralizedBound`
+        (its point sets and counters), the controllers'
+        :class:`~decpomdp.planning.controllers.planner.ControllerResult` (their arrays);
+        ``None`` for the other methods. An extra with a ``plan_record(result, keys)``
+        method writes the result's JSON record from the plan keys (:meth:`to_dict`).
     """
 
     policy: Policy
@@ -83,11 +90,14 @@ class PlanResult:
     work: int = 0
     work_unit: str = ""
     settings: dict[str, Any] = field(default_factory=dict)
+    extra: Any = field(default=None, repr=False, compare=False)
 
     @property
-    def upper_bound(self) -> float:
-        """:attr:`upper` under its earlier name (and JSON key)."""
-        return self.upper
+    def gap(self) -> float:
+        """``(upper - value) / |upper|`` (``upper - value`` when ``upper`` is 0; ``nan``
+        without an upper bound)."""
+        return (self.upper - self.value) / abs(self.upper) if self.upper != 0.0 else (
+            self.upper - self.value)
 
     @property
     def complete(self) -> bool:
@@ -96,8 +106,9 @@ class PlanResult:
         return is_complete(self.budget)
 
     def to_dict(self) -> dict[str, Any]:
-        """The plan keys of ``decpomdp plan --json`` (the policy itself excluded)."""
-        return {
+        """The plan keys of ``decpomdp plan --json`` (the policy itself excluded), as the
+        :attr:`extra` writes them where it has a ``plan_record`` (the bound's record)."""
+        keys = {
             "method": self.method,
             "horizon": self.horizon,
             "discount": self.discount,
@@ -112,6 +123,8 @@ class PlanResult:
             "work_unit": self.work_unit,
             **self.settings,
         }
+        record = getattr(self.extra, "plan_record", None)
+        return keys if record is None else record(self, keys)
 
 
 def check_problem(
@@ -148,15 +161,25 @@ def check_problem(
     return model.flatten(), H, gamma
 
 
-def resolve_seed(seed: Any) -> tuple[np.random.Generator, int | None]:
+def seed_record(seed: Any) -> Any:
+    """``seed`` as a planner's ``settings["seed"]`` records it (the one rule): the int, a
+    SeedSequence's entropy (with its spawn key, if any, after it), ``None`` for a Generator
+    (whose state a record cannot name; the caller holds it)."""
+    if isinstance(seed, int | np.integer):
+        return int(seed)
+    if isinstance(seed, np.random.SeedSequence):
+        return [seed.entropy, *seed.spawn_key] if seed.spawn_key else seed.entropy
+    return None
+
+
+def resolve_seed(seed: Any) -> tuple[np.random.Generator, Any]:
     """The Generator of a planner's ``seed`` and the value its ``settings`` record.
 
     Returns
     -------
-    (Generator, int or None)
-        A Generator comes back as it is (nothing is drawn); the recorded value is the seed
-        when it is an integer (the run can be repeated from it), ``None`` for a
-        SeedSequence or a Generator (not a JSON value; the caller holds it).
+    (Generator, record)
+        A Generator comes back as it is (nothing is drawn); the record is
+        :func:`seed_record`'s.
 
     Raises
     ------
@@ -173,47 +196,5 @@ def resolve_seed(seed: Any) -> tuple[np.random.Generator, int | None]:
         raise ConfigError(
             f"seed must be an int >= 0, a SeedSequence or a Generator ({error})"
         ) from None
-    return gen, int(seed) if is_int else None
+    return gen, seed_record(seed)
 
-
-def legacy_positional(
-    planner: str, args: tuple[Any, ...], names: tuple[str, ...], given: dict[str, Any]
-) -> tuple[Any, ...]:
-    """The values of ``names`` from an old positional call form, with a DeprecationWarning.
-
-    ``args`` are the positional arguments after ``(model, horizon)``; ``given`` the
-    keyword values (a keyword left at its default is overridden by the positional one).
-    """
-    if not args:
-        return tuple(given[n] for n in names)
-    if len(args) > len(names):
-        raise ConfigError(
-            f"{planner}() takes model and horizon positionally and the rest by keyword "
-            f"({', '.join(names)}, ...); got {2 + len(args)} positional arguments"
-        )
-    used = names[: len(args)]
-    warnings.warn(
-        f"{planner}(model, horizon, {', '.join(used)}) with {', '.join(used)} positional is "
-        f"deprecated and will stop working in the next release; pass "
-        f"{', '.join(n + '=...' for n in used)} by keyword",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-    values = dict(given)
-    values.update(zip(used, args))
-    return tuple(values[n] for n in names)
-
-
-def legacy_rng(planner: str, seed: Any, rng: Any, default_seed: Any = 0) -> Any:
-    """``seed``, or the deprecated ``rng=`` keyword's value (with a DeprecationWarning)."""
-    if rng is None:
-        return seed
-    if seed is not default_seed and seed != default_seed:
-        raise ConfigError(f"{planner}(): give seed= only (rng= is its deprecated name)")
-    warnings.warn(
-        f"{planner}(rng=...) is deprecated and will stop working in the next release; "
-        "pass seed=... (an int, SeedSequence or Generator)",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-    return rng

@@ -21,14 +21,16 @@ from typing import Any
 import numpy as np
 
 from decpomdp.errors import ConfigError, DecPOMDPError
+from decpomdp.planning.registry import PLANNERS
 from decpomdp.statistics import Summary
 
 __all__ = ["SuiteTask", "run_suite_cell", "skip_reason", "learn_discount", "memory_estimate",
            "DECENTRALIZED"]
 
-#: The kinds whose policies agents that see only their own observations can run.
-DECENTRALIZED = frozenset({"random", "init", "learner", "factored", "exact", "fbhsvi", "jesp",
-                           "mbdp", "controllers"})
+#: The kinds whose policies agents that see only their own observations can run: the
+#: learners' and every planner's that the registry calls decentralized.
+DECENTRALIZED = frozenset({"random", "init", "learner", "factored"}
+                          | {p.name for p in PLANNERS.values() if p.decentralized})
 #: The discount learners learn at where the criterion's is 1 (SPEC 3).
 LEARN_DISCOUNT = 0.95
 
@@ -80,15 +82,14 @@ def memory_estimate(model) -> int:
 
 
 def _release() -> None:
-    """Drop every model this worker holds (the suite's, the MMDP's and controllers' caches)."""
+    """Drop every model this worker holds (the suite's caches and the planners')."""
     import gc
 
-    from decpomdp.planning import controllers, mmdp
+    from decpomdp.planning import clear_caches
 
     _model.cache_clear()
     _flat.cache_clear()
-    mmdp._solve_mmdp.cache_clear()
-    controllers._TO_CACHE.clear()
+    clear_caches()
     gc.collect()
 
 
@@ -109,15 +110,10 @@ def _flat(name: str):
     return _model(name).flatten()
 
 
-def _sizes(model) -> tuple[int, tuple[int, ...], tuple[int, ...]]:
-    return int(model.n_states), tuple(model.n_actions), tuple(model.n_observations)
-
-
 def skip_reason(model, kind: str, options: dict[str, Any], horizon: int,
                 discount: float) -> str | None:
     """Why row ``kind`` with ``options`` cannot run on ``model`` at ``(horizon, discount)``,
     or ``None`` when it can. Decided from sizes alone, before anything runs."""
-    n_states, _, n_obs = _sizes(model)
     if "max_horizon" in options and horizon > options["max_horizon"]:
         return f"horizon {horizon} is beyond this row's max_horizon {options['max_horizon']}"
     if "min_horizon" in options and horizon < options["min_horizon"]:
@@ -127,38 +123,9 @@ def skip_reason(model, kind: str, options: dict[str, Any], horizon: int,
             return "the factored learner needs local and pairwise reward pieces (robot-grid)"
         if discount >= 1.0:
             return "the factored learner's test score is discounted (gamma < 1)"
-    if kind == "jesp":
-        nodes = max((z**horizon - 1) // (z - 1) if z > 1 else horizon for z in n_obs)
-        most = int(options.get("max_tree_nodes", 100_000))
-        if nodes > most:
-            return (f"a policy tree of horizon {horizon} has {_big(nodes)} nodes per agent "
-                    f"(|Z_i| = {max(n_obs)}), over this row's max_tree_nodes {most}")
-    if kind == "mbdp" and "min_observations" in options:
-        if max(n_obs) < options["min_observations"]:
-            return (f"every agent has at most {max(n_obs)} observations: IMBDP's observation "
-                    f"pruning (M = {options.get('max_observations')}) is plain MBDP here")
-    if kind == "mbdp" and "max_combinations" in options:
-        k = int(options.get("max_trees", 5))
-        z = min(max(n_obs), int(options.get("max_observations", max(n_obs))))
-        if k**z > options["max_combinations"]:
-            return (f"a backup chooses one of K = {k} subtrees for each of {z} observations: "
-                    f"{_big(k**z)} combinations per agent and action, over this row's "
-                    f"max_combinations {options['max_combinations']}")
-    if kind == "controllers":
-        if discount >= 1.0:
-            return "controllers optimise a discounted infinite-horizon value (gamma < 1)"
-        if model.n_agents != 2:
-            return "the controller search is written for two agents"
-        system = int(options.get("n_nodes", 2)) ** 2 * n_states
-        most = int(options.get("max_system", 4096))
-        if system > most:
-            return (f"one evaluation solves N^2 |S| = {system} linear equations, over this "
-                    f"row's max_system {most} (its cost is cubic)")
+    if kind in PLANNERS:
+        return PLANNERS[kind].applicable(model, (horizon, discount), options)
     return None
-
-
-def _big(n: int) -> str:
-    return f"{n:,}" if n < 10**9 else f"about 10^{math.log10(n):.0f}"
 
 
 def run_suite_cell(task: SuiteTask) -> dict[str, Any]:

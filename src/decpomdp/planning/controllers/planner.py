@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,20 +52,16 @@ from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.planning._blas import blas_single_threaded
 from decpomdp.planning._budgeting import Meter, guarded
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.policies.acting import ControllerPolicy
-from decpomdp.planning.result import PlanResult, check_problem, resolve_seed
-from decpomdp.simulate import run_episodes
-from decpomdp.statistics import Summary
+from decpomdp.planning.result import check_problem, resolve_seed
 
 __all__ = [
     "WORK_UNIT",
     "ControllerResult",
-    "ControllerPlan",
-    "ControllerSimulation",
     "controllers",
     "optimize_controllers",
     "controller_system",
-    "monte_carlo_controllers",
 ]
 
 #: What the controllers' work budget counts (module docstring).
@@ -154,16 +149,6 @@ def _settings(
         learning_rate=learning_rate,
         local_search=_count("local_search", local_search, 0),
     )
-
-
-def _seed_record(seed: Any) -> Any:
-    """``seed`` for a JSON record: the int, a SeedSequence's entropy and spawn key, or None
-    for a Generator (whose state the record cannot name)."""
-    if isinstance(seed, int | np.integer):
-        return int(seed)
-    if isinstance(seed, np.random.SeedSequence):
-        return [seed.entropy, *seed.spawn_key] if seed.spawn_key else seed.entropy
-    return None
 
 
 def controller_system(
@@ -655,173 +640,78 @@ def _ascend(model, gamma, settings, logits, meter, state):
     return run_best
 
 
-@dataclass(frozen=True)
-class ControllerPlan(PlanResult):
-    """The :class:`~decpomdp.planning.result.PlanResult` of :func:`controllers`.
-
-    Attributes
-    ----------
-    controllers : ControllerResult
-        The optimiser's result (arrays, infinite-horizon value, :meth:`score`), for
-        callers that need more than :attr:`policy`.
-    """
-
-    controllers: ControllerResult | None = field(default=None, repr=False, compare=False)
+def _checked(model: Any, horizon: Any, discount: Any, budget: Budget,
+             progress: Any) -> tuple[DecPOMDP, int | None, float]:
+    """:func:`_problem` as the harness's problem check."""
+    return _problem(model, horizon, discount)
 
 
+@planner("controllers", WORK_UNIT, allow_infinite=True, max_discount=_BELOW_ONE,
+         problem=_checked)
 def controllers(
-    model: Any,
-    horizon: int | None = None,
+    run: Run,
     *,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
     n_nodes: int = 2,
     restarts: int = 8,
     iterations: int = 150,
     learning_rate: float = 0.2,
     local_search: int | None = None,
-) -> ControllerPlan:
+) -> Outcome:
     """Stochastic ``n_nodes``-node finite-state controllers, in the planner vocabulary.
 
     The search is :func:`optimize_controllers`'s: it maximises the controllers'
     *infinite-horizon* discounted value (whatever ``horizon`` is), from ``restarts``
-    random starts; ``horizon`` only chooses what :attr:`PlanResult.value` reports.
+    random starts; ``horizon`` only chooses what :attr:`PlanResult.value` reports. The
+    vocabulary's arguments are the harness's (:func:`~decpomdp.planning.harness.planner`):
+    ``model`` a two-agent DecPOMDP (or TIDecPOMDP); ``horizon`` ``H >= 1`` (``value`` is
+    the controllers' exact ``H``-step discounted score ``sum_{t<H} gamma^t E[r_t]``) or
+    ``None`` (their infinite-horizon value); ``discount`` in ``[0, 1)`` (default: the
+    model's); ``seed`` seeds the restarts; work is counted in evaluations
+    (:data:`WORK_UNIT`), and without a work limit the search is still finite and
+    deterministic (``restarts`` and ``iterations`` bound it); ``progress`` as for
+    :func:`optimize_controllers`.
 
     Parameters
     ----------
-    model : a two-agent DecPOMDP (or TIDecPOMDP).
-    horizon : ``H >= 1``: ``value`` is the controllers' exact ``H``-step discounted score
-        ``sum_{t<H} gamma^t E[r_t]``; ``None``: their infinite-horizon value.
-    discount : ``gamma`` in ``[0, 1)`` (default: the model's).
-    seed : an int >= 0, a SeedSequence or a Generator for the restarts.
-    budget, work_limit, time_limit, memory_limit : the budget
-        (:func:`decpomdp.budget.resolve_budget`); work is counted in evaluations
-        (:data:`WORK_UNIT`), and without a work limit the search is still finite and
-        deterministic (``restarts`` and ``iterations`` bound it).
-    progress : as for :func:`optimize_controllers`.
     n_nodes, restarts, iterations, learning_rate, local_search : as for
         :func:`optimize_controllers`.
 
     Returns
     -------
-    ControllerPlan
-        ``policy``: a :class:`~decpomdp.planning.policies.acting.ControllerPolicy`; ``upper``: nan
-        (no bound); ``optimal``: False; ``settings``: ``n_nodes``, ``restarts`` (run),
+    PlanResult
+        ``policy``: a :class:`~decpomdp.planning.policies.acting.ControllerPolicy`; ``upper``:
+        nan (no bound); ``optimal``: False; ``settings``: ``n_nodes``, ``restarts`` (run),
         ``seed``, ``infinite_horizon_value`` and ``score50`` (the exact 50-step score);
-        ``stats``: the restarts' values and the options as run.
+        ``stats``: the restarts' values and the options as run; ``extra``: the
+        optimiser's :class:`ControllerResult` (arrays, infinite-horizon value,
+        :meth:`ControllerResult.score`).
 
     Raises
     ------
     ConfigError
         Not two agents, a discount outside ``[0, 1)``, a bad horizon or setting.
     """
-    start = time.perf_counter()
-    flat, H, gamma = _problem(model, horizon, discount)
-    run = _settings(flat, n_nodes, restarts, iterations, learning_rate, local_search)
-    resolved = resolve_budget(budget, time_limit, memory_limit, work_limit)
-    found = optimize_controllers(
-        flat, run.n_nodes, discount=gamma, restarts=run.restarts, iterations=run.iterations,
-        seed=seed, learning_rate=learning_rate, local_search=run.local_search,
-        progress=progress, budget=resolved,
-    )
-    return _plan(found, H, run, seed, resolved, start)
-
-
-def _plan(found: ControllerResult, H: int | None, run: _Settings, seed: Any, budget: Budget,
-          start: float) -> ControllerPlan:
-    """The :class:`ControllerPlan` of the controllers ``found`` for horizon ``H``."""
+    settings = _settings(run.model, n_nodes, restarts, iterations, learning_rate, local_search)
+    found = _search(run.model, run.discount, settings, run.rng, run.budget, run.progress)
+    H = run.horizon
     score50 = found.score(50)
     value = found.value if H is None else score50 if H == 50 else found.score(H)
-    settings = {
-        "n_nodes": found.n_nodes,
-        "restarts": found.restarts,
-        "seed": _seed_record(seed),
-        "infinite_horizon_value": float(found.value),
-        "score50": float(score50),
-    }
     stats = {
         "budget": found.budget,
         "restarts": found.restarts,
-        "restarts_requested": run.restarts,
+        "restarts_requested": settings.restarts,
         "restart_values": list(found.restart_values),
-        "iterations": run.iterations,
-        "learning_rate": float(run.learning_rate),
-        "local_search": run.local_search,
-        "work_limit": budget.work_limit,
+        "iterations": settings.iterations,
+        "learning_rate": float(settings.learning_rate),
+        "local_search": settings.local_search,
+        "work_limit": run.budget.work_limit,
     }
-    return ControllerPlan(
-        policy=ControllerPolicy.from_result(found),
-        value=float(value),
-        upper=math.nan,
-        horizon=H,
-        discount=found.discount,
-        method="controllers",
-        optimal=False,
-        seconds=time.perf_counter() - start,
-        stats=stats,
+    return Outcome(
+        ControllerPolicy.from_result(found),
+        float(value),
         budget=found.budget,
-        work=found.work,
-        work_unit=WORK_UNIT,
-        settings=settings,
-        controllers=found,
+        stats=stats,
+        settings={"n_nodes": found.n_nodes, "restarts": found.restarts, "seed": run.seed,
+                  "infinite_horizon_value": float(found.value), "score50": float(score50)},
+        extra=found,
     )
-
-
-@dataclass(frozen=True)
-class ControllerSimulation(Summary):
-    """A :class:`~decpomdp.statistics.Summary` of simulated scores under the names of the
-    deprecated :class:`~decpomdp.planning.policies.evaluate.MonteCarloResult` (``std_error``,
-    ``n_episodes``; ``mean`` and ``ci95`` are the Summary's own)."""
-
-    @property
-    def std_error(self) -> float:
-        """:attr:`stderr` under its earlier name."""
-        return self.stderr
-
-    @property
-    def n_episodes(self) -> int:
-        """:attr:`n` under its earlier name."""
-        return self.n
-
-
-def monte_carlo_controllers(
-    model: DecPOMDP,
-    result: ControllerResult,
-    horizon: int = 50,
-    n_episodes: int = 10_000,
-    rng: RngLike = None,
-) -> ControllerSimulation:
-    """Simulate the controllers for ``horizon`` steps (deprecated).
-
-    .. deprecated::
-        Use ``decpomdp.evaluation.evaluate(model, ControllerPolicy.from_result(result),
-        test_steps=horizon, episodes=n, discount=result.discount, seed=rng)``, the one
-        Monte Carlo path, which this now calls (through
-        :func:`decpomdp.simulate.run_episodes`). The draws differ from earlier releases':
-        those drew each step's uniforms across all episodes at once, this draws one row
-        of uniforms per episode (start state, then per step one per agent, the next state
-        and the observation) and the controllers' node transitions from a Generator
-        spawned from ``rng``; the estimates agree in distribution, not digit for digit.
-
-    Each agent samples its start node, its actions and its node transitions from its
-    own controller and sees only its own observations; rewards are the realized ones.
-    Returns a :class:`~decpomdp.statistics.Summary` with the old names as well.
-    """
-    warnings.warn(
-        "monte_carlo_controllers() is deprecated and will be removed in the next release; "
-        "use decpomdp.evaluation.evaluate(model, ControllerPolicy.from_result(result), ...)",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    flat = model.flatten()
-    _check_two_agents(flat)
-    scores = run_episodes(
-        flat, ControllerPolicy.from_result(result), test_steps=int(horizon),
-        episodes=int(n_episodes), discount=result.discount, rng=rng,
-    )
-    return ControllerSimulation.of(scores)

@@ -7,8 +7,8 @@ agents but the last and lets the last agent respond optimally
 evaluations (``max_{pi^1..pi^n} V = max_{pi^1..pi^{n-1}} max_{pi^n} V``).
 
 The work unit is one evaluation (a joint policy evaluated, or the others' trees
-answered by the last agent's best response); ``max_evaluations`` is the default work
-limit, so an enumeration too large for it stops there, deterministically, with the
+answered by the last agent's best response); :data:`DEFAULT_WORK_LIMIT` is the default
+work limit, so an enumeration too large for it stops there, deterministically, with the
 best policy of the part enumerated and ``budget="work"``.
 """
 
@@ -22,18 +22,15 @@ from typing import Any
 
 import numpy as np
 
-from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
-from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
-from decpomdp.planning._blas import single_threaded_blas
-from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
+from decpomdp.planning._budgeting import Meter, guarded
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.policies.best_response import best_response
 from decpomdp.planning.policies.evaluate import evaluate_policy
 from decpomdp.planning.policies.trees import JointPolicy, history_offsets
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
 
-__all__ = ["brute_force", "count_policies"]
+__all__ = ["brute_force", "count_policies", "DEFAULT_WORK_LIMIT"]
 
 #: Seconds between two progress reports (reading the clock is all a skipped one costs).
 _REPORT_EVERY = 0.5
@@ -61,101 +58,58 @@ def _trees(n_actions: tuple[int, ...], lengths: list[int]) -> Iterator[tuple[tup
             yield (head, *rest)
 
 
-def brute_force(
-    model: DecPOMDP,
-    horizon: int,
-    *legacy: Any,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-    exhaustive: bool = False,
-    max_evaluations: int = 2_000_000,
-) -> PlanResult:
+#: The work limit of :func:`brute_force` when the caller gives none: evaluations.
+DEFAULT_WORK_LIMIT = 2_000_000
+
+
+@planner("bruteforce", "evaluations", default_work=DEFAULT_WORK_LIMIT)
+def brute_force(run: Run, *, exhaustive: bool = False) -> Outcome:
     """The optimal deterministic joint policy by enumeration.
+
+    The vocabulary's arguments are the harness's (:func:`~decpomdp.planning.harness.planner`):
+    ``discount`` in ``[0, 1]`` (default: the model's); ``seed`` is recorded and unused
+    (the enumeration is deterministic); work is counted in evaluations, ``work_limit``
+    defaulting to :data:`DEFAULT_WORK_LIMIT`; when a budget runs out, the best policy
+    enumerated so far is returned with ``optimal=False``, ``upper`` nan and ``budget``
+    naming the limit; ``progress`` is called at most every 0.5 s with ``{"done",
+    "total", "best"}`` (evaluations done, the enumeration's size, the best value so far).
 
     Parameters
     ----------
-    model, horizon : DecPOMDP or TIDecPOMDP (flattened), int
-        The model and ``H >= 1``.
-    *legacy
-        ``discount`` given positionally, the call form of earlier releases (deprecated).
-    discount : float, optional
-        ``gamma`` in ``[0, 1]`` (default: the model's).
-    seed : int, SeedSequence or Generator
-        Accepted for the planner vocabulary; unused (the enumeration is deterministic).
-    budget, work_limit, time_limit, memory_limit
-        The budget (:func:`decpomdp.budget.resolve_budget`); work is counted in
-        evaluations, ``work_limit`` defaulting to ``max_evaluations``. When one runs
-        out, the best policy enumerated so far is returned with ``optimal=False``,
-        ``upper`` nan and ``budget`` naming the limit.
-    progress : callable, optional
-        Called at most every 0.5 s with ``{"done", "total", "best"}`` (evaluations
-        done, the enumeration's size, the best value so far).
     exhaustive : bool
         Evaluate every joint policy instead of best-responding the last agent.
-    max_evaluations : int
-        The work limit when neither ``work_limit`` nor ``budget`` is given.
 
     Returns
     -------
     PlanResult
         ``method="bruteforce"``; ``stats`` ``{"evaluations"`` (the enumeration's size),
-        ``"evaluated"``, ``"budget"}``; ``work`` in ``"evaluations"``; no settings.
+        ``"evaluated"``, ``"budget"}``; ``work`` in ``"evaluations"``; ``settings``
+        ``{"seed"}``.
 
     Raises
     ------
     ConfigError
-        A bad horizon, discount, seed, max_evaluations or budget.
+        A bad horizon, discount, seed or budget.
     """
-    (discount,) = legacy_positional("brute_force", legacy, ("discount",), {"discount": discount})
-    flat, H, gamma = check_problem(model, horizon, discount)
+    flat, H, gamma = run.model, run.horizon, run.discount
     assert H is not None
-    resolve_seed(seed)
-    budget = resolve_budget(
-        budget, time_limit, memory_limit, work_limit, default_work=_limit(max_evaluations)
-    )
-    spent_before = budget.work
     counts = count_policies(flat, H)
     total = math.prod(counts if exhaustive else counts[:-1])
-    start = time.perf_counter()
-    with single_threaded_blas():
-        best_value, best_policy, done, ended = _enumerate(
-            flat, H, gamma, bool(exhaustive), budget, progress, total
-        )
-        if best_policy is None:
-            best_policy = JointPolicy.constant(flat, H, (0,) * flat.n_agents)
-            best_value = evaluate_policy(flat, best_policy, gamma)
-    optimal = ended is None
-    return PlanResult(
-        policy=best_policy,
-        value=float(best_value),
-        upper=float(best_value) if optimal else float("nan"),
-        horizon=H,
-        discount=gamma,
-        method="bruteforce",
-        optimal=optimal,
-        seconds=time.perf_counter() - start,
-        stats={"evaluations": total, "evaluated": done, "budget": ended},
-        budget=ended,
-        work=budget.work - spent_before,
-        work_unit="evaluations",
-        settings={},
+    best_value, best_policy, done, ended = _enumerate(
+        flat, H, gamma, bool(exhaustive), run.budget, run.progress, total
     )
-
-
-def _limit(max_evaluations: Any) -> int:
-    """``max_evaluations`` as the default work limit, or a :class:`ConfigError`."""
-    if (
-        isinstance(max_evaluations, bool)
-        or not isinstance(max_evaluations, int | np.integer)
-        or max_evaluations < 1
-    ):
-        raise ConfigError(f"max_evaluations must be an integer >= 1, got {max_evaluations!r}")
-    return int(max_evaluations)
+    if best_policy is None:
+        best_policy = JointPolicy.constant(flat, H, (0,) * flat.n_agents)
+        best_value = evaluate_policy(flat, best_policy, gamma)
+    optimal = ended is None
+    return Outcome(
+        best_policy,
+        float(best_value),
+        float(best_value) if optimal else float("nan"),
+        optimal=optimal,
+        budget=ended,
+        stats={"evaluations": total, "evaluated": done, "budget": ended},
+    )
 
 
 def _enumerate(

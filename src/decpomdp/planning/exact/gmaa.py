@@ -45,19 +45,17 @@ from typing import Any
 
 import numpy as np
 
-from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
-from decpomdp.planning._blas import single_threaded_blas
-from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
+from decpomdp.planning._budgeting import Meter, guarded
 from decpomdp.planning.bayes.game import BGEnumerator
-from decpomdp.planning.bayes.types import cluster_types
-from decpomdp.planning.policies.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.bayes.heuristics import HEURISTICS, Heuristic, choose_heuristic
+from decpomdp.planning.bayes.types import cluster_types
+from decpomdp.planning.harness import Outcome, Run, planner
+from decpomdp.planning.policies.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
 
 __all__ = ["gmaa_ice"]
 
@@ -355,42 +353,22 @@ class _Search:
         return float((self.m.b0 @ self.Q.qmdp(self.H).T).max())
 
 
-def gmaa_ice(
-    model: DecPOMDP,
-    horizon: int,
-    *legacy: Any,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-    heuristic: str = "auto",
-) -> PlanResult:
+@planner("exact", "BG solutions")
+def gmaa_ice(run: Run, *, heuristic: str = "auto") -> Outcome:
     """The optimal joint policy for horizon ``H`` by GMAA*-ICE (JAIR 2013, Alg. 1 and 3).
+
+    The vocabulary's arguments (``model, horizon, *, discount, seed, budget, work_limit,
+    time_limit, memory_limit, progress``) are the harness's
+    (:func:`~decpomdp.planning.harness.planner`): ``discount`` in ``[0, 1]`` (default:
+    the model's; 1 gives the literature's undiscounted values); ``seed`` is recorded and
+    unused (the search is deterministic); the work budget counts BG solutions (steps of
+    the search; deterministic), and when a budget runs out the search stops with the best
+    policy found so far, ``optimal=False``, ``upper`` the best open bound and ``budget``
+    naming it; ``progress`` is called at most every 0.5 s with ``{"lower", "upper",
+    "open", "expanded"}``.
 
     Parameters
     ----------
-    model : DecPOMDP or TIDecPOMDP
-        The model (a TI model is flattened).
-    horizon : int
-        ``H >= 1``.
-    *legacy
-        ``discount`` given positionally, the call form of earlier releases (deprecated).
-    discount : float, optional
-        ``gamma`` in ``[0, 1]`` (default: the model's); 1 gives the undiscounted values
-        reported in the literature.
-    seed : int, SeedSequence or Generator
-        Recorded in ``settings``; unused (the search is deterministic).
-    budget, work_limit, time_limit, memory_limit
-        The budget (:func:`decpomdp.budget.resolve_budget`): a ready
-        :class:`~decpomdp.budget.Budget`, or limits in BG solutions (steps of the
-        search; deterministic), seconds and bytes (default: half of the machine's).
-        When one runs out the search stops with the best policy found so far,
-        ``optimal=False``, ``upper`` the best open bound and ``budget`` naming it.
-    progress : callable, optional
-        Called at most every 0.5 s with ``{"lower", "upper", "open", "expanded"}``.
     heuristic : str
         ``"auto"`` (``qbg`` for two agents with small one-step BGs, else ``qpomdp``),
         ``"qbg"``, ``"qpomdp"`` or ``"qmdp"``.
@@ -408,33 +386,13 @@ def gmaa_ice(
     ConfigError
         A bad horizon, discount, heuristic, seed or budget.
     """
-    (discount,) = legacy_positional("gmaa_ice", legacy, ("discount",), {"discount": discount})
-    flat, H, gamma = check_problem(model, horizon, discount)
-    assert H is not None
-    _, seed_value = resolve_seed(seed)
-    kind = _check_heuristic(flat, heuristic)
-    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
-    spent_before = budget.work
-    start = time.perf_counter()
-    with single_threaded_blas():
-        search = _Search(flat, H, gamma, kind, budget)
-        ended = search.run(progress)
-        policy, value, upper = search.outcome(ended)
-    return PlanResult(
-        policy=policy,
-        value=value,
-        upper=upper,
-        horizon=H,
-        discount=gamma,
-        method="exact",
-        optimal=ended is None,
-        seconds=time.perf_counter() - start,
-        stats=search.stats,
-        budget=ended,
-        work=budget.work - spent_before,
-        work_unit="BG solutions",
-        settings={"heuristic": kind, "seed": seed_value},
-    )
+    assert run.horizon is not None
+    kind = _check_heuristic(run.model, heuristic)
+    search = _Search(run.model, run.horizon, run.discount, kind, run.budget)
+    ended = search.run(run.progress)
+    policy, value, upper = search.outcome(ended)
+    return Outcome(policy, value, upper, optimal=ended is None, budget=ended,
+                   stats=search.stats, settings={"heuristic": kind})
 
 
 def _check_heuristic(model: DecPOMDP, heuristic: Any) -> str:

@@ -23,21 +23,14 @@ from typing import Any
 import numpy as np
 
 from decpomdp._rng import RngLike, resolve_rng
-from decpomdp.budget import Budget, BudgetExceeded, array_bytes
+from decpomdp.budget import Budget, array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
-from decpomdp.planning._blas import single_threaded_blas
-from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
+from decpomdp.planning._budgeting import Meter
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.policies.best_response import best_response
 from decpomdp.planning.policies.evaluate import evaluate_policy
 from decpomdp.planning.policies.trees import JointPolicy, history_offsets
-from decpomdp.planning.result import (
-    PlanResult,
-    check_problem,
-    legacy_positional,
-    legacy_rng,
-    resolve_seed,
-)
 
 __all__ = ["jesp", "random_policy"]
 
@@ -77,124 +70,58 @@ class _Run:
             self.best_value, self.best_policy = value, policy
 
 
-def jesp(
-    model: DecPOMDP,
-    horizon: int,
-    *legacy: Any,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-    restarts: int = 10,
-    max_rounds: int = 100,
-    rng: RngLike = None,
-) -> PlanResult:
+@planner("jesp", "best responses")
+def jesp(run: Run, *, restarts: int = 10, max_rounds: int = 100) -> Outcome:
     """Best Nash-equilibrium joint policy over ``restarts`` random starts (DP-JESP).
+
+    The vocabulary's arguments are the harness's (:func:`~decpomdp.planning.harness.planner`):
+    ``discount`` in ``[0, 1]`` (default: the model's); ``seed`` draws the initial policies
+    (a Generator is advanced); work is counted in best responses, and when a budget runs
+    out the best policy so far (a finished restart's, or the current restart's latest
+    improvement) is returned with ``budget`` naming it; ``progress`` is called once with
+    the size of the policy tables, then at the start of a restart at most every 0.5 s
+    with ``{"restart", "restarts", "best", "work"}``.
 
     Parameters
     ----------
-    model : DecPOMDP or TIDecPOMDP
-        The model (a TI model is flattened).
-    horizon : int
-        ``H >= 1``.
-    *legacy
-        ``discount`` given positionally, the call form of earlier releases (deprecated).
-    discount : float, optional
-        ``gamma`` in ``[0, 1]`` (default: the model's).
-    seed : int, SeedSequence or Generator
-        Draws the initial policies (a Generator is advanced).
-    budget, work_limit, time_limit, memory_limit
-        The budget (:func:`decpomdp.budget.resolve_budget`); work is counted in best
-        responses. When one runs out, the best policy so far (a finished restart's, or
-        the current restart's latest improvement) is returned with ``budget`` naming it.
-    progress : callable, optional
-        Called once with the size of the policy tables, then at the start of a restart
-        at most every 0.5 s with ``{"restart", "restarts", "best", "work"}``.
     restarts : int
         Number of random initial joint policies (at least 1).
     max_rounds : int
         Cap on rounds of best responses per restart (each round lets every agent
         respond once); convergence usually takes a few.
-    rng : int, SeedSequence or Generator, optional
-        ``seed`` under its deprecated name.
 
     Returns
     -------
     PlanResult
         ``method="jesp"``, ``upper`` nan, ``optimal`` False; ``stats`` the restarts
         finished, each one's value and rounds; ``settings`` ``{"restarts", "seed"}`` (the
-        restarts finished; the seed when an int).
+        restarts finished; the seed by :func:`~decpomdp.planning.result.seed_record`).
 
     Raises
     ------
     ConfigError
         A bad horizon, discount, seed, restarts, max_rounds or budget.
     """
-    (discount,) = legacy_positional("jesp", legacy, ("discount",), {"discount": discount})
-    seed = legacy_rng("jesp", seed, rng)
-    flat, H, gamma = check_problem(model, horizon, discount)
+    flat, H, gamma = run.model, run.horizon, run.discount
     assert H is not None
-    gen, seed_value = resolve_seed(seed)
     n_restarts, max_rounds = _count("restarts", restarts), _count("max_rounds", max_rounds)
-    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
-    spent_before = budget.work
-    start = time.perf_counter()
-    run = _Run()
-    ended, message = None, ""
-    with single_threaded_blas():
-        try:
-            with guarded("running JESP"):
-                _search(flat, H, gamma, gen, n_restarts, max_rounds, budget, progress, run)
-        except BudgetExceeded as error:
-            ended, message = error.budget, error.message
-        if run.best_policy is None:
-            # the budget ran out before the first random policy was evaluated
-            run.best_policy = JointPolicy.constant(flat, H, (0,) * flat.n_agents)
-        value = float(evaluate_policy(flat, run.best_policy, gamma))
-    return _result(run, value, H, gamma, time.perf_counter() - start, ended, message,
-                   budget.work - spent_before, seed_value)
-
-
-def _result(
-    run: _Run,
-    value: float,
-    horizon: int,
-    gamma: float,
-    seconds: float,
-    ended: str | None,
-    message: str,
-    work: int,
-    seed: int | None,
-) -> PlanResult:
-    """JESP's :class:`PlanResult` from what the run found (``ended``: the budget that
-    stopped it, with its ``message``)."""
-    assert run.best_policy is not None
+    found = _Run()
+    with run.stoppable("running JESP"):
+        _search(flat, H, gamma, run.rng, n_restarts, max_rounds, run.budget, run.progress, found)
+    if found.best_policy is None:
+        # the budget ran out before the first random policy was evaluated
+        found.best_policy = JointPolicy.constant(flat, H, (0,) * flat.n_agents)
+    value = float(evaluate_policy(flat, found.best_policy, gamma))
     stats: dict[str, Any] = {
-        "restarts": len(run.values),
-        "restart_values": run.values,
-        "rounds": run.rounds,
-        "budget": ended,
+        "restarts": len(found.values),
+        "restart_values": found.values,
+        "rounds": found.rounds,
+        "budget": run.ended,
     }
-    if ended is not None:
-        stats["budget_message"] = message
-    return PlanResult(
-        policy=run.best_policy,
-        value=value,
-        upper=float("nan"),
-        horizon=horizon,
-        discount=gamma,
-        method="jesp",
-        optimal=False,
-        seconds=seconds,
-        stats=stats,
-        budget=ended,
-        work=work,
-        work_unit="best responses",
-        settings={"restarts": len(run.values), "seed": seed},
-    )
+    if run.ended is not None:
+        stats["budget_message"] = run.message
+    return Outcome(found.best_policy, value, stats=stats,
+                   settings={"restarts": len(found.values)})
 
 
 def _search(

@@ -9,7 +9,7 @@
   kept ones), its exact value and its file.
 """
 
-from decpomdp.planning.mbdp.planner import MBDPResult, mbdp
+from decpomdp.planning.mbdp.planner import mbdp
 from decpomdp.planning.mbdp.policy import MBDPPolicy, evaluate_mbdp
 
-__all__ = ["mbdp", "MBDPResult", "MBDPPolicy", "evaluate_mbdp"]
+__all__ = ["mbdp", "MBDPPolicy", "evaluate_mbdp"]

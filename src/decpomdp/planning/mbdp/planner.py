@@ -60,19 +60,17 @@ portfolio's (:mod:`decpomdp.planning.mbdp.beliefs`).
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, array_bytes
 from decpomdp.errors import ConfigError
-from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table, n_joint
-from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
+from decpomdp.planning._budgeting import Meter, guarded
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.mbdp.backup import Problem, enumeration_bytes, select, stage_values
 from decpomdp.planning.mbdp.beliefs import (
     DEFAULT_HEURISTICS,
@@ -86,24 +84,14 @@ from decpomdp.planning.mbdp.policy import (
     evaluate_mbdp,
     load_mbdp_policy,
     mbdp_stage_rewards,
-    monte_carlo_mbdp,
     save_mbdp_policy,
-)
-from decpomdp.planning.result import (
-    PlanResult,
-    check_problem,
-    legacy_positional,
-    legacy_rng,
-    resolve_seed,
 )
 
 __all__ = [
     "MBDPPolicy",
-    "MBDPResult",
     "mbdp",
     "evaluate_mbdp",
     "mbdp_stage_rewards",
-    "monte_carlo_mbdp",
     "save_mbdp_policy",
     "load_mbdp_policy",
     "HEURISTICS",
@@ -116,60 +104,6 @@ WORK_UNIT = "belief backups"
 
 #: Belief backups between two reads of the process's resident memory (a file read).
 _MEMORY_EVERY = 8
-
-
-@dataclass(frozen=True)
-class MBDPResult(PlanResult):
-    """An MBDP policy with its exact value: a :class:`PlanResult` with MBDP's two settings.
-
-    Attributes
-    ----------
-    policy : MBDPPolicy
-    value : float
-        Exact ``sum_{t<H} gamma^t E[r_t]`` of ``policy`` from ``b0`` (:func:`evaluate_mbdp`).
-    upper : float
-        ``nan``: MBDP proves no bound (also ``upper_bound``).
-    method : str
-        ``"mbdp"`` (IMBDP is MBDP with ``max_observations`` set).
-    optimal : bool
-        Always False (MBDP claims no optimality, even when no stage was pruned).
-    seconds : float
-        Wall-clock time of the search and the evaluation.
-    budget : str or None
-        ``"work"``, ``"time"`` or ``"memory"`` when that budget cut a pass short (its
-        remaining stages were then completed greedily; the policy returned is the best
-        pass's), skipped passes or ended the best-response sweeps early, else ``None``;
-        also ``stats["budget"]``.
-    work : int
-        Belief backups spent (``work_unit`` ``"belief backups"``).
-    settings : dict
-        ``{"max_trees", "max_observations", "seed"}`` (the seed: an int, or None for a
-        Generator or SeedSequence).
-    stats : dict
-        ``trees`` (kept trees per stage, ``(H, n)``), ``beliefs`` (beliefs selected at in
-        the best pass, the greedy completion's included), ``pruned`` (whether any stage
-        dropped candidates), ``budget``, ``greedy_from_stage`` (the stage the greedy
-        completion began at, or ``None``), ``dp_value`` (``b0 . V_0`` of the best pass's
-        backed-up value vectors), ``mbdp_value`` (the exact value of that pass's policy:
-        equal to ``dp_value`` up to rounding, and at most ``value``, which the best-response
-        sweeps may raise), ``pass_values``, ``improve_rounds``, ``seed``.
-    max_trees : int
-        ``K``.
-    max_observations : int or None
-        IMBDP's ``M`` (``None``: every observation).
-    """
-
-    max_trees: int = 5
-    max_observations: int | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """The plan keys of :meth:`PlanResult.to_dict`, with ``max_trees`` and
-        ``max_observations`` always present."""
-        return {
-            **super().to_dict(),
-            "max_trees": self.max_trees,
-            "max_observations": self.max_observations,
-        }
 
 
 @dataclass(frozen=True)
@@ -186,17 +120,10 @@ class _Options:
     improve_rounds: int
 
 
+@planner("mbdp", WORK_UNIT, single_threaded=False)
 def mbdp(
-    model: DecPOMDP,
-    horizon: int,
-    *legacy: Any,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
+    run: Run,
+    *,
     max_trees: int = 5,
     max_observations: int | None = None,
     heuristics: dict[str, float] | None = None,
@@ -205,32 +132,19 @@ def mbdp(
     distinct: bool = True,
     passes: int = 3,
     improve_rounds: int = 4,
-    rng: RngLike = None,
-) -> MBDPResult:
+) -> Outcome:
     """Memory-bounded dynamic programming (MBDP), or IMBDP with ``max_observations``.
+
+    The vocabulary's arguments are the harness's (:func:`~decpomdp.planning.harness.planner`):
+    ``horizon`` ``H >= 1`` stages; ``discount`` in ``[0, 1]`` (default: the model's);
+    ``seed`` seeds the belief sampling; the work budget counts belief backups
+    (deterministic; see the module docstring for what happens when a budget runs out);
+    ``progress`` is called with ``{"doing": "sampling beliefs", "beliefs", "bytes"}``
+    before the portfolio is sampled and after each stage of each pass with ``{"done",
+    "stage", "trees", "pass", "work", "bytes"}`` (``bytes``: the stage's largest array).
 
     Parameters
     ----------
-    model : DecPOMDP or TIDecPOMDP
-        The model (a TI model is flattened).
-    horizon : int
-        ``H >= 1`` stages.
-    *legacy
-        ``discount, max_trees`` given positionally, the call form of earlier releases
-        (deprecated: a DeprecationWarning).
-    discount : float, optional
-        ``gamma`` in ``[0, 1]`` (default: the model's).
-    seed : int, SeedSequence or Generator
-        The seed of the belief sampling (``rng=`` is its deprecated name).
-    budget, work_limit, time_limit, memory_limit
-        The budget (:func:`decpomdp.budget.resolve_budget`): a ready
-        :class:`~decpomdp.budget.Budget`, or a limit in belief backups (deterministic),
-        seconds and bytes of resident memory (default: half of the machine's); see the
-        module docstring for what happens when one runs out.
-    progress : callable, optional
-        Called with ``{"doing": "sampling beliefs", "beliefs", "bytes"}`` before the
-        portfolio is sampled and after each stage of each pass with ``{"done", "stage",
-        "trees", "pass", "work", "bytes"}`` (``bytes``: the stage's largest array).
     max_trees : int
         ``K >= 1``, trees kept per agent per stage. A stage whose candidates number at most
         ``K`` for an agent keeps them all (no pruning), so a large ``K`` is exact DP.
@@ -258,13 +172,25 @@ def mbdp(
     improve_rounds : int
         Rounds of best-response sweeps after the passes (0: none), each sweep kept only when
         it raises the exact value (:func:`~decpomdp.planning.mbdp.improve.improve`).
-    rng : deprecated
-        The earlier name of ``seed``.
 
     Returns
     -------
-    MBDPResult
-        The best policy found with its exact value; ``work_unit`` ``"belief backups"``.
+    PlanResult
+        ``policy`` the best :class:`MBDPPolicy` found; ``value`` its exact
+        ``sum_{t<H} gamma^t E[r_t]`` from ``b0`` (:func:`evaluate_mbdp`); ``upper`` nan
+        (MBDP proves no bound); ``optimal`` False (even when no stage was pruned);
+        ``budget`` ``"work"``, ``"time"`` or ``"memory"`` when that budget cut a pass short
+        (its remaining stages were then completed greedily; the policy returned is the
+        best pass's), skipped passes or ended the best-response sweeps early; ``work`` in
+        ``"belief backups"``; ``settings`` ``{"max_trees"`` (``K``), ``"max_observations"``
+        (IMBDP's ``M``, ``None``: every observation), ``"seed"}``; ``stats`` ``trees``
+        (kept trees per stage, ``(H, n)``), ``beliefs`` (beliefs selected at in the best
+        pass, the greedy completion's included), ``pruned`` (whether any stage dropped
+        candidates), ``budget``, ``greedy_from_stage`` (the stage the greedy completion
+        began at, or ``None``), ``dp_value`` (``b0 . V_0`` of the best pass's backed-up
+        value vectors), ``mbdp_value`` (the exact value of that pass's policy: equal to
+        ``dp_value`` up to rounding, and at most ``value``, which the best-response sweeps
+        may raise), ``pass_values``, ``improve_rounds``, ``seed``.
 
     Raises
     ------
@@ -273,41 +199,20 @@ def mbdp(
 
     Seuken and Zilberstein, IJCAI 2007 (Algorithm 1, MBDP); UAI 2007 (IMBDP).
     """
-    started = time.perf_counter()
-    discount, max_trees = legacy_positional(
-        "mbdp", legacy, ("discount", "max_trees"), {"discount": discount, "max_trees": max_trees}
-    )
-    seed = legacy_rng("mbdp", seed, rng)
-    flat, H, gamma = check_problem(model, horizon, discount)
+    H = run.horizon
     assert H is not None
     opts = _check_options(
         max_trees, max_observations, heuristics, belief_tries, own_belief_probability,
         distinct, passes, improve_rounds,
     )
-    gen, seed_value = resolve_seed(seed)
-    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
-    spent_before = budget.work
-    policy, stats, cut_by = _run(Problem(flat, gamma), H, opts, gen, budget, progress)
-    return MBDPResult(
-        policy=policy,
-        value=stats.pop("value"),
-        upper=math.nan,
-        horizon=H,
-        discount=gamma,
-        method="mbdp",
-        optimal=False,
-        seconds=time.perf_counter() - started,
-        stats={**stats, "seed": seed_value},
+    policy, stats, cut_by = _run(Problem(run.model, run.discount), H, opts, run.rng, run.budget,
+                                 run.progress)
+    return Outcome(
+        policy,
+        stats.pop("value"),
         budget=cut_by,
-        work=budget.work - spent_before,
-        work_unit=WORK_UNIT,
-        settings={
-            "max_trees": opts.max_trees,
-            "max_observations": opts.max_observations,
-            "seed": seed_value,
-        },
-        max_trees=opts.max_trees,
-        max_observations=opts.max_observations,
+        stats={**stats, "seed": run.seed},
+        settings={"max_trees": opts.max_trees, "max_observations": opts.max_observations},
     )
 
 
@@ -432,7 +337,7 @@ def _dp(
 ) -> tuple[MBDPPolicy, dict[str, Any]]:
     """One bottom-up MBDP pass with the beliefs ``points[t]`` of each stage.
 
-    Returns the policy and its ``stats`` (see :class:`MBDPResult`).
+    Returns the policy and its ``stats`` (see :func:`mbdp`).
     """
     n = P.n
     stages: list[_Stage] = []

@@ -12,38 +12,33 @@ model:
   :class:`~decpomdp.planning.policies.trees.PolicyGraph`);
 * its exact value by forward propagation of the joint-tree/state distribution
   (:func:`occupancy`, :func:`mbdp_stage_rewards`, :func:`evaluate_mbdp`), never by
-  enumerating histories;
-* :func:`monte_carlo_mbdp`, deprecated: the one Monte Carlo path is
-  :func:`decpomdp.evaluation.evaluate` (through :func:`decpomdp.simulate.run_episodes`),
-  which scores an :class:`MBDPPolicy` as any other :class:`~decpomdp.policy.Policy`.
+  enumerating histories.
+
+The one Monte Carlo path, :func:`decpomdp.evaluation.evaluate`, scores an
+:class:`MBDPPolicy` as any other :class:`~decpomdp.policy.Policy`.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import warnings
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from decpomdp._atomic import atomic_write_text
-from decpomdp._rng import RngLike, resolve_rng
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table, n_joint
 from decpomdp.planning.policies.acting import register_kind
 from decpomdp.planning.policies.evaluate import joint_action_table
 from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, history_offsets
-from decpomdp.simulate import run_episodes
-from decpomdp.statistics import Summary
 
 __all__ = [
     "MBDPPolicy",
     "evaluate_mbdp",
     "mbdp_stage_rewards",
-    "monte_carlo_mbdp",
     "occupancy",
     "save_mbdp_policy",
     "load_mbdp_policy",
@@ -349,62 +344,6 @@ def evaluate_mbdp(model: DecPOMDP, policy: MBDPPolicy, discount: float | None = 
     gamma = _gamma(model, discount)
     rewards = mbdp_stage_rewards(model, policy)
     return float(np.sum(rewards * gamma ** np.arange(policy.horizon)))
-
-
-def monte_carlo_mbdp(
-    model: DecPOMDP,
-    policy: MBDPPolicy,
-    n_episodes: int = 10_000,
-    discount: float | None = None,
-    rng: RngLike = None,
-) -> Summary:
-    """Deprecated: seeded simulation of ``policy`` (mean, standard error and CI of the return).
-
-    Use ``Summary.of(decpomdp.evaluation.evaluate(model, policy, test_steps=H,
-    episodes=n_episodes, discount=discount, seed=rng))``, the one Monte Carlo path; this
-    wrapper runs the same :func:`decpomdp.simulate.run_episodes` and gives the same numbers
-    bit for bit (the per-episode uniforms, ``1 + H (n + 2)`` of them, are drawn as one
-    block, the same stream as one draw per episode).
-
-    Parameters
-    ----------
-    model : DecPOMDP
-        Flat Dec-POMDP (a TI model is flattened).
-    policy : MBDPPolicy
-    n_episodes : int
-        Independent runs (at least 2).
-    discount : float, optional
-        ``gamma`` (default: the model's).
-    rng : Generator, SeedSequence, int or None
-        The seed of the uniforms.
-
-    Returns
-    -------
-    Summary
-        Of the ``n_episodes`` discounted scores.
-    """
-    warnings.warn(
-        "monte_carlo_mbdp() is deprecated and will be removed in the next release; use "
-        "decpomdp.evaluation.evaluate(model, policy, test_steps=policy.horizon, "
-        "episodes=n, discount=gamma, seed=seed)",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    flat = model.flatten()
-    _check_fit(flat, policy)
-    if n_episodes < 2:
-        raise ConfigError(f"n_episodes must be at least 2, got {n_episodes}")
-    gamma = _gamma(flat, discount)
-    scores = run_episodes(
-        flat,
-        policy,
-        test_steps=policy.horizon,
-        episodes=int(n_episodes),
-        discount=gamma,
-        rng=resolve_rng(rng),
-    )
-    policy.reset()
-    return Summary.of(scores)
 
 
 register_kind(

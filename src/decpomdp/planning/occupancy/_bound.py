@@ -61,7 +61,7 @@ from decpomdp.planning.occupancy._states import canonical_order, mdp_values
 from decpomdp.planning.occupancy._terminal import TwoStageGame
 from decpomdp.planning.bayes.types import cluster_types
 from decpomdp.planning.bayes.heuristics import Heuristic, choose_heuristic
-from decpomdp.planning.relaxations.pomdp import PomdpBound, pomdp_bound
+from decpomdp.planning.relaxations.pomdp import CentralizedBound, pomdp_bound
 
 __all__ = ["PAYOFFS", "Payoffs", "choose_payoffs"]
 
@@ -147,7 +147,7 @@ class Payoffs:
         self.recursive: dict[tuple[int, bytes], np.ndarray] = {}
         self.upper = math.inf
         self.heuristic: Heuristic | None = None
-        self.bound: PomdpBound | None = None
+        self.bound: CentralizedBound | None = None
         self.mdp: np.ndarray | None = None  # (H + 1, S) V^MDP_k when the bound has no sets
         if kind == "bound":
             self._run_bound(horizon, budget, bound_work,
@@ -164,9 +164,9 @@ class Payoffs:
             stop: Literal["time", "memory"] = "time" if bound.budget == "time" else "memory"
             raise BudgetExceeded(stop, f"computing the centralized bound: "
                                  f"{bound.stats.get('budget_message', 'stopped')}")
-        self.bound = bound  # its stage-wise upper sets: PomdpBound.upper_values
+        self.bound = bound.extra  # its stage-wise upper sets: CentralizedBound.upper_values
         self.upper = float(bound.upper)
-        if not bound.has_upper_sets:  # its work ran out in the FIB: the MMDP stands in
+        if not self.bound.has_upper_sets:  # its work ran out in the FIB: the MMDP stands in
             self.mdp = mdp_values(self.m, horizon, self.gamma)
 
     def __call__(self, flat: np.ndarray, k: int) -> np.ndarray:

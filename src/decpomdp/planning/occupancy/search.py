@@ -72,13 +72,13 @@ from typing import Any, cast
 
 import numpy as np
 
-from decpomdp._rng import RngLike
 from decpomdp.budget import Budget, BudgetExceeded, BudgetName, array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table
-from decpomdp.planning._blas import single_threaded_blas
-from decpomdp.planning._budgeting import Meter, guarded, resolve_budget
+from decpomdp.planning._budgeting import Meter, guarded
+from decpomdp.planning.bayes.game import BGEnumerator
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.occupancy._bound import PAYOFFS, Payoffs, choose_payoffs
 from decpomdp.planning.occupancy._kernels import best_policy
 from decpomdp.planning.occupancy._states import (
@@ -90,10 +90,8 @@ from decpomdp.planning.occupancy._states import (
     successor,
 )
 from decpomdp.planning.occupancy._terminal import TwoStageGame, two_stage_size
-from decpomdp.planning.bayes.game import BGEnumerator
 from decpomdp.planning.policies.evaluate import evaluate_policy, joint_action_table
 from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph
-from decpomdp.planning.result import PlanResult, check_problem, resolve_seed
 
 __all__ = ["fbhsvi", "WORK_UNIT"]
 
@@ -608,42 +606,28 @@ def _check_recursion(recursion: Any, horizon: int) -> int:
     return depth if depth >= 3 else 0
 
 
+@planner("fbhsvi", WORK_UNIT)
 def fbhsvi(
-    model: DecPOMDP,
-    horizon: int,
+    run: Run,
     *,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
     heuristic: str = "auto",
     gap: float = 0.0,
     bound_work_limit: int | None = None,
     recursion: int = 0,
     bound_gap: float | None = None,
-) -> PlanResult:
+) -> Outcome:
     """The optimal joint policy for horizon ``H`` by HSVI over occupancy states (FB-HSVI).
+
+    The vocabulary's arguments are the harness's (:func:`~decpomdp.planning.harness.planner`):
+    ``discount`` in ``[0, 1]`` (default: the model's; 1 gives the literature's values);
+    ``seed`` is recorded and unused (the search is deterministic); the work budget counts
+    BG solutions (deterministic), time and memory are safety stops, and when one runs out
+    the search stops with the best policy found so far, ``upper`` the upper bound at
+    ``b0`` and ``budget`` naming it; ``progress`` is called at most every 0.5 s with
+    ``{"lower", "upper", "trials", "nodes", "work"}``.
 
     Parameters
     ----------
-    model : DecPOMDP or TIDecPOMDP
-        The model (a TI model is flattened).
-    horizon : int
-        ``H >= 1``.
-    discount : float, optional
-        ``gamma`` in ``[0, 1]`` (default: the model's); 1 gives the literature's values.
-    seed : int, SeedSequence or Generator
-        Recorded in ``settings``; unused (the search is deterministic).
-    budget, work_limit, time_limit, memory_limit
-        The budget (:func:`decpomdp.budget.resolve_budget`): a ready
-        :class:`~decpomdp.budget.Budget`, or limits in BG solutions (deterministic),
-        seconds and bytes (safety stops). When one runs out the search stops with the best
-        policy found so far, ``upper`` the upper bound at ``b0`` and ``budget`` naming it.
-    progress : callable, optional
-        Called at most every 0.5 s with ``{"lower", "upper", "trials", "nodes", "work"}``.
     heuristic : str
         The upper bound's initial payoffs (:mod:`decpomdp.planning.occupancy._bound`):
         ``"qbg"``, ``"qpomdp"``, ``"qmdp"`` (memoised by belief), ``"bound"`` (one Bellman
@@ -700,38 +684,27 @@ def fbhsvi(
     >>> round(result.value, 4), result.optimal
     (5.1908, True)
     """
-    flat, H, gamma = check_problem(model, horizon, discount)
+    flat, H, gamma = run.model, run.horizon, run.discount
     assert H is not None
-    _, seed_value = resolve_seed(seed)
     kind, gap_value = _check_options(flat, heuristic, gap)
     bound_work = _check_bound_work(bound_work_limit)
     depth = _check_recursion(recursion, H)
     bound_gap = _check_bound_gap(bound_gap)
     kind = kind or choose_payoffs(flat, H)
-    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
-    spent_before = budget.work
-    start = time.perf_counter()
-    with single_threaded_blas():
-        search = _Search(flat, H, gamma, kind, gap_value, budget, bound_work, depth,
-                         bound_gap=bound_gap)
-        ended = search.run(progress)
-        policy, value, upper = search.outcome(ended)
+    search = _Search(flat, H, gamma, kind, gap_value, run.budget, bound_work, depth,
+                     bound_gap=bound_gap)
+    ended = search.run(run.progress)
+    policy, value, upper = search.outcome(ended)
     optimal = upper - value <= 1e-9 * (1.0 + abs(upper))
     search.stats["converged"] = upper - value <= gap_value * abs(upper) + 1e-9 * (1 + abs(upper))
-    return PlanResult(
-        policy=policy,
-        value=value,
-        upper=value if optimal else upper,
-        horizon=H,
-        discount=gamma,
-        method="fbhsvi",
+    return Outcome(
+        policy,
+        value,
+        value if optimal else upper,
         optimal=optimal,
-        seconds=time.perf_counter() - start,
-        stats=search.stats,
         budget=ended,
-        work=budget.work - spent_before,
-        work_unit=WORK_UNIT,
-        settings={"heuristic": kind, "gap": gap_value, "seed": seed_value,
+        stats=search.stats,
+        settings={"heuristic": kind, "gap": gap_value, "seed": run.seed,
                   "bound_work_limit": bound_work, "recursion": depth,
                   "bound_gap": bound_gap},
     )

@@ -12,7 +12,6 @@
 from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
-    TreePolicy,
     load_policy_file,
     save_policy_file,
 )
@@ -23,7 +22,6 @@ from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, load_poli
 __all__ = [
     "JointPolicy",
     "PolicyGraph",
-    "TreePolicy",
     "ControllerPolicy",
     "CountingPolicy",
     "evaluate_policy",

@@ -1,12 +1,10 @@
 """Planner policies as :class:`decpomdp.policy.Policy`, and policy files of every kind.
 
 Each class here drives one policy kind one episode at a time (reset / act /
-observe), every agent from its own observations only:
+observe), every agent from its own observations only (the deterministic finite-horizon
+joint policies, :class:`~decpomdp.planning.policies.trees.JointPolicy` and
+:class:`~decpomdp.planning.policies.trees.PolicyGraph`, are Policies themselves):
 
-- :class:`TreePolicy` — a deterministic finite-horizon joint policy
-  (:class:`~decpomdp.planning.policies.trees.JointPolicy` action tables, or a
-  :class:`~decpomdp.planning.policies.trees.PolicyGraph` with shared subtrees):
-  agent ``k`` follows its observation history;
 - :class:`ControllerPolicy` — stochastic finite-state controllers (``psi``
   action distributions, ``eta`` node transitions, ``iota`` start nodes);
 - :class:`CountingPolicy` — the hand-written Dec-Tiger controllers of SPEC 7:
@@ -22,7 +20,6 @@ the kinds other planning modules register with :func:`register_kind`.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 from collections.abc import Callable
@@ -36,7 +33,6 @@ from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph
 from decpomdp.simulate import sample_index
 
 __all__ = [
-    "TreePolicy",
     "ControllerPolicy",
     "CountingPolicy",
     "policy_record",
@@ -46,37 +42,6 @@ __all__ = [
     "register_kind",
     "record_kind",
 ]
-
-
-class TreePolicy:
-    """A deterministic finite-horizon joint policy (action tables or a policy graph) as a Policy.
-
-    :class:`~decpomdp.planning.policies.trees.JointPolicy` and
-    :class:`~decpomdp.planning.policies.trees.PolicyGraph` are Policies themselves; this
-    wrapper is kept so that code written for earlier releases runs unchanged. Its
-    episode state is its own (the wrapped policy's is not touched), so two wrappers of
-    one policy can run side by side.
-    """
-
-    def __init__(self, policy: JointPolicy | PolicyGraph):
-        if not isinstance(policy, JointPolicy | PolicyGraph):
-            raise ConfigError(f"TreePolicy needs a JointPolicy or PolicyGraph, got {policy!r}")
-        self.policy = policy
-        self._cursor = dataclasses.replace(policy)  # a copy with its own episode state
-        self.reset()
-
-    @property
-    def n_agents(self) -> int:
-        return self.policy.n_agents
-
-    def reset(self, rng: np.random.Generator | None = None) -> None:
-        self._cursor.reset(rng)
-
-    def act(self, u: np.ndarray) -> np.ndarray:
-        return self._cursor.act(u)
-
-    def observe(self, actions: np.ndarray, observations: np.ndarray, reward: float) -> None:
-        self._cursor.observe(actions, observations, reward)
 
 
 class ControllerPolicy:
@@ -224,9 +189,7 @@ def _tree_from_record(record: dict[str, Any], model: Any) -> JointPolicy | Polic
     return PolicyGraph.from_dict(data) if "graph" in data else JointPolicy.from_dict(data)
 
 
-register_kind("policy-tree", TreePolicy, lambda p: {"policy": p.policy.to_dict()},
-              _tree_from_record)
-# planners return the tables and graphs themselves (they are Policies): the same kind
+# planners return the tables and graphs themselves (they are Policies)
 for _cls in (JointPolicy, PolicyGraph):
     register_kind("policy-tree", _cls, lambda p: {"policy": p.to_dict()}, _tree_from_record)
 register_kind(

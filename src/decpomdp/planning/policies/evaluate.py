@@ -1,7 +1,6 @@
 """Exact evaluation of a deterministic joint policy over a finite horizon.
 
-(Monte Carlo evaluation of any policy is :func:`decpomdp.evaluation.evaluate`; the
-:func:`monte_carlo_policy` kept here is a deprecated wrapper of the same simulator.)
+(Monte Carlo evaluation of any policy is :func:`decpomdp.evaluation.evaluate`.)
 
 The value of joint policy ``pi`` from ``b0`` is ``V(pi) = E[sum_{t<H} gamma^t R(a_t, s_t)]``
 (Oliehoek, Spaan and Vlassis, JAIR 2008, eq. 2.6). The exact evaluator propagates the
@@ -14,14 +13,8 @@ distinguishes rather than ``prod_k |Z^k|^t`` joint histories.
 
 from __future__ import annotations
 
-import dataclasses
-import warnings
-from dataclasses import dataclass
-
 import numpy as np
 
-from decpomdp import simulate
-from decpomdp._rng import RngLike, resolve_rng
 from decpomdp.budget import Budget, array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
@@ -33,13 +26,10 @@ from decpomdp.planning.policies.trees import (
     extend_history,
     history_offsets,
 )
-from decpomdp.statistics import Summary
 
 __all__ = [
     "evaluate_policy",
     "stage_rewards",
-    "monte_carlo_policy",
-    "MonteCarloResult",
     "joint_action_table",
 ]
 
@@ -180,63 +170,3 @@ def _stage_rewards_by_histories(model: DecPOMDP, policy: JointPolicy) -> np.ndar
             axis=1,
         )
     return stage_reward
-
-
-@dataclass(frozen=True)
-class MonteCarloResult:
-    """A Monte Carlo estimate of a policy's value (deprecated: use
-    :class:`decpomdp.statistics.Summary` from :func:`decpomdp.evaluation.evaluate`).
-
-    Attributes
-    ----------
-    mean : float
-        Average discounted return over the episodes.
-    std_error : float
-        Standard error of the mean.
-    ci95 : (float, float)
-        Normal-approximation 95% interval (:attr:`decpomdp.statistics.Summary.ci95`).
-    n_episodes : int
-    """
-
-    mean: float
-    std_error: float
-    ci95: tuple[float, float]
-    n_episodes: int
-
-    @classmethod
-    def of(cls, scores: np.ndarray) -> MonteCarloResult:
-        """From the runs' scores, through the one :class:`~decpomdp.statistics.Summary`."""
-        summary = Summary.of(scores)
-        return cls(summary.mean, summary.stderr, summary.ci95, summary.n)
-
-
-def monte_carlo_policy(
-    model: DecPOMDP,
-    policy: JointPolicy | PolicyGraph,
-    n_episodes: int = 10_000,
-    discount: float | None = None,
-    rng: RngLike = None,
-) -> MonteCarloResult:
-    """Deprecated: ``decpomdp.evaluation.evaluate(model, policy, test_steps=H,
-    episodes=n_episodes, discount=discount, seed=rng)``, the one Monte Carlo path.
-
-    Kept for one release. Its runs are now those of :func:`decpomdp.simulate.run_episodes`
-    (one row of ``1 + H (n + 2)`` uniforms per episode), so a seed gives other draws
-    than the side-by-side simulation of earlier releases did.
-    """
-    warnings.warn(
-        "monte_carlo_policy is deprecated and will be removed in the next release; use "
-        "decpomdp.evaluation.evaluate(model, policy, test_steps=H, episodes=N, discount=g, "
-        "seed=s)",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    model = model.flatten()
-    _check(model, policy)
-    if n_episodes < 2:
-        raise ConfigError(f"n_episodes must be at least 2, got {n_episodes}")
-    scores = simulate.run_episodes(
-        model, dataclasses.replace(policy), test_steps=policy.horizon, episodes=int(n_episodes),
-        discount=_discount(model, discount), rng=resolve_rng(rng),
-    )
-    return MonteCarloResult.of(scores)

@@ -146,16 +146,16 @@ class JointPolicy(_FollowsTree):
             table = np.array(table, dtype=np.int64, copy=True)
             expected = int(history_offsets(self.n_observations[k], self.horizon)[-1])
             if table.shape != (expected,):
-                raise ValueError(
+                raise ConfigError(
                     f"agent {k}: action table has shape {table.shape}, expected ({expected},) "
                     f"for horizon {self.horizon} and {self.n_observations[k]} observations"
                 )
             if table.size and (table.min() < 0 or table.max() >= self.n_actions[k]):
-                raise ValueError(f"agent {k}: actions must lie in [0, {self.n_actions[k]})")
+                raise ConfigError(f"agent {k}: actions must lie in [0, {self.n_actions[k]})")
             table.flags.writeable = False
             tables.append(table)
         if len(tables) != len(self.n_actions):
-            raise ValueError(f"{len(tables)} action tables for {len(self.n_actions)} agents")
+            raise ConfigError(f"{len(tables)} action tables for {len(self.n_actions)} agents")
         set_(self, "actions", tuple(tables))
         set_(self, "_offsets", [history_offsets(z, self.horizon) for z in self.n_observations])
         self.reset()
@@ -261,30 +261,30 @@ class PolicyGraph(_FollowsTree):
         set_(self, "horizon", int(self.horizon))
         n, H = len(self.n_actions), self.horizon
         if len(self.actions) != n or len(self.successors) != n:
-            raise ValueError(f"graph has {len(self.actions)} agents' actions for {n} agents")
+            raise ConfigError(f"graph has {len(self.actions)} agents' actions for {n} agents")
         acts_out, succ_out = [], []
         for k in range(n):
             acts = [np.array(a, dtype=np.int64, copy=True).reshape(-1) for a in self.actions[k]]
             succ = [np.array(x, dtype=np.int64, copy=True) for x in self.successors[k]]
             if len(acts) != H or len(succ) != max(H - 1, 0):
-                raise ValueError(
+                raise ConfigError(
                     f"agent {k}: {len(acts)} action stages and {len(succ)} successor stages "
                     f"for horizon {H} (expected {H} and {max(H - 1, 0)})"
                 )
             if H and acts[0].size != 1:
-                raise ValueError(f"agent {k}: stage 0 must have one node, has {acts[0].size}")
+                raise ConfigError(f"agent {k}: stage 0 must have one node, has {acts[0].size}")
             for t, a in enumerate(acts):
                 if a.size and (a.min() < 0 or a.max() >= self.n_actions[k]):
-                    raise ValueError(f"agent {k}, stage {t}: actions must lie in [0, "
+                    raise ConfigError(f"agent {k}, stage {t}: actions must lie in [0, "
                                      f"{self.n_actions[k]})")
                 a.flags.writeable = False
             for t, x in enumerate(succ):
                 shape = (acts[t].size, self.n_observations[k])
                 if x.shape != shape:
-                    raise ValueError(f"agent {k}, stage {t}: successors have shape {x.shape}, "
+                    raise ConfigError(f"agent {k}, stage {t}: successors have shape {x.shape}, "
                                      f"expected {shape}")
                 if x.size and (x.min() < 0 or x.max() >= acts[t + 1].size):
-                    raise ValueError(f"agent {k}, stage {t}: successors must lie in [0, "
+                    raise ConfigError(f"agent {k}, stage {t}: successors must lie in [0, "
                                      f"{acts[t + 1].size})")
                 x.flags.writeable = False
             acts_out.append(tuple(acts))

@@ -14,7 +14,7 @@ from decpomdp.planning.relaxations.mmdp import (
     solve_mmdp,
     solve_mmdp_finite,
 )
-from decpomdp.planning.relaxations.pomdp import CentralizedPolicy, PomdpBound, pomdp_bound
+from decpomdp.planning.relaxations.pomdp import CentralizedBound, CentralizedPolicy, pomdp_bound
 
 __all__ = [
     "finite_horizon_mmdp",
@@ -24,6 +24,6 @@ __all__ = [
     "MMDPPolicy",
     "MMDPSolution",
     "pomdp_bound",
-    "PomdpBound",
+    "CentralizedBound",
     "CentralizedPolicy",
 ]

@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import functools
-import time
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from decpomdp.budget import Budget, array_bytes, resolve_budget
+from decpomdp.budget import array_bytes
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.policies.acting import register_kind
-from decpomdp.planning.result import PlanResult, check_problem
 
 __all__ = [
     "MMDPSolution",
@@ -90,7 +87,7 @@ def _solve_mmdp(
     """
     gamma = discount
     if not 0.0 <= gamma < 1.0:
-        raise ValueError(
+        raise ConfigError(
             f"the MMDP value needs a discount in [0, 1), got {gamma} "
             "(pass discount=0.95, or --discount on the command line)"
         )
@@ -105,7 +102,8 @@ def _solve_mmdp(
         if residual * gamma / (1.0 - gamma) < tol or residual == 0.0:
             break
     else:
-        raise RuntimeError(f"value iteration did not reach {tol:g} in {max_iterations} sweeps")
+        raise ConfigError(f"value iteration did not reach {tol:g} in max_iterations = "
+                          f"{max_iterations} sweeps; raise max_iterations or tol")
     Q = (R + gamma * model.expected_next(V)).T.copy()
     V = Q.max(axis=1)
     Q.flags.writeable = False
@@ -223,50 +221,30 @@ class MMDPPolicy:
         self._t += 1
 
 
-def finite_horizon_mmdp(
-    model: DecPOMDP | TIDecPOMDP,
-    horizon: int,
-    *,
-    discount: float | None = None,
-    seed: Any = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-) -> PlanResult:
+@planner("mmdp", "stages", single_threaded=False)
+def finite_horizon_mmdp(run: Run) -> Outcome:
     """The finite-horizon MMDP in the planner vocabulary (SPEC 10): an upper bound on every
     decentralized policy's ``sum_{t<H} gamma^t E[r_t]``.
 
     Backward induction (:func:`solve_mmdp_finite`). ``value == upper`` is the MMDP's
     optimum, ``optimal`` True for the relaxation, and ``policy`` the centralized
     :class:`MMDPPolicy` that attains it (it sees the state). The work unit is one stage
-    of backward induction; ``seed`` is accepted for the vocabulary (the method is
-    deterministic).
+    of backward induction, all ``H`` spent at once (the values need every one); ``seed``
+    is recorded and unused (the method is deterministic).
     """
-    start = time.perf_counter()
-    flat, H, gamma = check_problem(model, horizon, discount)
+    flat, H = run.model, run.horizon
     assert H is not None
-    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
     shape = (H, flat.n_states, flat.n_joint_actions)
-    if progress is not None:
-        progress({"building": "Q-values", "shape": shape, "bytes": array_bytes(shape)})
-    budget.reserve(2 * array_bytes(shape), "the MMDP's Q-values and policy")
-    budget.spend(H, "backward induction")  # all stages or none: the values need every one
-    solution = solve_mmdp_finite(flat, H, gamma)
-    return PlanResult(
-        policy=MMDPPolicy(solution.policy, flat.n_actions),
-        value=solution.value,
-        upper=solution.value,
-        horizon=H,
-        discount=gamma,
-        method="mmdp",
+    if run.progress is not None:
+        run.progress({"building": "Q-values", "shape": shape, "bytes": array_bytes(shape)})
+    run.budget.reserve(2 * array_bytes(shape), "the MMDP's Q-values and policy")
+    run.budget.spend(H, "backward induction")  # all stages or none: the values need every one
+    solution = solve_mmdp_finite(flat, H, run.discount)
+    return Outcome(
+        MMDPPolicy(solution.policy, flat.n_actions),
+        solution.value,
+        solution.value,
         optimal=True,
-        seconds=time.perf_counter() - start,
-        stats={"budget": None},
-        budget=None,
-        work=H,
-        work_unit="stages",
         settings={"relaxation": "mmdp"},
     )
 

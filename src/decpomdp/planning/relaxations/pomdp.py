@@ -19,7 +19,7 @@ is bracketed by :func:`pomdp_bound` on the paper's criterion
   ``alpha = R_a + gamma sum_z M_{a,z} alpha_{i(z)}`` (``M_{a,z}[s, y] = T[a, s, y] O[a, y, z]``)
   from the best ``alpha_{i(z)}`` of the stage below, so every vector is the exact
   value of a conditional plan and ``max_i alpha_i . b0`` is the value of a policy
-  (:attr:`PomdpBound.policy`); :meth:`PomdpBound.lower_alpha` gives a stage's vectors.
+  (the result's ``policy``); :meth:`CentralizedBound.lower_alpha` gives a stage's vectors.
 - **Upper bound**: the fast informed bound (Hauskrecht, JAIR 2000, section 4.3)
   per stage, tightened by sawtooth interpolation of belief points whose values are
   upper backups (Hauskrecht 2000, section 5.3). Every few batches the FIB vectors
@@ -56,20 +56,18 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from decpomdp._rng import RngLike
-from decpomdp.budget import Budget, BudgetExceeded, array_bytes, budget_record, resolve_budget
+from decpomdp.budget import Budget, BudgetExceeded, array_bytes, budget_record
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index
-from decpomdp.planning._blas import single_threaded_blas
 from decpomdp.planning._budgeting import Meter
+from decpomdp.planning.harness import Outcome, Run, planner
 from decpomdp.planning.relaxations._pomdp_points import (
     LowerSets,
     UpperSets,
@@ -77,10 +75,9 @@ from decpomdp.planning.relaxations._pomdp_points import (
     distinct_rows,
 )
 from decpomdp.planning.relaxations.mmdp import solve_mmdp_finite
-from decpomdp.planning.result import PlanResult, check_problem, legacy_positional, resolve_seed
-from decpomdp.simulate import run_episodes
+from decpomdp.planning.result import PlanResult, check_problem
 
-__all__ = ["PomdpBound", "CentralizedPolicy", "pomdp_bound", "bound_nbytes", "RELAXATION",
+__all__ = ["CentralizedBound", "CentralizedPolicy", "pomdp_bound", "bound_nbytes", "RELAXATION",
            "WORK_UNIT"]
 
 RELAXATION = "centralized-pomdp"
@@ -115,90 +112,72 @@ class _Plans:
 
 
 @dataclass(frozen=True)
-class PomdpBound(PlanResult):
-    """Lower and upper bounds on the centralized POMDP's optimal value from ``b0``.
+class CentralizedBound:
+    """The centralized bound's typed extra (:attr:`PlanResult.extra` of method ``"bound"``):
+    its counters, and the point sets that bound the optimum at any belief.
 
-    A :class:`~decpomdp.planning.result.PlanResult` of method ``"bound"``: ``value`` is
-    the lower bound, the exact value of the centralized :attr:`policy`; ``upper`` the
-    upper bound; ``optimal`` True when the two meet (to rounding), so that the policy is
-    optimal for the relaxation; ``work`` the point backups spent (``work_unit``).
+    The :class:`~decpomdp.planning.result.PlanResult` itself says the bracket: ``value``
+    is the lower bound, the exact value of the centralized policy (``policy``, a
+    :class:`CentralizedPolicy` in mode ``"plan"``); ``upper`` the upper bound, on the
+    centralized optimum and hence on every decentralized policy; ``gap`` their relative
+    gap; ``optimal`` True when they meet (to rounding); ``work`` the point backups spent;
+    ``stats`` the counters (``fib_upper``: the fast informed bound alone; ``blind_lower``:
+    the best blind policy; ``stalled``: exploration found nothing to improve) and the
+    budget's record (:func:`decpomdp.budget.budget_record`).
 
     Attributes
     ----------
-    lower : float
-        ``max_i alpha_i . b0`` (= ``value``): the exact value of the centralized policy
-        :attr:`policy` (so at most the centralized optimum).
-    upper : float
-        An upper bound on the centralized optimum, hence on every decentralized policy.
-    policy : CentralizedPolicy
-        The lower bound's policy in mode ``"plan"`` (:meth:`centralized_policy`); calling
-        it, ``bound.policy(mode)``, is the deprecated form of :meth:`centralized_policy`.
     horizon, discount : the criterion ``E[sum_{t<H} gamma^t r_t]``.
-    seconds : wall-clock time of the run.
     converged : whether ``upper - lower <= gap * |upper|`` was reached.
-    budget : ``None``, or ``"work"`` / ``"time"`` / ``"memory"`` when that budget ended the run.
     n_points : belief points of the upper bound, over all stages.
     iterations : batches of trajectories explored (the first one simulated).
-    relaxation : ``"centralized-pomdp"``.
-    gap_target : the requested relative gap.
     n_alpha : alpha vectors (conditional plans) kept, over all stages.
     n_beliefs : distinct beliefs visited, over all stages.
+    gap_target : the requested relative gap.
     problem : the model's name.
-    stats : counters (``fib_upper``: the fast informed bound alone; ``blind_lower``:
-        the best blind policy; ``stalled``: exploration found nothing to improve) and
-        the budget's record (:func:`decpomdp.budget.budget_record`).
+    relaxation : ``"centralized-pomdp"``.
     """
 
+    horizon: int
+    discount: float
     converged: bool = False
     n_points: int = 0
     iterations: int = 0
-    relaxation: str = RELAXATION
-    gap_target: float = 0.01
     n_alpha: int = 0
     n_beliefs: int = 0
+    gap_target: float = 0.01
     problem: str = "model"
+    relaxation: str = RELAXATION
     _plans: _Plans | None = field(default=None, repr=False, compare=False)
     _model: DecPOMDP | None = field(default=None, repr=False, compare=False)
     _upper: UpperSets | None = field(default=None, repr=False, compare=False)
 
-    @property
-    def lower(self) -> float:
-        """The lower bound: :attr:`value`, the exact value of :attr:`policy`."""
-        return self.value
-
-    @property
-    def gap(self) -> float:
-        """``(upper - lower) / |upper|`` (``upper - lower`` when ``upper`` is 0)."""
-        return _relative(self.lower, self.upper)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON record of ``decpomdp bound``: the bound's keys, then the plan keys.
-
-        The plan keys of :meth:`PlanResult.to_dict` (``method``, ``value``, ``optimal``,
-        ``complete``, ``work``, ``work_unit``, the settings, ...) follow the bound's own,
-        with ``work_limit`` and ``time_limit``: the record says how it was budgeted.
-        """
+    def plan_record(self, result: PlanResult, keys: dict[str, Any]) -> dict[str, Any]:
+        """The JSON record of ``decpomdp bound`` (:meth:`PlanResult.to_dict`): the bound's
+        keys, then the plan ``keys`` (``method``, ``value``, ``optimal``, ``complete``,
+        ``work``, ``work_unit``, the settings, ...), with ``work_limit`` and ``time_limit``:
+        the record says how it was budgeted."""
         record = {
             "problem": self.problem,
             "relaxation": self.relaxation,
-            "lower": self.lower,
-            "upper": self.upper,
-            "gap": self.gap,
+            "lower": result.value,
+            "upper": result.upper,
+            "gap": result.gap,
             "gap_target": self.gap_target,
-            "horizon": self.horizon,
-            "discount": self.discount,
-            "seconds": self.seconds,
+            "horizon": result.horizon,
+            "discount": result.discount,
+            "seconds": result.seconds,
             "converged": self.converged,
-            "budget": self.budget,
+            "budget": result.budget,
             "iterations": self.iterations,
             "n_points": self.n_points,
             "n_alpha": self.n_alpha,
             "n_beliefs": self.n_beliefs,
         }
-        for key, value in super().to_dict().items():
+        for key, value in keys.items():
             record.setdefault(key, value)
-        record.setdefault("work_limit", self.stats.get("work_limit"))
-        record.setdefault("time_limit", self.stats.get("time_limit"))
+        record.setdefault("work_limit", result.stats.get("work_limit"))
+        record.setdefault("time_limit", result.stats.get("time_limit"))
         return record
 
     @property
@@ -209,7 +188,7 @@ class PomdpBound(PlanResult):
 
     def _parts(self) -> tuple[DecPOMDP, _Plans]:
         if self._plans is None or self._model is None:
-            raise ConfigError("this PomdpBound carries no plans (it was built by hand)")
+            raise ConfigError("this CentralizedBound carries no plans (it was built by hand)")
         return self._model, self._plans
 
     def bounds_at(self, belief: np.ndarray, steps: int) -> tuple[float, float]:
@@ -218,7 +197,7 @@ class PomdpBound(PlanResult):
         ``belief`` : (S,) a distribution over states; ``0 <= steps <= horizon``.
         """
         if self._plans is None or self._upper is None:
-            raise ConfigError("this PomdpBound carries no point sets (it was built by hand)")
+            raise ConfigError("this CentralizedBound carries no point sets (it was built by hand)")
         assert self.horizon is not None
         if not 0 <= steps <= self.horizon:
             raise ConfigError(f"steps must lie in [0, {self.horizon}], got {steps}")
@@ -253,7 +232,7 @@ class PomdpBound(PlanResult):
         :mod:`decpomdp.planning.occupancy._bound`). ``0 <= steps <= horizon``.
         """
         if self._upper is None:
-            raise ConfigError("this PomdpBound carries no point sets (it was built by hand, "
+            raise ConfigError("this CentralizedBound carries no point sets (it was built by hand, "
                               "or a budget ended it before its first iteration)")
         assert self.horizon is not None
         if isinstance(steps, bool) or not isinstance(steps, int | np.integer) or not (
@@ -266,12 +245,13 @@ class PomdpBound(PlanResult):
         return np.asarray(self._upper.value(int(steps), rows), dtype=np.float64)
 
     def plan_value(self) -> float:
-        """The exact expected score of :attr:`policy` (``mode="plan"``) by forward propagation.
+        """The exact expected score of the result's policy (``mode="plan"``) by forward
+        propagation.
 
         Propagates the joint distribution of the state and the plan being followed,
         ``P(s_t, i_t)``, through ``T``, ``O`` and the plans' successor tables, and sums
         ``gamma^t E[R(a_t, s_t)]``: an evaluation independent of the alpha vectors, equal
-        to :attr:`lower` up to rounding.
+        to the lower bound (the result's ``value``) up to rounding.
         """
         model, plans = self._parts()
         H = self.horizon
@@ -301,47 +281,17 @@ class PomdpBound(PlanResult):
         """The lower bound's centralized policy (a :class:`~decpomdp.policy.Policy`), new.
 
         ``mode="plan"`` follows the conditional plan of ``argmax_i alpha_i . b0``:
-        its expected score is exactly :attr:`lower` (it is :attr:`policy`).
+        its expected score is exactly the lower bound (it is the result's ``policy``).
         ``mode="belief"`` tracks the joint belief and re-selects the best plan at every
-        step; its value is at least :attr:`lower` (by induction on the steps to go).
+        step; its value is at least the lower bound (by induction on the steps to go).
         """
         model, plans = self._parts()
         assert self.horizon is not None
         return CentralizedPolicy(model, plans, self.horizon, mode)
 
-    def simulate(
-        self,
-        n_episodes: int = 1000,
-        rng: RngLike = 0,
-        mode: Literal["plan", "belief"] = "plan",
-    ) -> np.ndarray:
-        """Deprecated: ``decpomdp.evaluation.evaluate(model, bound.policy, test_steps=H,
-        episodes=n, discount=gamma, seed=rng)[0]`` gives the same scores, bit for bit.
-
-        Discounted scores ``sum_{t<H} gamma^t r_t`` of runs of the policy in ``mode``,
-        ``(n_episodes,)``, through the one Monte Carlo path
-        :func:`decpomdp.simulate.run_episodes` (``1 + H (n + 2)`` uniforms per run).
-        """
-        warnings.warn(
-            "PomdpBound.simulate is deprecated and will be removed in the next release; use "
-            "decpomdp.evaluation.evaluate(model, bound.policy, test_steps=H, episodes=n, "
-            "discount=gamma, seed=rng) (or bound.centralized_policy('belief'))",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        if isinstance(n_episodes, bool) or not isinstance(n_episodes, int | np.integer) or (
-            n_episodes < 1
-        ):
-            raise ConfigError(f"n_episodes must be an integer >= 1, got {n_episodes!r}")
-        policy = self.centralized_policy(mode)
-        model = self._model
-        assert model is not None and self.horizon is not None
-        return run_episodes(model, policy, test_steps=self.horizon, episodes=int(n_episodes),
-                            discount=self.discount, rng=rng)
-
 
 class CentralizedPolicy:
-    """The centralized POMDP policy of a :class:`PomdpBound` (implements ``Policy``).
+    """The centralized POMDP policy of the bound (implements ``Policy``).
 
     It is **not** a decentralized policy: :meth:`observe` uses *all* agents'
     observations (``observations`` is the joint observation, one entry per agent)
@@ -356,19 +306,6 @@ class CentralizedPolicy:
         self._model, self._plans, self._horizon, self.mode = model, plans, horizon, mode
         self._actions = component_table(model.n_actions)
         self.reset()
-
-    def __call__(self, mode: Literal["plan", "belief"] = "plan") -> CentralizedPolicy:
-        """Deprecated: ``bound.policy(mode)`` was a method; use ``bound.centralized_policy(mode)``.
-
-        Returns a new policy of the same plans in ``mode``.
-        """
-        warnings.warn(
-            "bound.policy(mode) is deprecated and will stop working in the next release: "
-            "bound.policy is the plan-mode policy itself; use bound.centralized_policy(mode)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return CentralizedPolicy(self._model, self._plans, self._horizon, mode)
 
     @property
     def n_agents(self) -> int:
@@ -907,17 +844,10 @@ class _Run:
     ended: str | None = None
 
 
+@planner("bound", WORK_UNIT, problem=_flatten)
 def pomdp_bound(
-    model: DecPOMDP | TIDecPOMDP,
-    horizon: int,
-    *legacy: Any,
-    discount: float | None = None,
-    seed: RngLike = 0,
-    budget: Budget | None = None,
-    work_limit: int | None = None,
-    time_limit: float | None = None,
-    memory_limit: int | str | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
+    run: Run,
+    *,
     gap: float = 0.01,
     batch: int = 16,
     simulated: int = 64,
@@ -926,32 +856,29 @@ def pomdp_bound(
     tighten: int = 3,
     interpolation: Literal["fib", "corner"] = "fib",
     engine: Literal["compiled", "reference"] = "compiled",
-) -> PomdpBound:
+) -> Outcome:
     """Bracket the centralized POMDP's optimal ``H``-step value from ``b0`` (module docstring).
+
+    The vocabulary's arguments are the harness's (:func:`~decpomdp.planning.harness.planner`):
+    ``model`` a DecPOMDP or TIDecPOMDP, flattened on entry once the memory that takes is
+    reserved (module docstring); ``horizon`` ``H >= 1`` steps; ``discount`` in ``[0, 1]``
+    (default: the model's); ``seed`` seeds the simulated trajectories and the HSVI draws;
+    the work budget counts point backups (:data:`WORK_UNIT`; deterministic), time and
+    memory are safety stops, and when one runs out the bounds reached come back with
+    ``budget`` naming it; ``progress`` hears ``{"building", "bytes", "text", ...}`` before
+    something large is built (the flat model, the initial bounds, each FIB stage with
+    ``"eta_seconds"``) and ``{"done", "lower", "upper", "gap", "work"}`` after each
+    iteration.
 
     Parameters
     ----------
-    model : DecPOMDP or TIDecPOMDP
-        Flattened on entry, once the memory that takes is reserved (module docstring).
-    horizon : int
-        ``H >= 1`` steps. ``*legacy``: the deprecated positional ``discount``.
-    discount : float, optional
-        ``gamma`` in ``[0, 1]`` (default: the model's).
-    seed : int, SeedSequence or Generator
-        Seeds the simulated trajectories and the HSVI draws.
-    budget, work_limit, time_limit, memory_limit
-        A ready :class:`Budget`, or its limits (:func:`decpomdp.budget.resolve_budget`):
-        point backups (:data:`WORK_UNIT`; deterministic), seconds and bytes (safety
-        stops). When one runs out, the bounds reached come back with ``budget`` naming it.
-    progress : callable, optional
-        Hears ``{"building", "bytes", "text", ...}`` before something large is built (the
-        flat model, the initial bounds, each FIB stage with ``"eta_seconds"``) and
-        ``{"done", "lower", "upper", "gap", "work"}`` after each iteration.
     gap : float
         Stop when ``upper - lower <= gap * |upper|`` (0: run until the bounds meet).
     batch, simulated, max_iterations : int
         HSVI trajectories per iteration; trajectories of the first, simulated, iteration
-        (QMDP-greedy, random and lower-greedy); a cap on iterations (``None``: none).
+        (QMDP-greedy, random and lower-greedy); a cap on iterations (``None``: none). The
+        cap counts batches of trajectories, not point backups, so it is not the work
+        budget: a batch's backups depend on the beliefs it reaches.
     spread : float
         Share of the HSVI trajectories that draw their action, at each step, among those
         whose upper bound still exceeds the lower one by more than the target (0: HSVI).
@@ -964,8 +891,11 @@ def pomdp_bound(
 
     Returns
     -------
-    PomdpBound
-        ``value`` (= ``lower``) and ``upper``, the lower bound's policy (:attr:`policy`).
+    PlanResult
+        ``method="bound"``; ``value`` the lower bound and ``upper`` the upper bound; the
+        lower bound's centralized policy (``policy``); ``settings`` the options as run
+        (``gap_target`` the gap) and ``seed``; ``extra`` a :class:`CentralizedBound`
+        (counters and point sets).
 
     Raises
     ------
@@ -974,23 +904,15 @@ def pomdp_bound(
     BudgetExceeded
         ``"memory"`` when not even the flat model and the initial bounds fit.
     """
-    start = time.perf_counter()
-    # called here, not under a decorator, so that the warning names the caller's line
-    (discount,) = legacy_positional("pomdp_bound", legacy, ("discount",), {"discount": discount})
     options = _options(gap, batch, simulated, max_iterations, spread, tighten, interpolation,
                        engine)
-    gen, seed_value = resolve_seed(seed)
-    budget = resolve_budget(budget, time_limit, memory_limit, work_limit)
-    with single_threaded_blas():
-        flat, H, gamma = _flatten(model, horizon, discount, budget, progress)
-        run = _Run(flat, H, gamma, budget, options)
-        try:
-            _initial_bounds(run, progress)
-            _iterate(run, gen, progress)
-        except BudgetExceeded as error:
-            run.ended = error.budget
-        settings = {"seed": seed_value, **options}
-        return _result(run, settings, time.perf_counter() - start)
+    assert run.horizon is not None
+    state = _Run(run.model, run.horizon, run.discount, run.budget, options)
+    with run.stoppable("computing the centralized bound"):
+        _initial_bounds(state, run.progress)
+        _iterate(state, run.rng, run.progress)
+    state.ended = run.ended
+    return _result(state, {"seed": run.seed, **options})
 
 
 def _initial_bounds(run: _Run, progress: Callable[[dict[str, Any]], None] | None) -> None:
@@ -1057,8 +979,8 @@ def _iterate(run: _Run, gen: np.random.Generator,
             break
 
 
-def _result(run: _Run, settings: dict[str, Any], seconds: float) -> PomdpBound:
-    """The :class:`PomdpBound` of what the run reached (after a budget stop too)."""
+def _result(run: _Run, settings: dict[str, Any]) -> Outcome:
+    """The bound's outcome from what the run reached (after a budget stop too)."""
     flat, H, solver = run.flat, run.horizon, run.solver
     if solver is None:
         if run.lower_sets is None or run.mmdp is None or run.ended is None:
@@ -1079,31 +1001,29 @@ def _result(run: _Run, settings: dict[str, Any], seconds: float) -> PomdpBound:
         n_points, n_alpha = solver.upper.size(), solver.lower.size()
         n_beliefs, upper_sets = sum(len(v) for v in solver.visited), solver.upper
     gap = settings["gap_target"]
-    return PomdpBound(
-        policy=CentralizedPolicy(flat, plans, H, "plan"),
-        value=lower,
-        upper=upper,
-        horizon=H,
-        discount=run.gamma,
-        method="bound",
+    return Outcome(
+        CentralizedPolicy(flat, plans, H, "plan"),
+        lower,
+        upper,
         optimal=_done(lower, upper, 0.0),
-        seconds=seconds,
+        budget=run.ended,
         stats={"fib_upper": run.fib_upper, "blind_lower": run.blind_lower,
                "stalled": run.stalled, **budget_record(run.budget, run.ended, WORK_UNIT)},
-        budget=run.ended,
-        work=int(run.budget.work),
-        work_unit=WORK_UNIT,
         settings=settings,
-        converged=_done(lower, upper, gap),
-        n_points=n_points,
-        iterations=run.iterations,
-        gap_target=gap,
-        n_alpha=n_alpha,
-        n_beliefs=n_beliefs,
-        problem=flat.name,
-        _plans=plans,
-        _model=flat,
-        _upper=upper_sets,
+        extra=CentralizedBound(
+            horizon=H,
+            discount=run.gamma,
+            converged=_done(lower, upper, gap),
+            n_points=n_points,
+            iterations=run.iterations,
+            n_alpha=n_alpha,
+            n_beliefs=n_beliefs,
+            gap_target=gap,
+            problem=flat.name,
+            _plans=plans,
+            _model=flat,
+            _upper=upper_sets,
+        ),
     )
 
 
