@@ -139,6 +139,7 @@ nav:
               - decpomdp.planning.exact: api/decpomdp.planning.exact.md
               - decpomdp.planning.exact.bruteforce: api/decpomdp.planning.exact.bruteforce.md
               - decpomdp.planning.exact.gmaa: api/decpomdp.planning.exact.gmaa.md
+          - decpomdp.planning.harness: api/decpomdp.planning.harness.md
           - decpomdp.planning.local:
               - decpomdp.planning.local: api/decpomdp.planning.local.md
               - decpomdp.planning.local.jesp: api/decpomdp.planning.local.jesp.md

@@ -61,7 +61,8 @@ from decpomdp.planning.occupancy._states import canonical_order, mdp_values
 from decpomdp.planning.occupancy._terminal import TwoStageGame
 from decpomdp.planning.bayes.types import cluster_types
 from decpomdp.planning.bayes.heuristics import Heuristic, choose_heuristic
-from decpomdp.planning.relaxations.pomdp import CentralizedBound, pomdp_bound
+from decpomdp.planning.relaxations.pomdp import pomdp_bound
+from decpomdp.planning.result import PlanResult
 
 __all__ = ["PAYOFFS", "Payoffs", "choose_payoffs"]
 
@@ -147,7 +148,7 @@ class Payoffs:
         self.recursive: dict[tuple[int, bytes], np.ndarray] = {}
         self.upper = math.inf
         self.heuristic: Heuristic | None = None
-        self.bound: CentralizedBound | None = None
+        self.bound: PlanResult | None = None
         self.mdp: np.ndarray | None = None  # (H + 1, S) V^MDP_k when the bound has no sets
         if kind == "bound":
             self._run_bound(horizon, budget, bound_work,
@@ -164,9 +165,9 @@ class Payoffs:
             stop: Literal["time", "memory"] = "time" if bound.budget == "time" else "memory"
             raise BudgetExceeded(stop, f"computing the centralized bound: "
                                  f"{bound.stats.get('budget_message', 'stopped')}")
-        self.bound = bound.extra  # its stage-wise upper sets: CentralizedBound.upper_values
+        self.bound = bound  # its stage-wise upper sets: CentralizedBound.upper_values
         self.upper = float(bound.upper)
-        if not self.bound.has_upper_sets:  # its work ran out in the FIB: the MMDP stands in
+        if not bound.extra.has_upper_sets:  # its work ran out in the FIB: the MMDP stands in
             self.mdp = mdp_values(self.m, horizon, self.gamma)
 
     def __call__(self, flat: np.ndarray, k: int) -> np.ndarray:
@@ -196,7 +197,7 @@ class Payoffs:
         for a in range(m.n_joint_actions):
             tau = (flat @ m.T[a])[:, :, None] * m.O[a][None]  # (Theta, S', Z)
             rows = np.ascontiguousarray(tau.transpose(0, 2, 1)).reshape(-1, m.n_states)
-            future = bound.upper_values(k - 1, rows).reshape(flat.shape[0], -1).sum(axis=1)
+            future = bound.extra.upper_values(k - 1, rows).reshape(flat.shape[0], -1).sum(axis=1)
             u[:, a] += self.gamma * future
         return u
 
