@@ -20,7 +20,7 @@ from decpomdp.planning import (
     jesp,
     optimize_controllers,
 )
-from decpomdp.planning import gmaa as gmaa_module
+from decpomdp.planning.exact import gmaa as gmaa_module
 
 
 @pytest.fixture

@@ -201,7 +201,7 @@ def test_a_generator_seed_is_accepted_and_not_recorded(tiger):
         ({"seed": "abc"}, "seed"),
         ({"work_limit": 0}, "work_limit"),
         ({"time_limit": -1.0}, "time_limit"),
-        ({"seed": 3, "rng": 4}, "seed"),
+        ({"seed": 3, "rng": 4}, "unknown option 'rng'"),
         ({"budget": Budget(), "work_limit": 3}, "budget"),
     ],
 )
@@ -213,7 +213,7 @@ def test_bad_settings_are_config_errors_that_name_the_argument(tiger, kwargs, me
 
 
 def test_too_many_positional_arguments_are_refused(tiger):
-    with pytest.raises(ConfigError, match="positional"):
+    with pytest.raises(TypeError, match="positional"):
         mbdp(tiger, 3, 0.95, 2, 1)
 
 

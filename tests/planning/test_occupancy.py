@@ -29,7 +29,7 @@ from decpomdp.planning import (
     plan,
     pomdp_bound,
 )
-from decpomdp.planning import occupancy as occupancy_module
+from decpomdp.planning.occupancy import search as occupancy_module
 from decpomdp.planning.occupancy._bound import Payoffs, choose_payoffs
 from decpomdp.planning.occupancy._kernels import best_policy
 from decpomdp.planning.occupancy._states import (
