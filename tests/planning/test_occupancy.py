@@ -456,7 +456,7 @@ def test_compiled_tables_equal_the_numpy_transposes_bit_for_bit(seed, sizes, swa
     """``_prepare`` and ``_alternate`` read the game (swapped or not) without copying it and
     give exactly what the NumPy transposes and ``_alternating`` give on the copied game
     (payoffs on a coarse grid, so that ties, and their breaking, are common)."""
-    from decpomdp.planning import _occupancy_kernels as OK
+    from decpomdp.planning.occupancy import _kernels as OK
 
     rng = np.random.default_rng(seed)
     U = np.round(rng.normal(size=sizes) * 4) / 4
