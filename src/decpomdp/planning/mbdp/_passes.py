@@ -101,7 +101,7 @@ def _dp(
 ) -> tuple[MBDPPolicy, dict[str, Any]]:
     """One bottom-up MBDP pass with the beliefs ``points[t]`` of each stage.
 
-    Returns the policy and its ``stats`` (see :class:`MBDPResult`).
+    Returns the policy and its ``stats`` (see :func:`mbdp`).
     """
     n = P.n
     stages: list[_Stage] = []
