@@ -94,6 +94,12 @@ nav:
           - decpomdp.commands.plan: api/decpomdp.commands.plan.md
           - decpomdp.commands.reproduce: api/decpomdp.commands.reproduce.md
           - decpomdp.commands.sweep: api/decpomdp.commands.sweep.md
+      - decpomdp.engine:
+          - decpomdp.engine: api/decpomdp.engine.md
+          - decpomdp.engine.backends: api/decpomdp.engine.backends.md
+          - decpomdp.engine.cells: api/decpomdp.engine.cells.md
+          - decpomdp.engine.folder: api/decpomdp.engine.folder.md
+          - decpomdp.engine.spec: api/decpomdp.engine.spec.md
       - decpomdp.envs:
           - decpomdp.envs: api/decpomdp.envs.md
           - decpomdp.envs.parallel: api/decpomdp.envs.parallel.md
@@ -102,7 +108,6 @@ nav:
           - decpomdp.evaluation: api/decpomdp.evaluation.md
           - decpomdp.evaluation.figures: api/decpomdp.evaluation.figures.md
           - decpomdp.evaluation.policies: api/decpomdp.evaluation.policies.md
-          - decpomdp.evaluation.protocol: api/decpomdp.evaluation.protocol.md
           - decpomdp.evaluation.report: api/decpomdp.evaluation.report.md
           - decpomdp.evaluation.selection: api/decpomdp.evaluation.selection.md
           - decpomdp.evaluation.statistics: api/decpomdp.evaluation.statistics.md
@@ -175,14 +180,15 @@ nav:
       - decpomdp.statistics: api/decpomdp.statistics.md
       - decpomdp.suite:
           - decpomdp.suite: api/decpomdp.suite.md
+          - decpomdp.suite.ablations: api/decpomdp.suite.ablations.md
           - decpomdp.suite.checks: api/decpomdp.suite.checks.md
           - decpomdp.suite.report: api/decpomdp.suite.report.md
           - decpomdp.suite.runner: api/decpomdp.suite.runner.md
           - decpomdp.suite.spec: api/decpomdp.suite.spec.md
+          - decpomdp.suite.table1: api/decpomdp.suite.table1.md
           - decpomdp.suite.tasks: api/decpomdp.suite.tasks.md
       - decpomdp.sweeps:
           - decpomdp.sweeps: api/decpomdp.sweeps.md
-          - decpomdp.sweeps.backends: api/decpomdp.sweeps.backends.md
           - decpomdp.sweeps.cells: api/decpomdp.sweeps.cells.md
           - decpomdp.sweeps.runner: api/decpomdp.sweeps.runner.md
           - decpomdp.sweeps.spec: api/decpomdp.sweeps.spec.md

@@ -27,7 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from decpomdp.sweeps import cells_of, make_backend, parse_sweep, run_sweep
+from decpomdp.engine import make_backend
+from decpomdp.sweeps import cells_of, parse_sweep, run_sweep
 
 SWEEP = """
 [sweep]

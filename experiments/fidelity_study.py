@@ -207,7 +207,7 @@ def run_cells(out: Path, problem: str, part: int = 0, parts: int = 1,
     process, writing exactly the files ``decpomdp sweep`` writes (same key, seed and record):
     a way to run a sweep's problems in another order, or on several shells. ``decpomdp sweep``
     afterwards finds them finished."""
-    from decpomdp.sweeps.backends import run_cell
+    from decpomdp.engine.backends import run_cell
     from decpomdp.sweeps.runner import _dump, _record
 
     spec = load_sweep(SWEEP)

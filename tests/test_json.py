@@ -44,9 +44,9 @@ def test_every_kind_becomes_plain_json():
     json.dumps(out, allow_nan=False)  # strict JSON
 
 
-def test_the_cli_and_the_sweeps_share_it():
+def test_the_cli_and_the_cell_engine_share_it():
     from decpomdp.commands import _common
-    from decpomdp.sweeps import runner
+    from decpomdp.engine import folder
 
     assert _common.to_jsonable is to_jsonable
-    assert runner.to_jsonable is to_jsonable
+    assert folder.to_jsonable is to_jsonable

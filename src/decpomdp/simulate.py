@@ -34,6 +34,7 @@ __all__ = [
     "realized_reward_table",
     "run_episodes",
     "run_episode",
+    "run_state_policy",
     "test_draws",
 ]
 
@@ -203,3 +204,27 @@ def run_episode(
         policy.observe(acts, obs_table[z], r)
         s = y
     return score
+
+
+def run_state_policy(model: Any, table: np.ndarray, *, discount: float, runs: int,
+                     rng: RngLike) -> np.ndarray:
+    """Scores ``(runs,)`` of a policy that sees the state, ``table[t, s]`` the joint action
+    at step ``t`` in state ``s`` (the MMDP's), over ``len(table)`` steps.
+
+    All runs side by side: ``runs`` uniforms for the start states ``s ~ b0``, then
+    ``runs`` per step for the next states (:func:`sample_rows`); no observation is drawn
+    (the policy needs none), and each run collects the realized reward of its outcome.
+    Table 1's ``mmdp_simulated`` row (other draws than :func:`run_episodes`, the same
+    expectation).
+    """
+    rng = resolve_rng(rng)
+    flat = model.flatten()
+    reward = flat.realized_reward()
+    s = sample_rows(np.broadcast_to(flat.b0, (runs, flat.n_states)), rng.random(runs))
+    total = np.zeros(runs)
+    for t in range(len(table)):
+        a = table[t, s]
+        y = sample_rows(flat.T[a, s], rng.random(runs))
+        total += discount**t * reward[a, s, y]
+        s = y
+    return total

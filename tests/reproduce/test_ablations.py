@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 
 from decpomdp.cli import main
-from decpomdp.evaluation import protocol
-from decpomdp.evaluation.protocol import ProtocolConfig, run_ablations, run_problem
+from decpomdp.evaluation.report import ProtocolConfig
 from decpomdp.learning import LearnerConfig
+from decpomdp.suite import ablations
+from decpomdp.suite.ablations import run_ablations
+from decpomdp.suite.table1 import run_problem
 
 TINY = ProtocolConfig(
     trials=6, steps=150, planner_sizes="", bound_work_limit=5000, mbdp_max_trees=1,
@@ -24,7 +26,7 @@ TRACKING = (
 
 @pytest.fixture
 def tracking_only(monkeypatch):
-    monkeypatch.setattr(protocol, "ABLATIONS", TRACKING)
+    monkeypatch.setattr(ablations, "ABLATIONS", TRACKING)
 
 
 def by_label(rows):

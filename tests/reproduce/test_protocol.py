@@ -6,17 +6,13 @@ import numpy as np
 import pytest
 
 from decpomdp.evaluation import report
-from decpomdp.evaluation.protocol import (
-    ProtocolConfig,
-    reproduce,
-    run_problem,
-    sample_run,
-    simulate_mmdp,
-)
+from decpomdp.evaluation.report import ProtocolConfig
 from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning import learn
 from decpomdp.planning import solve_mmdp_finite
 from decpomdp.problems import load
+from decpomdp.simulate import run_state_policy
+from decpomdp.suite.table1 import reproduce, run_problem, sample_run
 
 SMALL = ProtocolConfig(
     trials=32, steps=2000, planner_sizes="", bound_work_limit=20_000, mbdp_max_trees=2,
@@ -97,9 +93,9 @@ def test_sample_run_adds_up_to_the_trials_score():
 
 def test_simulated_mmdp_matches_exact_bound():
     model = load("paper-grid")
-    exact = solve_mmdp_finite(model, 50, 0.95).value
-    s = Summary.of(simulate_mmdp(model, 50, 0.95, 4000, 0))
-    assert abs(s.mean - exact) < 4 * s.stderr
+    solution = solve_mmdp_finite(model, 50, 0.95)
+    s = Summary.of(run_state_policy(model, solution.policy, discount=0.95, runs=4000, rng=0))
+    assert abs(s.mean - solution.value) < 4 * s.stderr
 
 
 def test_json_has_the_documented_keys(small_run):

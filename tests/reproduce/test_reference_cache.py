@@ -1,4 +1,6 @@
-"""Reference rows are computed once per model and settings (decpomdp._cache)."""
+"""Reference rows are computed once per model and settings (decpomdp._cache): one cache
+entry per cell (a suite method on the model), so SMALL's rows are seven cells: init,
+random, the MMDP, the two bounds, MBDP and the 2-node controllers."""
 
 import json
 
@@ -6,9 +8,10 @@ import numpy as np
 import pytest
 
 from decpomdp._cache import ResultCache, cache_dir
-from decpomdp.evaluation.protocol import ProtocolConfig, reference_rows
+from decpomdp.evaluation.report import ProtocolConfig
 from decpomdp.learning import LearnerConfig
 from decpomdp.problems import load
+from decpomdp.suite.table1 import reference_rows
 
 SMALL = ProtocolConfig(trials=8, steps=0, planner_sizes="2", planner_work_limit=60,
                        bound_work_limit=3000, mbdp_max_trees=1)
@@ -27,11 +30,11 @@ def test_second_call_reads_every_row_from_the_cache(tiger, tmp_path):
     learner = LearnerConfig(discount=SMALL.discount)
     cache = ResultCache(folder=tmp_path)
     first = reference_rows(tiger, SMALL, learner, cache)
-    assert (cache.hits, cache.misses) == (0, 5)
+    assert (cache.hits, cache.misses) == (0, 7)
     seen = []
     again = ResultCache(folder=tmp_path)
     second = reference_rows(tiger, SMALL, learner, again, say=seen.append)
-    assert (again.hits, again.misses) == (5, 0)
+    assert (again.hits, again.misses) == (7, 0)
     assert seen == []  # nothing recomputed, so nothing announced
     assert _plain(second) == _plain(first)
 
@@ -71,7 +74,7 @@ def test_a_row_a_safety_stop_ended_is_not_cached(tiger, tmp_path, slow_machine):
     assert cache.incomplete == 2
     again = ResultCache(folder=tmp_path)
     reference_rows(tiger, config, learner, again)
-    assert again.misses == 2 and again.hits == 3  # only the two bounds' rows are computed again
+    assert again.misses == 2 and again.hits == 4  # only the two bounds' rows are computed again
 
 
 def test_disabled_cache_recomputes_and_stores_nothing(tiger, tmp_path):
@@ -82,7 +85,7 @@ def test_disabled_cache_recomputes_and_stores_nothing(tiger, tmp_path):
     off = ResultCache(enabled=False, folder=tmp_path)
     said = []
     rows = reference_rows(tiger, config, learner, off, say=said.append)
-    assert (off.hits, off.misses) == (0, 5)
+    assert (off.hits, off.misses) == (0, 3)  # init, random, the MMDP: the rest are skipped
     assert not any(tmp_path.iterdir())
     assert len(said) == 2  # untrained/random and MMDP named as they are computed
     on = ResultCache(folder=tmp_path)
@@ -96,10 +99,10 @@ def test_key_covers_model_and_settings(tiger, tmp_path):
     learner = LearnerConfig(discount=config.discount)
     cache = ResultCache(folder=tmp_path)
     reference_rows(tiger, config, learner, cache)
-    # another learner setting changes only the untrained rows
+    # another learner setting changes only the untrained rows (init and random)
     cache2 = ResultCache(folder=tmp_path)
     reference_rows(tiger, config, LearnerConfig(discount=config.discount, tau=3.0), cache2)
-    assert (cache2.hits, cache2.misses) == (4, 1)
+    assert (cache2.hits, cache2.misses) == (1, 2)
     # another model (same name, other content) misses everything
     other = load("dectiger", discount=0.9)
     config9 = ProtocolConfig(trials=8, steps=0, planner_sizes="", discount=0.9, bound_time_limit=0,

@@ -12,7 +12,8 @@ import pytest
 from sweep_standin import STANDIN
 
 from decpomdp.errors import ConfigError
-from decpomdp.sweeps import RayBackend, cells_of, load_sweep, make_backend, parse_sweep, run_sweep
+from decpomdp.engine import RayBackend, make_backend
+from decpomdp.sweeps import cells_of, load_sweep, parse_sweep, run_sweep
 
 VOLATILE = {"seconds", "pid", "learn_seconds", "evaluate_seconds"}
 

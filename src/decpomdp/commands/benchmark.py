@@ -65,8 +65,8 @@ def _spec(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     if args.report is not None:
         return _report(args)
+    from decpomdp.engine import read_finished
     from decpomdp.suite import cells_of, default_out, run_suite
-    from decpomdp.sweeps.runner import read_finished
 
     spec = _spec(args)
     out = Path(args.out) if args.out else default_out(spec)

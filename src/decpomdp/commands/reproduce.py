@@ -18,14 +18,14 @@ from decpomdp.commands._common import (
 from decpomdp.errors import ConfigError
 
 if TYPE_CHECKING:
-    from decpomdp.evaluation.protocol import AblationRow
+    from decpomdp.evaluation.report import AblationRow
 
 TABLE_FILES = ("table1.md", "table1.csv", "table1.json", "figure3.png", "learning_curves.png")
 ABLATION_FILES = ("ablations.md", "ablations.csv", "ablations.json")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from decpomdp.evaluation.protocol import ProtocolConfig
+    from decpomdp.evaluation.report import ProtocolConfig
     from decpomdp.learning import LearnerConfig
 
     p = sub.add_parser(
@@ -72,8 +72,10 @@ def _ablation_line(row: AblationRow) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from decpomdp.evaluation import figures, report
-    from decpomdp.evaluation.protocol import ProtocolConfig, reproduce, run_ablations
+    from decpomdp.evaluation.report import ProtocolConfig
     from decpomdp.learning import LearnerConfig
+    from decpomdp.suite.ablations import run_ablations
+    from decpomdp.suite.table1 import reproduce
 
     protocol = config_from_args(ProtocolConfig, args)
     learner = config_from_args(LearnerConfig, args, discount=protocol.discount)

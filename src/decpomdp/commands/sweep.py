@@ -39,8 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from decpomdp.engine import read_finished
     from decpomdp.sweeps import cells_of, default_out, load_sweep, run_sweep
-    from decpomdp.sweeps.runner import read_finished
 
     spec = load_sweep(args.file)
     out = Path(args.out) if args.out else default_out(spec)

@@ -1,4 +1,4 @@
-"""Evaluation of learned policies (SPEC 6); the paper's Table 1 protocol lives in ``protocol``."""
+"""Evaluation of learned policies (SPEC 6); Table 1's records and their writing in ``report``."""
 
 from decpomdp.evaluation.policies import (
     LearnedPolicy,

@@ -7,8 +7,7 @@ import os
 import numpy as np
 
 from decpomdp._atomic import atomic_open
-from decpomdp.evaluation.protocol import Reproduction
-from decpomdp.evaluation.report import moving_average
+from decpomdp.evaluation.report import Reproduction, moving_average
 
 __all__ = ["figure3", "learning_curves"]
 

@@ -4,7 +4,10 @@
 ``suite.toml`` here, covers every bundled problem but the syntax example at the paper's
 criterion and the literature's), one JSON record per (problem, criterion, method), checks
 them against each other and the known optima (:mod:`decpomdp.suite.checks`), and writes
-the tables of docs/benchmarks.md (:mod:`decpomdp.suite.report`).
+the tables of docs/benchmarks.md (:mod:`decpomdp.suite.report`). ``decpomdp reproduce``
+is the suite's methods (:mod:`decpomdp.suite.tasks`) on the paper's two problems, rendered
+as the paper's Table 1 (:mod:`decpomdp.suite.table1`, :mod:`decpomdp.suite.ablations`).
+Cells run on the cell engine the sweeps share (:mod:`decpomdp.engine`).
 """
 
 from decpomdp.suite.runner import SuiteOutcome, cells_of, default_out, run_suite

@@ -13,7 +13,7 @@ Layout of the results folder::
       runs.json       each run of this folder: command, wall time, cells run
       .lock           held while a run writes here
 
-Resuming works as for sweeps (:mod:`decpomdp.sweeps.runner`): a cell whose file exists
+Resuming works as for sweeps (:mod:`decpomdp.engine.folder`): a cell whose file exists
 with the same ``key`` is finished; a run killed at any moment leaves only complete cell
 files, so a rerun finishes the rest and writes the same ``records.json`` as an
 uninterrupted run.
@@ -21,7 +21,6 @@ uninterrupted run.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -32,16 +31,22 @@ from pathlib import Path
 from typing import Any
 
 from decpomdp._atomic import atomic_write_text
-from decpomdp._json import to_jsonable
 from decpomdp._provenance import provenance
 from decpomdp._version import __version__
+from decpomdp.engine import (
+    Backend,
+    cell_failures,
+    cell_key,
+    dump_record,
+    read_finished,
+    results_folder,
+    run_cell,
+    write_record,
+)
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.suite.checks import run_checks
 from decpomdp.suite.spec import SuiteSpec
 from decpomdp.suite.tasks import DECENTRALIZED, SuiteTask, memory_estimate, skip_reason
-from decpomdp.sweeps.backends import Backend, run_cell
-from decpomdp.sweeps.cells import canonical_json
-from decpomdp.sweeps.runner import cell_failures, read_finished, results_folder
 
 __all__ = ["SuiteCell", "SuiteOutcome", "cells_of", "run_suite", "default_out", "CELL_FORMAT"]
 
@@ -139,7 +144,7 @@ def _cell(spec, index, problem, criterion, setting, method, model, content, thre
                 "method": method.name, "kind": method.kind, "options": options,
                 "trials": trials, "seed": spec.seed, "time_limit": spec.time_limit,
                 "memory_limit": spec.memory_limit, "skipped": reason}
-    key = hashlib.sha256(canonical_json(identity).encode()).hexdigest()
+    key = cell_key(identity)
     task = None
     heavy = memory_estimate(model) > spec.memory_limit // 2
     if reason is None:
@@ -180,10 +185,6 @@ def _record(spec: SuiteSpec, cell: SuiteCell, result: dict[str, Any] | None,
     record["provenance"] = provenance(command)
     record["version"] = __version__
     return record
-
-
-def _dump(value: Any) -> str:
-    return json.dumps(to_jsonable(value), indent=1, allow_nan=False) + "\n"
 
 
 def _order(cells: list[SuiteCell]) -> list[SuiteCell]:
@@ -243,7 +244,7 @@ def _log_run(out: Path, command: str | None, seconds: float, ran: int, done: int
         runs = []
     runs.append({"seconds": seconds, "ran": ran, "already_done": done,
                  "provenance": provenance(command or "decpomdp benchmark")})
-    atomic_write_text(path, _dump({"runs": runs}))
+    atomic_write_text(path, dump_record({"runs": runs}))
 
 
 def _run(spec, todo, records, cells_dir, runner, progress, command, on_record) -> None:
@@ -252,9 +253,7 @@ def _run(spec, todo, records, cells_dir, runner, progress, command, on_record) -
     command = command or "decpomdp benchmark"
 
     def keep(cell: SuiteCell, result: dict[str, Any] | None) -> None:
-        text = _dump(_record(spec, cell, result, command))
-        atomic_write_text(cells_dir / cell.filename, text)
-        records[cell.index] = json.loads(text)
+        records[cell.index] = write_record(cells_dir, cell, _record(spec, cell, result, command))
         if on_record is not None:
             on_record(records[cell.index])
 
@@ -286,7 +285,7 @@ def _write_outputs(spec: SuiteSpec, out: Path, records: list[dict], checks: list
     timings = {r["key"]: {"problem": r["problem"], "criterion": r["criterion"],
                           "method": r["method"], "seconds": r.get("seconds"),
                           "provenance": r.get("provenance")} for r in records}
-    atomic_write_text(out / "records.json", _dump(
+    atomic_write_text(out / "records.json", dump_record(
         {"suite": spec.name, "format": CELL_FORMAT, "records": stable, "checks": checks}))
-    atomic_write_text(out / "timings.json", _dump({"suite": spec.name, "timings": timings}))
+    atomic_write_text(out / "timings.json", dump_record({"suite": spec.name, "timings": timings}))
     atomic_write_text(out / "summary.md", summary_markdown(stable, checks, title=spec.name))

@@ -30,34 +30,38 @@ the reference)::
     max_trees = 5
     work_limit = 2000000
 
-Kinds: ``random``, ``init``, ``learner`` (``preset``, ``steps``, ``config``),
-``factored`` (``steps``, ``config``), and the planners ``exact``, ``jesp``, ``mbdp``,
-``controllers``, ``bound``, ``mmdp`` with their registry options
-(:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake is a
+Kinds: ``random`` (``config``), ``init`` (``preset``, ``config``), ``learner`` (``preset``,
+``steps``, ``config``), the three tested as ``reading`` and ``greedy`` say (default: one
+sampled test run per trial), ``factored`` (``steps``, ``config``), and the planners
+``exact``, ``jesp``, ``mbdp``, ``controllers``, ``bound``, ``mmdp`` with their registry
+options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake is a
 :class:`~decpomdp.errors.ConfigError` naming the file and the key.
 """
 
 from __future__ import annotations
 
 import os
-import tomllib
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from decpomdp.engine.spec import Fail, read_head
 from decpomdp.errors import ConfigError
 
 __all__ = ["SuiteSpec", "Criterion", "MethodSpec", "ProblemSpec", "load_suite", "parse_suite",
            "KINDS", "default_suite_path", "quick_suite_path"]
 
 #: Method kinds and the options each takes (besides ``kind``), with what they must be.
+_TESTS = {"greedy": "true or false (test with greedy instead of sampled actions)",
+          "reading": "trials | one-policy (one learned policy tested over `trials` runs)"}
 KINDS: dict[str, dict[str, str]] = {
-    "random": {"trials": "an integer >= 1"},
-    "init": {"trials": "an integer >= 1", "preset": "a learner preset name"},
+    "random": {"trials": "an integer >= 1",
+               "config": "a table of LearnerConfig fields (init is zero)", **_TESTS},
+    "init": {"trials": "an integer >= 1", "preset": "a learner preset name",
+             "config": "a table of LearnerConfig fields", **_TESTS},
     "learner": {"trials": "an integer >= 1", "preset": "a learner preset name",
                 "steps": "an integer >= 0 (default: the preset's)",
-                "config": "a table of LearnerConfig fields"},
+                "config": "a table of LearnerConfig fields", **_TESTS},
     "factored": {"trials": "an integer >= 1", "steps": "an integer >= 0",
                  "config": "a table of FactoredConfig fields"},
     "exact": {"work_limit": "an integer >= 1", "heuristic": "auto | qbg | qpomdp | qmdp",
@@ -93,7 +97,6 @@ _SUITE_KEYS = {
 _CRITERION_KEYS = ("horizon", "discount", "per_problem", "about")
 _PROBLEM_KEYS = ("trials", "skip", "options", "about")
 _TABLES = ("suite", "criteria", "problems", "methods")
-Fail = typing.Callable[[str, str], typing.NoReturn]
 
 
 @dataclass(frozen=True)
@@ -205,21 +208,7 @@ def _size(text: Any, where: str, fail: Fail) -> int:
 
 def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite") -> SuiteSpec:
     """Parse suite TOML ``text`` (``path`` names it in errors)."""
-
-    def fail(where: str, message: str) -> typing.NoReturn:
-        raise ConfigError(f"{path}: {where}: {message}")
-
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{path}: invalid TOML: {error}") from None
-    for table in data:
-        if table not in _TABLES:
-            fail(f"[{table}]", f"unknown table (expected {', '.join(f'[{t}]' for t in _TABLES)})")
-    suite = _table(data, "suite", "[suite]", fail)
-    for key in suite:
-        if key not in _SUITE_KEYS:
-            fail(f"[suite] {key}", f"unknown key (known: {', '.join(_SUITE_KEYS)})")
+    data, suite, fail = read_head(text, path, _TABLES, "suite", tuple(_SUITE_KEYS))
     name = suite.get("name", default_name)
     if not isinstance(name, str) or not name:
         fail("[suite] name", f"expected {_SUITE_KEYS['name']}, got {name!r}")
@@ -375,6 +364,12 @@ def _check_option(kind: str, key: str, value: Any, where: str, fail: Fail) -> No
     elif key == "config":
         if not isinstance(value, dict):
             fail(where, f"expected {want}")
+    elif key == "greedy":
+        if not isinstance(value, bool):
+            fail(where, f"expected {want}, got {value!r}")
+    elif key == "reading":
+        if value not in ("trials", "one-policy"):
+            fail(where, f"expected {want}, got {value!r}")
     elif key == "heuristic":
         if value not in ("auto", "qbg", "qpomdp", "qmdp") + (("bound",) if kind == "fbhsvi"
                                                              else ()):

@@ -7,6 +7,8 @@ suite's seed, each tested once on its own testing stream, so the ``paper`` row o
 ``paper-grid`` at the paper's criterion is Table 1's learned row, digit for digit.
 Learners learn at the criterion's discount, or at SPEC 3's 0.95 where it is 1 (a
 discount of 1 has no infinite-horizon TD target); they are tested at the criterion's.
+Table 1 (:mod:`decpomdp.suite.table1`) runs these methods in its own process:
+:func:`run_method`, :func:`learned` and :func:`planned`.
 """
 
 from __future__ import annotations
@@ -23,14 +25,17 @@ import numpy as np
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.statistics import Summary
 
-__all__ = ["SuiteTask", "run_suite_cell", "skip_reason", "learn_discount", "memory_estimate",
-           "DECENTRALIZED"]
+__all__ = ["SuiteTask", "run_suite_cell", "run_method", "learned", "planned", "skip_reason",
+           "learn_discount", "controller_work", "memory_estimate", "DECENTRALIZED"]
 
 #: The kinds whose policies agents that see only their own observations can run.
 DECENTRALIZED = frozenset({"random", "init", "learner", "factored", "exact", "fbhsvi", "jesp",
                            "mbdp", "controllers"})
 #: The discount learners learn at where the criterion's is 1 (SPEC 3).
 LEARN_DISCOUNT = 0.95
+#: Size of the linear system of a controller row's work unit: one evaluation of a 2-node
+#: controller pair on an 81-state model (the grid) solves ``2**2 * 81`` equations.
+_UNIT_SYSTEM = 2**2 * 81
 
 
 @dataclass(frozen=True)
@@ -44,12 +49,14 @@ class SuiteTask:
     method, kind, options : the row's name, its kind and options (spec.KINDS).
     trials : trials (learners) or test runs (random, init) of a sampled row.
     seed : the suite's seed.
-    time_limit, memory_limit : the cell's safety stops.
+    time_limit, memory_limit : the cell's safety stops (``None``: the planner's defaults).
     threads, label : CPU threads it may use; the cell in words.
     store : a folder where learned policies are kept for the cells that learn the same
         trials (the criteria whose learners learn at one discount), ``""``: none.
     heavy : the cell's model is large (:func:`memory_estimate`): the runner runs it alone,
         and the worker drops its cached models afterwards.
+    model_discount : the discount the problem is loaded at (``None``: its own; Table 1
+        loads its problems at the protocol's).
     """
 
     problem: str
@@ -61,12 +68,13 @@ class SuiteTask:
     options: dict[str, Any]
     trials: int
     seed: int
-    time_limit: float
-    memory_limit: int
+    time_limit: float | None
+    memory_limit: int | None
     threads: int = 1
     label: str = ""
     store: str = ""
     heavy: bool = False
+    model_discount: float | None = None
 
 
 def memory_estimate(model) -> int:
@@ -92,21 +100,38 @@ def _release() -> None:
     gc.collect()
 
 
+def controller_work(limit: int, n_nodes: int, n_states: int) -> int:
+    """Evaluations of ``n_nodes``-node controllers on ``n_states`` states that ``limit``
+    units buy (a ``controllers`` row's ``work_limit``): an evaluation solves ``N**2 S``
+    equations, at a cost cubic in their number, so ``limit // ceil((N**2 S / 324)**3)``
+    (at least 1)."""
+    scale = math.ceil((n_nodes**2 * n_states / _UNIT_SYSTEM) ** 3)
+    return max(1, int(limit) // max(1, scale))
+
+
 def learn_discount(discount: float) -> float:
     """The discount a learner learns at for a criterion of discount ``discount``."""
     return float(discount) if discount < 1.0 else LEARN_DISCOUNT
 
 
 @functools.lru_cache(maxsize=4)
-def _model(name: str):
+def _model(name: str, discount: float | None = None):
     from decpomdp.problems import load
 
-    return load(name)
+    return load(name, discount=discount)
 
 
 @functools.lru_cache(maxsize=4)
-def _flat(name: str):
-    return _model(name).flatten()
+def _flat(name: str, discount: float | None = None):
+    return _model(name, discount).flatten()
+
+
+def _model_of(task: SuiteTask):
+    return _model(task.problem, task.model_discount)
+
+
+def _flat_of(task: SuiteTask):
+    return _flat(task.problem, task.model_discount)
 
 
 def _sizes(model) -> tuple[int, tuple[int, ...], tuple[int, ...]]:
@@ -165,12 +190,10 @@ def run_suite_cell(task: SuiteTask) -> dict[str, Any]:
     """Run one cell; returns its measured keys (see the module docstring), or
     ``{"status": "error", "reason": ...}`` when the library refuses the cell with a
     :class:`~decpomdp.errors.DecPOMDPError` (a memory budget it would exceed, say)."""
-    from decpomdp.sweeps.tasks import _set_threads
+    from decpomdp.engine.cells import set_threads
 
-    _set_threads(task.threads)
-    runner = _SAMPLED.get(task.kind) or _PLANNED.get(task.kind)
-    if runner is None:
-        raise ConfigError(f"cell {task.label}: unknown kind {task.kind!r}")
+    set_threads(task.threads)
+    runner = _method(task)
     try:
         return runner(task)
     except DecPOMDPError as error:
@@ -180,6 +203,19 @@ def run_suite_cell(task: SuiteTask) -> dict[str, Any]:
     finally:
         if task.heavy:
             _release()
+
+
+def _method(task: SuiteTask):
+    runner = _SAMPLED.get(task.kind) or _PLANNED.get(task.kind)
+    if runner is None:
+        raise ConfigError(f"cell {task.label}: unknown kind {task.kind!r}")
+    return runner
+
+
+def run_method(task: SuiteTask) -> dict[str, Any]:
+    """The measured keys of ``task``'s method, run here as it is (the threads left as they
+    are, a :class:`~decpomdp.errors.DecPOMDPError` raised): Table 1's reference rows."""
+    return _method(task)(task)
 
 
 def _sampled(scores: np.ndarray, **extra: Any) -> dict[str, Any]:
@@ -198,18 +234,30 @@ def _learner_config(task: SuiteTask):
     return config, int(steps)
 
 
+def _one_policy(task: SuiteTask) -> bool:
+    """The ``one-policy`` reading (SPEC 6): one learned policy tested ``trials`` times."""
+    return task.options.get("reading", "trials") == "one-policy"
+
+
+def _learn_trials(task: SuiteTask) -> int:
+    return 1 if _one_policy(task) else task.trials
+
+
 def _evaluate(task: SuiteTask, result) -> np.ndarray:
     from decpomdp.evaluation import evaluate
 
-    return evaluate(_model(task.problem), result, test_steps=task.horizon,
-                    discount=task.discount)
+    episodes = task.trials if _one_policy(task) else 1
+    return np.asarray(evaluate(
+        _model_of(task), result, test_steps=task.horizon, episodes=episodes,
+        greedy=bool(task.options.get("greedy", False)), discount=task.discount)).ravel()
 
 
 def _random(task: SuiteTask) -> dict[str, Any]:
     from decpomdp.learning import LearnerConfig, learn
 
-    config = LearnerConfig(init="zero", discount=learn_discount(task.discount))
-    result = learn(_model(task.problem), config=config, steps=0, trials=task.trials,
+    config = LearnerConfig(**{**task.options.get("config", {}), "init": "zero",
+                              "discount": learn_discount(task.discount)})
+    result = learn(_model_of(task), config=config, steps=0, trials=_learn_trials(task),
                    seed=task.seed)
     return _sampled(_evaluate(task, result), steps_per_trial=0)
 
@@ -218,22 +266,34 @@ def _init(task: SuiteTask) -> dict[str, Any]:
     from decpomdp.learning import learn
 
     config, _ = _learner_config(task)
-    result = learn(_model(task.problem), config=config, steps=0, trials=task.trials,
+    result = learn(_model_of(task), config=config, steps=0, trials=_learn_trials(task),
                    seed=task.seed)
     return _sampled(_evaluate(task, result), steps_per_trial=0,
                     learner=_config_dict(config))
 
 
-def _learner(task: SuiteTask) -> dict[str, Any]:
+def learned(task: SuiteTask, *, record_rewards: bool = False, progress: bool = False):
+    """A ``learner`` row's learners, trained and tested: ``(LearnResult, test scores,
+    seconds the tests took)``. ``record_rewards``: keep every learning step's reward (the
+    learning curves); ``progress``: a progress bar."""
     from decpomdp.evaluation.selection import train
 
     config, steps = _learner_config(task)
-    start = time.perf_counter()
     result = _shared(task, config, steps, lambda: train(
-        _model(task.problem), config=config, steps=steps, trials=task.trials, seed=task.seed))
-    learned = time.perf_counter() - start
-    return _sampled(_evaluate(task, result), steps_per_trial=steps,
-                    learner=_config_dict(config), learn_seconds=learned,
+        _model_of(task), config=config, steps=steps, trials=_learn_trials(task),
+        seed=task.seed, record_rewards=record_rewards, progress=progress))
+    tick = time.perf_counter()
+    scores = _evaluate(task, result)
+    return result, scores, time.perf_counter() - tick
+
+
+def _learner(task: SuiteTask) -> dict[str, Any]:
+    config, steps = _learner_config(task)
+    start = time.perf_counter()
+    result, scores, tested = learned(task)
+    learned_seconds = time.perf_counter() - start - tested
+    return _sampled(scores, steps_per_trial=steps,
+                    learner=_config_dict(config), learn_seconds=learned_seconds,
                     diagnostics={"wolf_wins": int(np.sum(result.wins)),
                                  "wolf_losses": int(np.sum(result.losses)),
                                  "impossible_observations": int(np.sum(result.impossible))})
@@ -253,7 +313,7 @@ def _shared(task: SuiteTask, config, steps: int, compute):
 
     from decpomdp.learning import LearnResult
 
-    model = _model(task.problem)
+    model = _model_of(task)
     identity = json.dumps({"model": model.content_hash(), "config": _config_dict(config),
                            "steps": steps, "trials": task.trials, "seed": task.seed},
                           sort_keys=True)
@@ -279,7 +339,7 @@ def _factored(task: SuiteTask) -> dict[str, Any]:
     config = FactoredConfig(**{**task.options.get("config", {}),
                                "discount": learn_discount(task.discount)})
     steps = int(task.options.get("steps", 10_000))
-    result = learn_factored(_model(task.problem), config, steps=steps, trials=task.trials,
+    result = learn_factored(_model_of(task), config, steps=steps, trials=task.trials,
                             seed=task.seed, test_steps=task.horizon)
     return _sampled(result.scores, steps_per_trial=steps, learner=config.to_dict())
 
@@ -295,11 +355,11 @@ _ROW_OPTIONS = ("work_limit", "max_horizon", "min_horizon", "max_tree_nodes", "m
                 "max_system", "max_combinations")
 
 
-def _plan(task: SuiteTask, horizon: int, work_limit: int | None, time_limit: float):
+def _plan(task: SuiteTask, horizon: int, work_limit: int | None, time_limit: float | None):
     from decpomdp.planning import plan
 
     options = {k: v for k, v in task.options.items() if k not in _ROW_OPTIONS}
-    return plan(_flat(task.problem), horizon, task.kind, discount=task.discount,
+    return plan(_flat_of(task), horizon, task.kind, discount=task.discount,
                 seed=task.seed, work_limit=work_limit, time_limit=time_limit,
                 memory_limit=task.memory_limit, **options)
 
@@ -314,16 +374,19 @@ def _planned(result) -> dict[str, Any]:
                          if isinstance(v, (int, float, str, bool, type(None)))}}
 
 
-def _planner(task: SuiteTask) -> dict[str, Any]:
+def planned(task: SuiteTask):
+    """A planner row's :class:`~decpomdp.planning.PlanResult` at the criterion's horizon
+    (a ``controllers`` row's ``work_limit`` in units of :func:`controller_work`)."""
     work = task.options.get("work_limit")
     if task.kind == "controllers" and work is not None:
         # as in Table 1's planner row: units of a 2-node evaluation on 81 states
-        from decpomdp.evaluation.protocol import controller_work
-
         work = controller_work(work, int(task.options.get("n_nodes", 2)),
-                               _flat(task.problem).n_states)
-    result = _plan(task, task.horizon, work, task.time_limit)
-    out = _planned(result)
+                               _flat_of(task).n_states)
+    return _plan(task, task.horizon, work, task.time_limit)
+
+
+def _planner(task: SuiteTask) -> dict[str, Any]:
+    out = _planned(planned(task))
     if task.kind == "bound":
         out["lower"] = out["value"]
     return out

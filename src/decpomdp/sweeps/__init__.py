@@ -1,4 +1,5 @@
-"""Resumable parameter sweeps of the learner, on a local process pool or on Ray.
+"""Resumable parameter sweeps of the learner, on a local process pool or on Ray
+(the cell engine, :mod:`decpomdp.engine`).
 
 A sweep file (TOML) names problems, config points (a grid and/or a list), a
 seed, and how many trials and steps each cell runs. Each cell — one problem
@@ -14,7 +15,6 @@ written atomically, so an interrupted sweep resumes where it stopped.
 See ``docs/sweeps.md`` and ``decpomdp sweep --help``.
 """
 
-from decpomdp.sweeps.backends import BACKENDS, Backend, LocalBackend, RayBackend, make_backend
 from decpomdp.sweeps.cells import Cell, CellTask, cell_seed, cells_of
 from decpomdp.sweeps.runner import SweepCellError, SweepOutcome, default_out, run_sweep
 from decpomdp.sweeps.spec import SweepSpec, load_sweep, parse_sweep
@@ -32,10 +32,5 @@ __all__ = [
     "SweepOutcome",
     "SweepCellError",
     "default_out",
-    "Backend",
-    "LocalBackend",
-    "RayBackend",
-    "make_backend",
-    "BACKENDS",
     "cell_statistics",
 ]

@@ -19,21 +19,16 @@ cell's seeds unchanged; the backend and the number of workers never enter.
 from __future__ import annotations
 
 import hashlib
-import json
 import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from decpomdp.engine.cells import canonical_json, cell_key
 from decpomdp.sweeps.spec import SweepSpec
 
-__all__ = ["Cell", "CellTask", "cells_of", "cell_seed", "canonical_json"]
-
-
-def canonical_json(value: Any) -> str:
-    """JSON with sorted keys and no spaces: equal content, equal text, equal hash."""
-    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=True)
+__all__ = ["Cell", "CellTask", "cells_of", "cell_seed"]
 
 
 def cell_seed(sweep_seed: int, identity: dict[str, Any]) -> int:
@@ -141,6 +136,6 @@ def cells_of(spec: SweepSpec, threads: int = 1) -> list[Cell]:
                 "engine": spec.engine,
                 "task": spec.task,
             }
-            key = hashlib.sha256(canonical_json(run).encode()).hexdigest()
+            key = cell_key(run)
             out.append(Cell(p * len(spec.points) + j, problem, dict(point), task, key))
     return out

@@ -9,8 +9,8 @@ Layout of the results folder::
       sweep.json                   the resolved sweep and the list of its cell files
       .lock                        held while a run writes here
 
-Resuming: a cell whose file exists and whose ``key`` matches is finished and
-is skipped. A run killed at any moment (``kill -9`` included) leaves only
+Resuming (:mod:`decpomdp.engine.folder`): a cell whose file exists and whose ``key``
+matches is finished and is skipped. A run killed at any moment (``kill -9`` included) leaves only
 complete cell files (and perhaps a stray temp file, removed on the next run),
 so rerunning finishes the rest: every cell is recorded exactly once, and the
 final table equals the one an uninterrupted run gives.
@@ -18,28 +18,31 @@ final table equals the one an uninterrupted run gives.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import json
 import os
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from decpomdp._atomic import atomic_write_text
-from decpomdp._json import to_jsonable
 from decpomdp._version import __version__
+from decpomdp.engine import (
+    Backend,
+    Task,
+    cell_failures,
+    dump_record,
+    read_finished,
+    results_folder,
+    run_cell,
+    write_record,
+)
 from decpomdp.errors import ConfigError, DecPOMDPError, SweepCellError
-from decpomdp.sweeps.backends import Backend, make_backend, run_cell
 from decpomdp.sweeps.cells import Cell, cells_of
 from decpomdp.sweeps.spec import DEFAULT_TASK, SweepSpec
 from decpomdp.sweeps.summary import cell_statistics, write_figure, write_tables
-from decpomdp.sweeps.tasks import Task
 
-__all__ = ["run_sweep", "SweepOutcome", "SweepCellError", "default_out", "read_finished",
-           "cell_failures"]
+__all__ = ["run_sweep", "SweepOutcome", "SweepCellError", "default_out"]
 
 #: Format version of the cell files.
 CELL_FORMAT = 1
@@ -73,74 +76,6 @@ class SweepOutcome:
 def default_out(spec: SweepSpec) -> Path:
     """``results/sweeps/<name>`` in the current folder, unless the file sets ``[sweep] out``."""
     return Path(spec.out) if spec.out else Path("results") / "sweeps" / spec.name
-
-
-@contextlib.contextmanager
-def locked(out: Path) -> Iterator[None]:
-    """Hold ``OUT/.lock`` so that two runs never write one folder (released even on kill -9)."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - Windows: no advisory locks; run one sweep at a time
-        yield
-        return
-    with open(out / ".lock", "w") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ConfigError(f"{out}: another sweep is running in this folder") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-@contextlib.contextmanager
-def results_folder(
-    out: Path, backend: str | Backend, workers: int | None, address: str | None
-) -> Iterator[tuple[Path, Backend]]:
-    """``(OUT/cells, backend)`` for one run writing ``out``: the folder locked, the temp
-    files of a run killed mid-write removed, a backend given by name made and closed."""
-    cells_dir = out / "cells"
-    cells_dir.mkdir(parents=True, exist_ok=True)
-    with locked(out):
-        for stray in cells_dir.glob(".*.tmp"):  # left by a run killed mid-write
-            stray.unlink(missing_ok=True)
-        runner = make_backend(backend, workers, address) if isinstance(backend, str) else backend
-        try:
-            yield cells_dir, runner
-        finally:
-            if isinstance(backend, str):
-                runner.close()
-
-
-@contextlib.contextmanager
-def cell_failures(name: str) -> Iterator[None]:
-    """A cell's own exception as a :class:`SweepCellError` naming the run (the library's
-    errors, which already say what is wrong, pass unchanged)."""
-    try:
-        yield
-    except DecPOMDPError:
-        raise
-    except Exception as error:
-        raise SweepCellError(f"{name}: a cell failed: {type(error).__name__}: "
-                             f"{error}") from error
-
-
-def read_finished(cells_dir: Path, cells: list) -> dict[int, dict[str, Any]]:
-    """The records of the cells already finished under ``cells_dir`` (index -> record): each
-    cell (anything with ``index``, ``filename`` and ``key``) whose file holds its ``key``."""
-    out = {}
-    for cell in cells:
-        path = cells_dir / cell.filename
-        try:
-            record = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            continue
-        except (OSError, ValueError):
-            continue  # unreadable: run the cell again and replace the file
-        if isinstance(record, dict) and record.get("key") == cell.key:
-            out[cell.index] = record
-    return out
 
 
 def _check_problems(spec: SweepSpec, paths: set[str]) -> None:
@@ -195,10 +130,6 @@ def _record(spec: SweepSpec, cell: Cell, result: dict[str, Any]) -> dict[str, An
     }
 
 
-def _dump(record: dict[str, Any]) -> str:
-    return json.dumps(to_jsonable(record), indent=1, allow_nan=False) + "\n"
-
-
 def run_sweep(
     spec: SweepSpec,
     out: str | os.PathLike | None = None,
@@ -239,10 +170,8 @@ def run_sweep(
             with cell_failures(spec.name):
                 for i, result in runner.map_unordered(run_cell, calls):
                     cell = todo[i]
-                    text = _dump(_record(spec, cell, result))
-                    atomic_write_text(cells_dir / cell.filename, text)
-                    # the record as a rerun will read it back, so both give the same table
-                    records[cell.index] = json.loads(text)
+                    records[cell.index] = write_record(cells_dir, cell,
+                                                       _record(spec, cell, result))
                     bar.update(1)
         finally:
             bar.close()
@@ -264,4 +193,4 @@ def _write_summary(spec: SweepSpec, out: Path, records: list[dict], cells: list[
         k: v for k, v in dataclasses.asdict(spec).items() if k not in ("configs",)
     }
     resolved["cells"] = [f"cells/{c.filename}" for c in cells]
-    atomic_write_text(out / "sweep.json", _dump(resolved))
+    atomic_write_text(out / "sweep.json", dump_record(resolved))

@@ -43,13 +43,13 @@ import math
 import operator
 import os
 import re
-import tomllib
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from decpomdp.engine.spec import Fail, read_head
 from decpomdp.errors import ConfigError
 
 __all__ = ["SweepSpec", "load_sweep", "parse_sweep", "DEFAULT_TASK", "DEFAULT_CONFIG_CLASS"]
@@ -82,7 +82,6 @@ _OPS = {
     "==": operator.eq, "!=": operator.ne,
 }
 #: ``fail(where, message)`` raises the ConfigError that names the file, table and key.
-Fail = typing.Callable[[str, str], typing.NoReturn]
 
 _CONDITION = re.compile(r"^\s*([A-Za-z_]\w*)\s*(<=|>=|==|!=|<|>)\s*(\S+)\s*$")
 
@@ -181,21 +180,7 @@ def parse_sweep(
     config_cls: type | None = None,
 ) -> SweepSpec:
     """Parse sweep TOML ``text``; ``base`` is the folder that relative problem paths start from."""
-
-    def fail(where: str, message: str) -> typing.NoReturn:
-        raise ConfigError(f"{path}: {where}: {message}")
-
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise ConfigError(f"{path}: invalid TOML: {error}") from None
-    for table in data:
-        if table not in _TABLES:
-            fail(f"[{table}]", f"unknown table (expected {', '.join(f'[{t}]' for t in _TABLES)})")
-    sweep = _table(data, "sweep", fail)
-    for key in sweep:
-        if key not in _SWEEP_KEYS:
-            fail(f"[sweep] {key}", f"unknown key (known: {', '.join(_SWEEP_KEYS)})")
+    data, sweep, fail = read_head(text, path, _TABLES, "sweep", tuple(_SWEEP_KEYS))
 
     def integer(key: str, default: int | None, low: int) -> int:
         if key not in sweep:

@@ -1,45 +1,25 @@
 """What one cell runs: by default a batch of trials of the learner, then their evaluation.
 
-A task is any importable function ``task(cell: CellTask) -> dict`` whose dict
-holds ``"scores"``: one test score per trial, or a ``(trials, episodes)``
-nested list. Extra JSON-ready keys are kept in the cell's result file. A
-sweep file names its task as ``"module:function"``; it must be importable in
-every worker (on a Ray cluster: on every node).
+A task is any importable function ``task(cell: CellTask) -> dict``
+(:data:`decpomdp.engine.cells.Task`) whose dict holds ``"scores"``: one test score per
+trial, or a ``(trials, episodes)`` nested list. Extra JSON-ready keys are kept in the
+cell's result file. A sweep file names its task as ``"module:function"``; it must be
+importable in every worker (on a Ray cluster: on every node).
 """
 
 from __future__ import annotations
 
 import functools
-import importlib
 import time
 import typing
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from decpomdp.errors import ConfigError
+from decpomdp.engine.cells import set_threads
 from decpomdp.sweeps.cells import CellTask
 
-__all__ = ["learn_and_evaluate", "resolve_task", "Task"]
-
-#: ``task(cell) -> {"scores": ..., ...}``
-Task = Callable[[CellTask], dict[str, Any]]
-
-
-def resolve_task(spec: str | Task) -> Task:
-    """The function named ``"module:function"`` (a callable is returned as it is)."""
-    if callable(spec):
-        return spec
-    module_name, _, name = spec.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as error:
-        raise ConfigError(f"task {spec!r}: cannot import {module_name!r} ({error})") from None
-    task = getattr(module, name, None)
-    if not callable(task):
-        raise ConfigError(f"task {spec!r}: {module_name} has no function {name!r}")
-    return task
+__all__ = ["learn_and_evaluate"]
 
 
 @functools.lru_cache(maxsize=8)
@@ -48,16 +28,6 @@ def _model(path: str, discount: float | None):
     from decpomdp.problems import load
 
     return load(path, discount=discount)
-
-
-def _set_threads(threads: int) -> None:
-    """Give the compiled engine ``threads`` threads, so that workers do not oversubscribe CPUs."""
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a core dependency
-        return
-    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-    numba.set_num_threads(max(1, min(int(threads), most)))
 
 
 def learn_and_evaluate(cell: CellTask) -> dict[str, Any]:
@@ -73,7 +43,7 @@ def learn_and_evaluate(cell: CellTask) -> dict[str, Any]:
     from decpomdp.evaluation.selection import train
     from decpomdp.learning import LearnerConfig
 
-    _set_threads(cell.threads)
+    set_threads(cell.threads)
     model = _model(cell.problem_path, cell.discount)
     config = LearnerConfig(**cell.config)
     start = time.perf_counter()

@@ -29,7 +29,7 @@ RAY_EXTRA = "pip install 'decpomdp[ray]'"
 
 def run_cell(task: Any, cell: Any) -> dict[str, Any]:
     """Run one cell in a worker: resolve ``task`` (a callable or ``"module:function"``), time it."""
-    from decpomdp.sweeps.tasks import resolve_task
+    from decpomdp.engine.cells import resolve_task
 
     start = time.perf_counter()
     try:
