@@ -242,7 +242,7 @@ def _planner_row(problem: str, model, config: ProtocolConfig,
             tried.append(cell(task, _controllers, said, _complete))
     if not tried:
         return None, None
-    best = max(tried, key=lambda r: r["score"])
+    best = dict(max(tried, key=lambda r: r["score"]))  # a record of its own, beside tried's
     names = {"mbdp": f"MBDP ({best.get('max_trees')} trees)",
              "controllers": f"stochastic finite-state controllers ({best.get('n_nodes')} nodes)"}
     return best["score"], {"method": names[best["method"]], "best": best, "tried": tried}
