@@ -41,6 +41,7 @@ options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake i
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -225,10 +226,7 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
     memory = _size(suite.get("memory_limit", "6G"), "[suite] memory_limit", fail)
 
     criteria = []
-    for cname, raw in _table(data, "criteria", "[criteria]", fail).items():
-        where = f"[criteria.{cname}]"
-        if not isinstance(raw, dict):
-            fail(where, "expected a table")
+    for cname, raw, where in _entries(data, "criteria", fail):
         for key in raw:
             if key not in _CRITERION_KEYS:
                 fail(f"{where} {key}", f"unknown key (known: {', '.join(_CRITERION_KEYS)})")
@@ -247,10 +245,7 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
     names = {c.name for c in criteria}
 
     methods = []
-    for mname, raw in _table(data, "methods", "[methods]", fail).items():
-        where = f"[methods.{mname}]"
-        if not isinstance(raw, dict):
-            fail(where, "expected a table")
+    for mname, raw, where in _entries(data, "methods", fail):
         kind = raw.get("kind", mname)
         if kind not in KINDS:
             fail(f"{where} kind", f"unknown kind {kind!r} (known: {', '.join(KINDS)})")
@@ -266,10 +261,8 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
     method_names = {m.name for m in methods}
 
     problems = []
-    for pname, raw in _table(data, "problems", "[problems]", fail).items():
-        where = f"[problems.{pname}]"
-        if not isinstance(raw, dict):
-            fail(where, "expected a table (use {} for a problem with no settings)")
+    for pname, raw, where in _entries(data, "problems", fail,
+                                      "expected a table (use {} for a problem with no settings)"):
         per: dict[str, tuple[int, float] | str] = {}
         for key, value in raw.items():
             if key in names:
@@ -331,6 +324,17 @@ def _table(data: dict, name: str, where: str, fail: Fail) -> dict:
     if not isinstance(table, dict):
         fail(where, "expected a table")
     return table
+
+
+def _entries(data: dict, name: str, fail: Fail,
+             expected: str = "expected a table") -> Iterator[tuple[str, dict, str]]:
+    """``(key, table, where)`` of each ``[name.KEY]`` table (``expected``: the message
+    when one is not a table)."""
+    for key, raw in _table(data, name, f"[{name}]", fail).items():
+        where = f"[{name}.{key}]"
+        if not isinstance(raw, dict):
+            fail(where, expected)
+        yield key, raw, where
 
 
 def _integer(value: Any, low: int, where: str, fail: Fail) -> int:
