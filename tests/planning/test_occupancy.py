@@ -316,6 +316,14 @@ def test_a_time_budget_stops_safely(tiger, slow_machine):
     assert result.value <= 10.381625 + 1e-9 <= result.upper
 
 
+def test_time_running_out_before_the_bound_heuristic_is_a_time_stop(tiger, slow_machine):
+    # the "bound" heuristic's centralized bound gets the search's time left; when none is
+    # left (a loaded machine), the search stops on time instead of refusing the limit
+    slow_machine(1e6)
+    result = fbhsvi(tiger, 4, discount=1.0, heuristic="bound", time_limit=1.0)
+    assert result.budget == "time" and not result.complete and not result.optimal
+
+
 def test_policy_is_a_policy_that_evaluate_scores(tiger):
     result = fbhsvi(tiger, 4, discount=1.0)
     assert isinstance(result.policy, JointPolicy)

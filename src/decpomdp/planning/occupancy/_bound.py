@@ -160,6 +160,8 @@ class Payoffs:
 
     def _run_bound(self, horizon: int, budget: Budget, work: int | None, gap: float) -> None:
         left = budget.time_left()
+        if left <= 0.0:  # the search's own time ran out first: a time stop, not a bad limit
+            raise BudgetExceeded("time", "computing the centralized bound: no time left")
         bound = pomdp_bound(self.m, horizon, discount=self.gamma, gap=gap,
                             work_limit=work, time_limit=left if math.isfinite(left) else None,
                             memory_limit=budget.memory_limit)
