@@ -104,7 +104,6 @@ nav:
           - decpomdp.evaluation.policies: api/decpomdp.evaluation.policies.md
           - decpomdp.evaluation.protocol: api/decpomdp.evaluation.protocol.md
           - decpomdp.evaluation.report: api/decpomdp.evaluation.report.md
-          - decpomdp.evaluation.selection: api/decpomdp.evaluation.selection.md
           - decpomdp.evaluation.statistics: api/decpomdp.evaluation.statistics.md
       - decpomdp.io:
           - decpomdp.io: api/decpomdp.io.md
@@ -114,11 +113,21 @@ nav:
           - decpomdp.learning: api/decpomdp.learning.md
           - decpomdp.learning.arrays: api/decpomdp.learning.arrays.md
           - decpomdp.learning.config: api/decpomdp.learning.config.md
-          - decpomdp.learning.factored: api/decpomdp.learning.factored.md
+          - decpomdp.learning.engines: api/decpomdp.learning.engines.md
+          - decpomdp.learning.factored:
+              - decpomdp.learning.factored: api/decpomdp.learning.factored.md
+              - decpomdp.learning.factored.arrays: api/decpomdp.learning.factored.arrays.md
+              - decpomdp.learning.factored.config: api/decpomdp.learning.factored.config.md
+              - decpomdp.learning.factored.learner: api/decpomdp.learning.factored.learner.md
+              - decpomdp.learning.factored.reference: api/decpomdp.learning.factored.reference.md
+              - decpomdp.learning.factored.result: api/decpomdp.learning.factored.result.md
+              - decpomdp.learning.factored.scoring: api/decpomdp.learning.factored.scoring.md
           - decpomdp.learning.init_pomdp: api/decpomdp.learning.init_pomdp.md
           - decpomdp.learning.learner: api/decpomdp.learning.learner.md
           - decpomdp.learning.reference: api/decpomdp.learning.reference.md
           - decpomdp.learning.result: api/decpomdp.learning.result.md
+          - decpomdp.learning.scoring: api/decpomdp.learning.scoring.md
+          - decpomdp.learning.selection: api/decpomdp.learning.selection.md
       - decpomdp.models:
           - decpomdp.models: api/decpomdp.models.md
           - decpomdp.models.decpomdp: api/decpomdp.models.decpomdp.md

@@ -30,8 +30,10 @@ import numpy as np  # noqa: E402
 import decpomdp  # noqa: E402
 from decpomdp._atomic import atomic_write_text  # noqa: E402
 from decpomdp.evaluation import evaluate  # noqa: E402
-from decpomdp.evaluation.selection import train  # noqa: E402
-from decpomdp.learning import LearnerConfig  # noqa: E402
+from decpomdp.learning import (
+    LearnerConfig,  # noqa: E402
+    learn,  # noqa: E402
+)
 from decpomdp.statistics import Summary  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,7 +93,7 @@ def run_cell(problem: str, name: str, fields: dict[str, Any], trials: int, seed:
     model = decpomdp.load(problem).with_discount(DISCOUNT)
     config = LearnerConfig(discount=DISCOUNT, **fields)
     start = time.perf_counter()
-    result = train(model, config, steps=BUDGET, trials=trials, seed=seed)
+    result = learn(model, config, steps=BUDGET, trials=trials, seed=seed)
     scores = evaluate(model, result, test_steps=TEST_STEPS).ravel()
     summary = Summary.of(scores)
     low, high = NORMALISE[problem]

@@ -138,7 +138,7 @@ def run_episodes(
     one simulator :func:`decpomdp.simulate.step`. The draws of all runs come as
     one ``(episodes, draws)`` block of ``rng``, as a learned trial's testing
     stream gives them, so a learned trial wrapped as
-    :class:`~decpomdp.evaluation.LearnedPolicy` scores exactly what
+    :class:`~decpomdp.learning.LearnedPolicy` scores exactly what
     :func:`~decpomdp.evaluation.evaluate_learned` gives it. Policies with random
     internal transitions draw them from a second Generator spawned from ``rng``.
     """

@@ -79,7 +79,7 @@ def test_env_with_a_learning_stream_replays_the_learning_trial(name):
     from decpomdp.learning import LearnerConfig
     from decpomdp.learning import reference as R
     from decpomdp.learning.arrays import prepare
-    from decpomdp.learning.learner import trial_streams
+    from decpomdp.learning.engines import trial_streams
 
     model = decpomdp.load(name, discount=0.95)
     arr = prepare(model, LearnerConfig(discount=0.95))

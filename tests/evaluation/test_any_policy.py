@@ -7,10 +7,12 @@ import pytest
 
 import decpomdp
 from decpomdp.errors import ConfigError
-from decpomdp.evaluation import LearnedPolicy, evaluate, evaluate_learned, run_episodes
-from decpomdp.learning import LearnerConfig, learn
-from decpomdp.learning.learner import trial_streams
+from decpomdp.evaluation import evaluate, evaluate_learned, run_episodes
+from decpomdp.learning import LearnedPolicy, LearnerConfig, learn
+from decpomdp.learning.engines import trial_streams
 from decpomdp.planning import evaluate_policy
+from decpomdp.planning.controllers.planner import controller_system
+from decpomdp.planning.local.jesp import random_policy
 from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
@@ -18,8 +20,6 @@ from decpomdp.planning.policies.acting import (
     load_policy_file,
     save_policy_file,
 )
-from decpomdp.planning.controllers.planner import controller_system
-from decpomdp.planning.local.jesp import random_policy
 from decpomdp.planning.policies.trees import JointPolicy
 from decpomdp.policy import Policy
 from decpomdp.statistics import Summary
@@ -158,3 +158,34 @@ def test_cli_evaluates_a_policy_file(tiger, tmp_path, capsys):
     bad.write_text('{"a": 1}')
     assert main(["evaluate", str(bad)]) == 2
     assert "not a policy file" in capsys.readouterr().err
+
+
+def test_evaluate_scores_a_factored_result_as_its_own_test_runs():
+    from decpomdp.learning.factored import learn_factored, prepare_factored, run_scores
+    from decpomdp.learning.factored import reference as R
+
+    model = decpomdp.load("robot-grid:agents=4")
+    result = learn_factored(model, steps=300, trials=3, seed=1)
+    scores = evaluate(model, result, episodes=3, seed=1)
+    assert scores.shape == (3, 3)
+    # episode 0 on the trial's own testing stream is the result's own test run, to the bit
+    np.testing.assert_array_equal(scores[:, 0], result.scores)
+    # the later episodes continue the stream: the plain NumPy engine's runs, drawn by hand
+    fa = prepare_factored(model, result.config)
+    n = model.n_agents
+    for i, g in enumerate(trial_streams(1, 3, 0, child=1)):
+        U = g.random((3, n + 2 * n * 50))
+        by_hand = [R.test_run(fa, result.theta_loc[i], result.theta_pair[i], U[e])
+                   for e in range(3)]
+        np.testing.assert_allclose(scores[i], by_hand, rtol=0, atol=1e-9)
+    assert np.ptp(scores) > 0  # not one number repeated
+    # another seed, another model, greedy: named errors
+    assert not np.array_equal(evaluate(model, result, episodes=3, seed=2), scores)
+    np.testing.assert_allclose(evaluate(model, result, episodes=3, seed=1, engine="reference"),
+                               scores, rtol=0, atol=1e-9)
+    with pytest.raises(ConfigError, match="greedy"):
+        evaluate(model, result, greedy=True)
+    with pytest.raises(ConfigError, match="learned on model"):
+        evaluate(decpomdp.load("robot-grid:agents=5"), result)
+    assert run_scores(fa, result.theta_loc, result.theta_pair, 1, 0, 3, 50).tolist() == \
+        scores.tolist()

@@ -54,9 +54,12 @@ def test_kernels_read_typed_records_with_the_joint_learners_codes():
     model = fa.model_arrays()
     assert model.reach_bits is fa.reach_bits and model.n_cells == fa.n_cells
     # the option names mean what they mean to the joint learner, with the same codes
-    for names, factored, joint in ((("optimistic", "uniform"), F._ESTIMATES, arrays._ESTIMATES),
-                                   (("wolf", "win", "lose"), F._RULES, arrays._RULES)):
-        assert [factored[n] for n in names] == [joint[n] for n in names]
+    for name in ("optimistic", "uniform"):
+        got = F.prepare_factored(robot_grid(4), F.FactoredConfig(action_estimate=name))
+        assert got.params().estimate is arrays.ESTIMATES[name]
+    for name in ("wolf", "win", "lose"):
+        got = F.prepare_factored(robot_grid(4), F.FactoredConfig(step_rule=name))
+        assert got.params().step_rule is arrays.RULES[name]
     # the kernels' observation codes are the model's
     grid = importlib.import_module("decpomdp.problems.robot_grid")
     assert (RobotObservation.NULL, RobotObservation.GOAL, RobotObservation.CRASH) == (

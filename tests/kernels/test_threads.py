@@ -22,7 +22,7 @@ from numba.core import ir, types
 from numba.core.caching import FunctionCache
 
 import decpomdp
-from decpomdp._kernels import learner, threads
+from decpomdp._kernels import features, learner, scoring, threads
 from decpomdp._kernels.threads import METADATA_KEY, CopyPropagation, Pipeline, run_chunks
 
 
@@ -212,8 +212,8 @@ def test_the_switch_compiles_without_the_pass_and_the_same_numbers(pass_on, monk
 
 def _learner_helpers(u, members, q, pi, p, x, supp):
     """Two of the learner's own inlined helpers, as its kernels call them."""
-    ok = learner._softmax(u, 0, 0, members, members.shape[1], members.shape[2], q, pi, p, True)
-    return ok, learner._support_row(x, supp, 0)
+    ok = features._softmax(u, 0, 0, members, members.shape[1], members.shape[2], q, pi, p, True)
+    return ok, features._support_row(x, supp, 0)
 
 
 def test_copy_propagation_removes_the_copies_of_the_learners_helpers(pass_on, monkeypatch):
@@ -284,7 +284,7 @@ def test_the_learner_learns_the_same_with_the_switch_on(tmp_path):
 # --- the kernels' cache is keyed on the pass ---
 
 def test_the_learners_cache_names_carry_the_pass_version(monkeypatch):
-    for kernel in (learner._learn_trials, learner._evaluate_runs):
+    for kernel in (learner._learn_trials, scoring._evaluate_runs):
         assert f"-{threads.cache_tag()}.py" in kernel._cache._cache_file._index_name
 
     def index(py_func):

@@ -1,8 +1,9 @@
 """Each compiled kernel helper equals its NumPy reference twin (bitwise where it matters).
 
-The helpers of :mod:`decpomdp._kernels.learner` and :mod:`decpomdp._kernels.simulate`
-are the ones ``learn_block`` and ``evaluate_block`` inline; Numba also compiles
-them on their own when called from Python, which is how they are checked here.
+The helpers of :mod:`decpomdp._kernels.features`, :mod:`decpomdp._kernels.tracking` and
+:mod:`decpomdp._kernels.simulate` are the ones ``learn_block`` and ``evaluate_block``
+inline; Numba also compiles them on their own when called from Python, which is how they
+are checked here.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from decpomdp import simulate
-from decpomdp._kernels import learner as K
+from decpomdp._kernels import features as KF
 from decpomdp._kernels import simulate as KS
+from decpomdp._kernels import tracking as KT
 from decpomdp.beliefs import (
     belief_combination,
     estimate_actions,
@@ -108,7 +110,7 @@ def _kernel_state(arr, b, marg):
     supp = np.zeros((n, S), dtype=np.uint64)
     m = 0
     for k in range(n):
-        m = K._support_row(b, supp, k)
+        m = KF._support_row(b, supp, k)
     return bb, mm, supp, m
 
 
@@ -126,7 +128,7 @@ def test_policy_twin(prepared):
             p, pi, q = np.empty((n, A)), np.empty((n, nmax)), np.empty((n, nmax, pmax))
             for k in range(n):
                 n_own = int(arr.n_actions[k])
-                assert K._softmax(acc, k, 0, arr.members, n_own, A // n_own, q, pi, p, True)
+                assert KF._softmax(acc, k, 0, arr.members, n_own, A // n_own, q, pi, p, True)
                 ref = policy(arr, k, b, theta)
                 np.testing.assert_array_equal(acc[k, 0], ref.u)
                 np.testing.assert_allclose(p[k], ref.p, rtol=1e-13, atol=1e-300)
@@ -167,7 +169,7 @@ def test_belief_update_twin_is_bitwise(prepared):
                 margnew=np.zeros((n, X)),
                 bnew=np.empty(S),
             )
-            imp = K._update_belief(bb, mm, 0, k, supp, m, own, zk, r, acc, model, params,
+            imp = KT._update_belief(bb, mm, 0, k, supp, m, own, zk, r, acc, model, params,
                                    **scratch)
             actions, weights = estimate_actions(arr, k, own, b)
             if arr.independent:
@@ -205,7 +207,7 @@ def test_extra_value_features_twin_is_bitwise(grid, tiger, kind):
             NE = params.n_extra
             fidx = np.zeros((n + 1, NE), dtype=np.int64)
             fval = np.zeros((n + 1, NE))
-            m = K._extra_features(code, params.hat_knots, b, marg, S, n,
+            m = KF._extra_features(code, params.hat_knots, b, marg, S, n,
                                   arr.model_arrays().n_local, arr.independent, fidx, fval, n)
             dense = np.zeros(arr.n_features)
             dense[fidx[n, :m]] = fval[n, :m]

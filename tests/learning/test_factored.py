@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from decpomdp.errors import ConfigError
 from decpomdp.learning import factored as F
+from decpomdp.learning.factored import reference as R
 from decpomdp.problems import load, robot_grid
 
 
@@ -63,7 +64,7 @@ def test_belief_update_is_brute_force_bayes_on_three_robots(seed, k, own, suppor
 
 def test_prediction_uses_the_others_single_agent_greedy_action():
     model, _, fa = three()
-    marg = F.start_marginals(fa, 0)
+    marg = R.start_marginals(fa, 0)
     pred = F.predict(fa, 0, marg, 2)  # robot 0 moves E from its start
     np.testing.assert_allclose(pred[0], marg[0] @ model.local_T[0][2])
     j = fa.cand[0, 0]
@@ -88,7 +89,7 @@ def test_compatible_features_match_finite_differences(seed, c):
     loc = rng.normal(size=(9, 4))
     pair = rng.normal(size=(fa.slots, 9, 9, 4))
     mask = np.array([True, False][: fa.slots])
-    pi = F.softmax(F.scores(fa, marg, loc, pair, mask))
+    pi = R.softmax(F.scores(fa, marg, loc, pair, mask))
     d = -pi
     d[c] += 1.0
     phi_loc = np.outer(marg[0], d)
@@ -122,7 +123,7 @@ def test_neighbour_sets_come_from_overlapping_reach():
     fa = F.prepare_factored(model, F.FactoredConfig())
     assert fa.slots == 5 and list(fa.n_cand) == [len(nb) for nb in model.neighbours]
     k = 2  # tile 1 (columns 2-4); candidates: robot 3 (partner), robots 0, 1, 4, 5
-    marg = F.start_marginals(fa, k)  # robot 2 at (0,2); robot 1 at (2,2) its start
+    marg = R.start_marginals(fa, k)  # robot 2 at (0,2); robot 1 at (2,2) its start
     mask = F.neighbour_mask(fa, k, marg)
     slots = {int(fa.cand[k, m]): bool(mask[m]) for m in range(fa.n_cand[k])}
     # robot 2 at (0,2) reaches (0,2), (1,2), (0,3); robot 1 at (2,2) reaches (1,2): a meeting
@@ -181,11 +182,11 @@ def test_reference_engine_protocol_and_upper_bound():
     # the test run's score is its discounted reward sum (one step by hand)
     fa = F.prepare_factored(model, F.FactoredConfig())
     U = np.random.default_rng(0).random(3 + 2 * 3)
-    score = F.test_run(fa, fa.theta_loc0, fa.theta_pair0, U)
-    x = np.array([F._sample(fa.b0[k], U[k]) for k in range(3)])
-    acts = [F._sample(F.softmax(F.scores(fa, F.start_marginals(fa, k), fa.theta_loc0[k],
+    score = R.test_run(fa, fa.theta_loc0, fa.theta_pair0, U)
+    x = np.array([R.sample(fa.b0[k], U[k]) for k in range(3)])
+    acts = [R.sample(R.softmax(F.scores(fa, R.start_marginals(fa, k), fa.theta_loc0[k],
                                          fa.theta_pair0[k],
-                                         F.neighbour_mask(fa, k, F.start_marginals(fa, k)))),
+                                         F.neighbour_mask(fa, k, R.start_marginals(fa, k)))),
                       U[3 + k]) for k in range(3)]
     _, _, r = model.step(x, np.array(acts), U[6:])
     assert score == pytest.approx(r, abs=1e-12)
@@ -199,7 +200,7 @@ def test_environment_is_the_model_step_and_shares_sum_to_the_reward(data):
     x = np.array(data.draw(st.lists(st.integers(0, 8), min_size=6, max_size=6)))
     a = np.array(data.draw(st.lists(st.integers(0, 3), min_size=6, max_size=6)))
     u = np.array(data.draw(st.lists(st.floats(0, 0.999999), min_size=6, max_size=6)))
-    y, z, r, shares = F.environment(fa, x, a, u)
+    y, z, r, shares = R.environment(fa, x, a, u)
     y2, z2, r2 = model.step(x, a, u)
     np.testing.assert_array_equal(y, y2)
     np.testing.assert_array_equal(z, z2)

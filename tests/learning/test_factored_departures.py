@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 
 from decpomdp.errors import ConfigError
 from decpomdp.learning import factored as F
-from decpomdp.learning.config import selection_budget, selection_seed
+from decpomdp.learning.factored import reference as R
+from decpomdp.learning.selection import candidate_steps, selection_seed
 from decpomdp.problems import robot_grid
 
 FIELDS = ("theta_loc", "theta_pair", "theta_bar_loc", "theta_bar_pair", "w_loc", "w_pair",
@@ -36,7 +37,7 @@ def test_difference_reward_is_the_reward_minus_the_reward_without_the_robot(data
     x = np.array(data.draw(st.lists(st.sampled_from([2, 4, 5, 8]), min_size=6, max_size=6)))
     a = np.array(data.draw(st.lists(st.integers(0, 3), min_size=6, max_size=6)))
     u = np.array(data.draw(st.lists(st.floats(0, 0.999999), min_size=6, max_size=6)))
-    y, z, r, diff = F.environment(fa, x, a, u)
+    y, z, r, diff = R.environment(fa, x, a, u)
     y2, z2, r2 = model.step(x, a, u)
     np.testing.assert_array_equal(y, y2)
     assert r == pytest.approx(r2, abs=1e-12)
@@ -49,8 +50,8 @@ def test_difference_reward_counts_a_collision_in_full_for_each_robot_in_it():
     own = F.prepare_factored(robot_grid(2), F.FactoredConfig(reward_signal="own"))
     # both robots in the centre (cell 4 of the tile: local state 4 for each), staying put
     x, a, u = np.array([4, 4]), np.array([0, 0]), np.array([0.9999, 0.9999])
-    y, z, r, diff = F.environment(fa, x, a, u)
-    _, _, _, share = F.environment(own, x, a, u)
+    y, z, r, diff = R.environment(fa, x, a, u)
+    _, _, _, share = R.environment(own, x, a, u)
     assert fa.cells[0, y[0]] == fa.cells[1, y[1]]  # they met
     local = np.array([fa.Rl[k, a[k], x[k], y[k]] for k in range(2)])
     np.testing.assert_allclose(diff, local + fa.collision, atol=1e-12)
@@ -98,7 +99,8 @@ BUDGET = 3 * 4 * 10 + 3 * 150  # each candidate learns 150 steps
 def test_selection_keeps_the_best_candidate_at_equal_experience():
     model = robot_grid(4)
     result = F.learn_factored(model, SELECT, steps=BUDGET, trials=2, seed=5)
-    assert selection_budget(BUDGET, 3, 4, 10) == 150
+    assert candidate_steps(F.FactoredConfig(candidates=3, selection_runs=4, selection_steps=10),
+                           BUDGET) == 150
     assert result.steps == BUDGET and result.selection["candidate_steps"] == 150
     # independently: the pool is trials 3i + c of the selection seed, learned 150 steps
     plain = SELECT.replace(candidates=1)

@@ -376,7 +376,7 @@ class FactoredModel(NamedTuple):
     state in the cell of ``k``'s and back (``-1``: none); ``reach_bits (n, X)`` int64 bit sets
     of the local states one move can reach; ``Q (n, X, A)`` single-agent ``Q*``;
     ``collision`` the pairwise reward of two robots in one cell; ``n_cells`` the map's cells.
-    (:class:`decpomdp.learning.factored.FactoredArrays` documents them at length.)
+    (:class:`decpomdp.learning.factored.arrays.FactoredArrays` documents them at length.)
     """
 
     P: np.ndarray

@@ -15,10 +15,10 @@ from decpomdp.commands._common import (
     print_json,
     use_progress,
 )
+from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
-from decpomdp.evaluation.selection import train
 from decpomdp.evaluation.statistics import Summary
-from decpomdp.learning import LearnerConfig
+from decpomdp.learning import LearnerConfig, learn
 from decpomdp.problems import load
 
 
@@ -72,7 +72,6 @@ _JOINT_ONLY = ("actor", "schedule", "schedule_scale", "schedule_power", "value_f
 
 def run_factored(args: argparse.Namespace, model) -> int:
     """``--learner factored``: learn with :func:`~decpomdp.learning.factored.learn_factored`."""
-    from decpomdp.errors import ConfigError
     from decpomdp.learning.factored import FactoredConfig, learn_factored
 
     given = [name for name in _JOINT_ONLY if getattr(args, name, None) is not None]
@@ -86,12 +85,23 @@ def run_factored(args: argparse.Namespace, model) -> int:
     result = learn_factored(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
                             first_trial=args.first_trial, engine=args.engine,
                             test_steps=args.test_steps)
-    mean, stderr = summary(result.scores)
+    return report(args, model, config, result, result.scores, learner="factored")
+
+
+def report(args: argparse.Namespace, model, config, result, returns: np.ndarray,
+           learner: str | None = None, **extra) -> int:
+    """Print the record of a learning run: one JSON object (``--json``) or three lines.
+
+    ``returns``: each trial's test score; ``learner``: ``"factored"`` for the factored
+    learner (a ``learner`` key, and said in the text), ``None`` for the joint one; ``extra``:
+    the keys that follow ``test_steps`` (the joint learner's ``episodes``, ``greedy``).
+    """
+    mean, stderr = summary(returns)
     agent_steps = args.steps * args.trials * result.n_agents
     rate = agent_steps / result.seconds if result.seconds > 0 else None
     record = {
         "problem": model.name,
-        "learner": "factored",
+        **({} if learner is None else {"learner": learner}),
         "steps": args.steps,
         "trials": args.trials,
         "seed": args.seed,
@@ -99,7 +109,8 @@ def run_factored(args: argparse.Namespace, model) -> int:
         "engine": args.engine,
         "discount": result.discount,
         "test_steps": args.test_steps,
-        "returns": result.scores,
+        **extra,
+        "returns": returns,
         "mean": mean,
         "stderr": stderr,
         "seconds": result.seconds,
@@ -109,18 +120,24 @@ def run_factored(args: argparse.Namespace, model) -> int:
         "losses": result.losses,
         "impossible_observations": result.impossible,
     }
+    if learner is None:
+        record["saved"] = args.save
+        if args.preset is not None:
+            record["preset"] = args.preset
     if result.selection is not None:
         record["selection"] = result.selection
     if args.json:
         print_json(record)
         return 0
     err = "" if stderr is None else f" ± {stderr:.3f} (s.e.)"
+    what = "" if learner is None else f"{learner} learner, "
     print(
-        f"{model.name}: {args.trials} trial(s) × {args.steps} steps, factored learner, "
+        f"{model.name}: {args.trials} trial(s) × {args.steps} steps, {what}"
         f"{args.engine} engine, {result.seconds:.2f} s ({rate or 0:,.0f} agent-steps/s)\n"
         f"  test score ({args.test_steps} steps, gamma {result.discount:g}): {mean:.3f}{err}\n"
         f"  WoLF wins/losses: {int(result.wins.sum())}/{int(result.losses.sum())}, "
         f"impossible observations: {int(result.impossible.sum())}"
+        + (f"\n  saved to {args.save}" if learner is None and args.save else "")
     )
     return 0
 
@@ -163,65 +180,20 @@ def preset_config(args: argparse.Namespace) -> tuple[LearnerConfig, int]:
 def run(args: argparse.Namespace) -> int:
     model = load(args.problem)
     if getattr(args, "preset", None) is not None and getattr(args, "learner", "joint") != "joint":
-        from decpomdp.errors import ConfigError
-
         raise ConfigError("--preset applies to the joint learner only")
     if getattr(args, "learner", "joint") == "factored":
         args.steps = 10_000 if args.steps is None else args.steps
         return run_factored(args, model)
     if any(getattr(args, k) is not None for k in ("interactions", "pair_init", "reward_signal")):
-        from decpomdp.errors import ConfigError
-
         raise ConfigError("--interactions, --pair-init and --reward-signal apply to "
                           "--learner factored only")
     config, args.steps = preset_config(args)
-    result = train(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
+    result = learn(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
                    first_trial=args.first_trial, engine=args.engine,
                    progress=use_progress(args.quiet))
     scores = evaluate(model, result, test_steps=args.test_steps, episodes=args.episodes,
                       greedy=args.greedy, engine=args.engine)
-    returns = scores.mean(axis=1)
-    mean, stderr = summary(returns)
-    agent_steps = args.steps * args.trials * result.n_agents
-    rate = agent_steps / result.seconds if result.seconds > 0 else None
     if args.save:
         result.save(args.save)
-    record = {
-        "problem": model.name,
-        "steps": args.steps,
-        "trials": args.trials,
-        "seed": args.seed,
-        "first_trial": args.first_trial,
-        "engine": args.engine,
-        "discount": result.discount,
-        "test_steps": args.test_steps,
-        "episodes": args.episodes,
-        "greedy": args.greedy,
-        "returns": returns,
-        "mean": mean,
-        "stderr": stderr,
-        "seconds": result.seconds,
-        "agent_steps_per_second": rate,
-        "config": config,
-        "wins": result.wins,
-        "losses": result.losses,
-        "impossible_observations": result.impossible,
-        "saved": args.save,
-    }
-    if args.preset is not None:
-        record["preset"] = args.preset
-    if result.selection is not None:
-        record["selection"] = result.selection
-    if args.json:
-        print_json(record)
-        return 0
-    err = "" if stderr is None else f" ± {stderr:.3f} (s.e.)"
-    print(
-        f"{model.name}: {args.trials} trial(s) × {args.steps} steps, {args.engine} engine, "
-        f"{result.seconds:.2f} s ({rate or 0:,.0f} agent-steps/s)\n"
-        f"  test score ({args.test_steps} steps, gamma {result.discount:g}): {mean:.3f}{err}\n"
-        f"  WoLF wins/losses: {int(result.wins.sum())}/{int(result.losses.sum())}, "
-        f"impossible observations: {int(result.impossible.sum())}"
-        + (f"\n  saved to {args.save}" if args.save else "")
-    )
-    return 0
+    return report(args, model, config, result, scores.mean(axis=1), episodes=args.episodes,
+                  greedy=args.greedy)

@@ -1,11 +1,6 @@
 """Evaluation of learned policies (SPEC 6); the paper's Table 1 protocol lives in ``protocol``."""
 
-from decpomdp.evaluation.policies import (
-    LearnedPolicy,
-    evaluate,
-    evaluate_learned,
-    evaluate_reference,
-)
+from decpomdp.evaluation.policies import evaluate, evaluate_learned
 from decpomdp.simulate import run_episodes
 
-__all__ = ["evaluate", "evaluate_learned", "evaluate_reference", "run_episodes", "LearnedPolicy"]
+__all__ = ["evaluate", "evaluate_learned", "run_episodes"]

@@ -13,7 +13,7 @@ import numpy as np
 
 from decpomdp._json import to_jsonable
 from decpomdp.evaluation.protocol import AblationRow, Reproduction
-from decpomdp.evaluation.selection import candidate_steps
+from decpomdp.learning.selection import candidate_steps
 
 __all__ = ["table1_markdown", "table1_csv", "table1_json", "ablations_markdown", "ablations_csv"]
 

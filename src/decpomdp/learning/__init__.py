@@ -6,8 +6,15 @@ Two learners share the vocabulary ``learner(model, config, *, steps, trials, see
   :class:`~decpomdp.models.DecPOMDP` or TI model; returns a :class:`LearnResult`;
 - :func:`learn_factored` with a :class:`FactoredConfig`: the factored learner of the
   paper's locality of interaction (SPEC 9), for the robot grids
-  (:class:`~decpomdp.problems.RobotGrid`); returns a :class:`FactoredResult`, which
-  :func:`evaluate_factored` tests again.
+  (:class:`~decpomdp.problems.RobotGrid`); returns a :class:`FactoredResult`.
+
+:func:`decpomdp.evaluation.evaluate` tests either result again. Both learners are laid out
+alike: ``config``, ``arrays`` (what both engines read), ``reference`` (the NumPy engine,
+twin of the compiled kernels in :mod:`decpomdp._kernels`), ``learner`` (the driver),
+``scoring`` (test runs) and ``result``; the factored learner's modules are the package
+:mod:`decpomdp.learning.factored`. Below them: :mod:`~decpomdp.learning.engines` (streams,
+blocks of uniforms, the reference loop) and :mod:`~decpomdp.learning.selection` (the best
+of several candidates, for both learners).
 
 Named settings of the joint learner are :data:`PRESETS` (:func:`get_preset`).
 
@@ -28,11 +35,13 @@ from decpomdp.learning.factored import (
 )
 from decpomdp.learning.learner import learn
 from decpomdp.learning.result import LearnResult, NonFiniteError
+from decpomdp.learning.scoring import LearnedPolicy
 
 __all__ = [
     "LearnerConfig",
     "learn",
     "LearnResult",
+    "LearnedPolicy",
     "NonFiniteError",
     "PRESETS",
     "Preset",

@@ -21,15 +21,25 @@ from decpomdp.models import DecPOMDP, TIDecPOMDP
 from decpomdp.models.joint import component_table, joint_index, n_joint
 from decpomdp.planning.relaxations.mmdp import solve_mmdp
 
-__all__ = ["LearnerArrays", "prepare", "resolve_discount", "resolve_tracking", "n_extra_features"]
+__all__ = [
+    "LearnerArrays",
+    "prepare",
+    "resolve_discount",
+    "resolve_tracking",
+    "n_extra_features",
+    "ESTIMATES",
+    "RULES",
+]
 
-_ESTIMATES = {
+#: The config's names of the estimate and of the step rule, as the kernels' codes (both
+#: learners: the factored learner's names are a subset).
+ESTIMATES = {
     "optimistic": Estimate.OPTIMISTIC,
     "paper-literal": Estimate.PAPER_LITERAL,
     "uniform": Estimate.UNIFORM,
 }
 _ACTORS = {"natural": Actor.NATURAL, "vanilla": Actor.VANILLA}
-_RULES = {"wolf": StepRule.WOLF, "win": StepRule.WIN, "lose": StepRule.LOSE}
+RULES = {"wolf": StepRule.WOLF, "win": StepRule.WIN, "lose": StepRule.LOSE}
 _FEATURES = {
     "belief": ValueFeatures.BELIEF,
     "belief+const": ValueFeatures.BELIEF_CONST,
@@ -178,9 +188,9 @@ def prepare(model: DecPOMDP | TIDecPOMDP, config: LearnerConfig) -> LearnerArray
         b0_marginals=marg,
         exc_states=exc_states,
         exc_T=exc_T,
-        estimate=_ESTIMATES[config.action_estimate],
+        estimate=ESTIMATES[config.action_estimate],
         actor=_ACTORS[config.actor],
-        step_rule=_RULES[config.step_rule],
+        step_rule=RULES[config.step_rule],
         reward_beliefs=bool(config.reward_beliefs),
         decaying=config.schedule == "decaying",
         const_feature=config.value_features == "belief+const",

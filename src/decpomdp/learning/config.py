@@ -10,8 +10,6 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Literal
 
-import numpy as np
-
 from decpomdp.errors import ConfigError
 
 __all__ = [
@@ -22,8 +20,7 @@ __all__ = [
     "MAX_PRESET_STEPS",
     "ADDED_FIELDS",
     "SWEEP_NOTE",
-    "selection_budget",
-    "selection_seed",
+    "check_choices",
     "selection_field",
     "check_selection",
 ]
@@ -33,34 +30,6 @@ SWEEP_NOTE = (
     "chosen by experiments/step_size_sweep.py (seed 1000, 100 trials x 10^4 steps per cell, "
     "paper-grid and dectiger at discount 0.95; docs/learner.md)"
 )
-
-
-#: Mixed into the seed to give the candidates' streams of a selection ("sel").
-_SELECTION_SALT = 0x73656C
-
-
-def selection_seed(seed: int) -> int:
-    """The seed whose trials ``K i .. K i + K - 1`` are trial ``i``'s candidates (issue 23)."""
-    return int(np.random.SeedSequence([int(seed), _SELECTION_SALT]).generate_state(
-        1, dtype=np.uint32)[0])
-
-
-def selection_budget(steps: int, candidates: int, runs: int, run_steps: int) -> int:
-    """``n_c = floor((N - K M H_s) / K)``: each candidate's learning steps, every selection
-    step counted against the trial's ``N = steps`` (issue 23; both learners use it).
-
-    Raises :class:`ConfigError` when the selection runs leave no step to learn.
-    """
-    K, M, H = candidates, runs, run_steps
-    left = steps - K * M * H
-    if left < K:
-        raise ConfigError(
-            f"steps={steps} cannot pay for candidates={K} x selection_runs={M} x "
-            f"selection_steps={H} = {K * M * H} selection steps and leave each candidate a "
-            f"learning step; raise steps or lower candidates, selection_runs or "
-            f"selection_steps"
-        )
-    return left // K
 
 
 #: The selection fields both learners have: default and doc (issue 23).
@@ -194,7 +163,7 @@ class LearnerConfig:
         "candidates",
         "K >= 1, beyond the paper: each trial runs K learners and keeps the one whose mean "
         "score over selection_runs held-out test runs is highest, every step counted in the "
-        "trial's budget (decpomdp.evaluation.selection; 1 = off)",
+        "trial's budget (decpomdp.learning.selection; 1 = off)",
     )
     selection_runs: int = selection_field("selection_runs")
     selection_steps: int = selection_field("selection_steps")

@@ -31,64 +31,30 @@ not change the stream.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Literal
 
 import numpy as np
 
-from decpomdp._rng import resolve_rng, spawn_seeds
 from decpomdp._version import __version__
 from decpomdp.errors import ConfigError
 from decpomdp.learning import reference
 from decpomdp.learning.arrays import LearnerArrays, prepare
 from decpomdp.learning.config import LearnerConfig
+from decpomdp.learning.engines import (
+    check_arguments,
+    raise_first_failure,
+    run_reference,
+    trial_streams,
+    uniform_blocks,
+)
 from decpomdp.learning.result import LearnResult, NonFiniteError
+from decpomdp.learning.scoring import run_scores
+from decpomdp.learning.selection import select_candidates
 from decpomdp.models import DecPOMDP, TIDecPOMDP
 
-__all__ = ["learn", "trial_streams", "block_steps", "ENGINES"]
-
-ENGINES = ("compiled", "reference")
-#: Uniforms drawn per block (all trials together), about 16 MB.
-_BLOCK_DRAWS = 2**21
-
-
-def trial_streams(
-    seed: int, trials: int, first_trial: int = 0, child: int = 0
-) -> list[np.random.Generator]:
-    """Generators of trials ``first_trial ..``: ``child`` 0 learns, ``child`` 1 tests."""
-    out = []
-    for ss in spawn_seeds(seed, trials, start=first_trial):
-        sub = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, child))
-        out.append(resolve_rng(sub))
-    return out
-
-
-def raise_first_failure(status: np.ndarray, codes: dict[int, str], first_trial: int) -> None:
-    """Raise :class:`NonFiniteError` for the first trial a kernel flagged, if any.
-
-    ``status`` : (trials, 3) int64, ``(step, agent, code)`` of a trial's first non-finite
-    value, ``-1`` rows for trials that stayed finite; ``codes`` maps a code to the quantity.
-    """
-    failed = np.flatnonzero(status[:, 0] >= 0)
-    if len(failed):
-        i = int(failed[0])
-        step, agent, code = (int(x) for x in status[i])
-        raise NonFiniteError(codes[code], step, agent, first_trial + i)
-
-
-def block_steps(trials: int, draws_per_step: int, cap: int = 1000) -> int:
-    """Steps per block so that one block of uniforms for all trials stays near 16 MB."""
-    return int(max(1, min(cap, _BLOCK_DRAWS // max(1, trials * draws_per_step))))
-
-
-def _check_arguments(steps: int, trials: int, seed: int, first_trial: int, engine: str) -> None:
-    for name, value, low in (("steps", steps, 0), ("trials", trials, 1), ("seed", seed, 0),
-                             ("first_trial", first_trial, 0)):
-        if not isinstance(value, (int, np.integer)) or value < low:
-            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
-    if engine not in ENGINES:
-        raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
-
+__all__ = ["learn"]
 
 def _check_finite(first_trial: int, step: int, **arrays: np.ndarray) -> None:
     """Raise :class:`NonFiniteError` for the first trial with a non-finite entry (end of block)."""
@@ -117,7 +83,9 @@ def learn(
     ----------
     model : a flat or transition-independent Dec-POMDP.
     config : the options (default ``LearnerConfig()``).
-    steps : learning steps per trial (0 gives the initial parameters).
+    steps : learning steps per trial (0 gives the initial parameters); with
+        ``config.candidates > 1`` each trial's whole budget, selection runs included: its
+        policy is the best of the candidates (:mod:`decpomdp.learning.selection`).
     trials, seed, first_trial : trials ``first_trial .. first_trial + trials - 1`` of ``seed``;
         trial ``i`` gives the same result alone, in a batch or on any number of threads.
     engine : ``"compiled"`` (Numba, parallel over trials) or ``"reference"`` (NumPy).
@@ -135,16 +103,28 @@ def learn(
     config = LearnerConfig() if config is None else config
     if not isinstance(config, LearnerConfig):
         raise ConfigError(f"config must be a LearnerConfig, got {type(config).__name__}")
-    _check_arguments(steps, trials, seed, first_trial, engine)
-    if config.candidates > 1 and steps > 0:
-        raise ConfigError(
-            f"candidates={config.candidates}: choosing among candidates takes test runs, which "
-            f"the evaluation layer owns; call decpomdp.evaluation.train (what `decpomdp learn`, "
-            f"`reproduce`, the sweeps and the suite call), or set candidates=1"
-        )
-    return _learn_prepared(model, config, prepare(model, config), steps=steps, trials=trials,
-                           seed=seed, first_trial=first_trial, engine=engine,
-                           record_rewards=record_rewards, progress=progress)
+    check_arguments(engine, steps=steps, trials=trials, seed=seed, first_trial=first_trial)
+    arr = prepare(model, config)
+    if config.candidates == 1 or steps == 0:
+        return _learn_prepared(model, config, arr, steps=steps, trials=trials, seed=seed,
+                               first_trial=first_trial, engine=engine,
+                               record_rewards=record_rewards, progress=progress)
+    plain = dataclasses.replace(config, candidates=1)
+    chosen = select_candidates(
+        config, steps, trials, seed, first_trial,
+        lambda steps, trials, seed, first: _learn_prepared(
+            model, plain, arr, steps=steps, trials=trials, seed=seed, first_trial=first,
+            engine=engine, record_rewards=record_rewards, progress=progress),
+        lambda pool, seed, first, runs, run_steps: run_scores(
+            arr, pool.theta, seed, first, runs, run_steps, engine))
+    pool = chosen.pool
+    pick = lambda array: None if array is None else np.ascontiguousarray(array[chosen.rows])  # noqa: E731
+    return dataclasses.replace(
+        pool, config=config, steps=int(steps), seed=int(seed), first_trial=int(first_trial),
+        trials=int(trials), theta=pick(pool.theta), theta_bar=pick(pool.theta_bar),
+        v=pick(pool.v), w=pick(pool.w), rewards=pick(pool.rewards), wins=pick(pool.wins),
+        losses=pick(pool.losses), impossible=pick(pool.impossible),
+        seconds=pool.seconds + chosen.seconds, selection=chosen.record)
 
 
 def _learn_prepared(
@@ -169,7 +149,6 @@ def _learn_prepared(
     m = arr.draws_per_step
     gens = trial_streams(seed, trials, first_trial, child=0)
     u_start = np.array([g.random() for g in gens])
-    B = block_steps(1 if engine == "reference" else trials, m)
     rewards = np.zeros((trials, steps), dtype=np.float32) if record_rewards else None
 
     from tqdm import tqdm
@@ -178,21 +157,9 @@ def _learn_prepared(
                desc=f"learn {model.name}", leave=False)
     start = time.perf_counter()
     if engine == "reference":
-        states = []
-        for i, g in enumerate(gens):
-            trial = reference.new_trial(arr, u_start[i])
-            for t0 in range(0, steps, B):
-                U = g.random((min(B, steps - t0), m))
-                for row in U:
-                    try:
-                        reference.learning_step(arr, trial, row)
-                    except NonFiniteError as error:
-                        raise NonFiniteError(error.quantity, error.step, error.agent,
-                                             first_trial + i) from None
-                bar.update(len(U))
-            states.append(trial)
-            if rewards is not None:
-                rewards[i] = trial.rewards
+        states = run_reference(gens, u_start, steps, m, first_trial, rewards,
+                               lambda u: reference.new_trial(arr, u),
+                               lambda trial, row: reference.learning_step(arr, trial, row), bar)
         get = lambda name: np.array([[getattr(ag, name) for ag in st.agents] for st in states])
         theta, theta_bar, v, w = get("theta"), get("theta_bar"), get("v"), get("w")
         wins, losses, impossible = get("wins"), get("losses"), get("impossible")
@@ -224,14 +191,8 @@ def _learn_prepared(
             nonfinite=np.zeros(trials, dtype=np.bool_),
         )
         model_arrays, params = arr.model_arrays(), arr.params()
-        U = np.empty((trials, B, m))
-        buf = np.empty((trials, B))
-        for t0 in range(0, steps, B):
-            Bc = min(B, steps - t0)
-            if Bc != U.shape[1]:
-                U = np.empty((trials, Bc, m))
-            for i, g in enumerate(gens):
-                g.random(out=U[i])
+        for t0, U, buf in uniform_blocks(gens, steps, m):
+            Bc = U.shape[1]
             learn_block(t0, U, trial, buf, model_arrays, params)
             raise_first_failure(trial.status, CODES, first_trial)
             if trial.nonfinite.any():  # the kernel checked every trial's theta, w, theta_bar
@@ -240,8 +201,7 @@ def _learn_prepared(
             if rewards is not None:
                 rewards[:, t0 : t0 + Bc] = buf[:, :Bc]
             bar.update(Bc * trials)
-        finish_lazy(steps, trial.theta, trial.tbar, trial.w, trial.last, trial.cl, trial.dl,
-                    trial.cacc, trial.dacc, arr.actor == Actor.NATURAL)
+        finish_lazy(steps, trial, arr.actor == Actor.NATURAL)
         theta, theta_bar, v, w = trial.theta, trial.tbar, trial.v, trial.w
         wins, losses, impossible = trial.wins, trial.losses, trial.impossible
     seconds = time.perf_counter() - start

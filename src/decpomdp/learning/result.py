@@ -6,6 +6,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -13,7 +14,7 @@ from decpomdp._atomic import atomic_open
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.learning.config import LearnerConfig
 
-__all__ = ["LearnResult", "NonFiniteError", "QUANTITIES"]
+__all__ = ["LearnedOn", "LearnResult", "NonFiniteError", "QUANTITIES"]
 
 #: What each non-finite check looks at.
 QUANTITIES = {
@@ -48,7 +49,41 @@ class NonFiniteError(DecPOMDPError, FloatingPointError):
 
 
 @dataclass(eq=False)
-class LearnResult:
+class LearnedOn:
+    """What the results of both learners record first: the run, and the model it learned on.
+
+    ``config``: the learner's config; trial ``i`` (``first_trial <= i < first_trial +
+    trials``) of ``seed`` is row ``i - first_trial``; ``engine``: ``"compiled"`` or
+    ``"reference"``; ``model_name``, ``model_hash``: the model's name and
+    :meth:`content_hash` (checked on load and evaluation).
+    """
+
+    config: Any
+    steps: int
+    seed: int
+    first_trial: int
+    trials: int
+    engine: str
+    model_name: str
+    model_hash: str
+
+    @property
+    def trial_indices(self) -> np.ndarray:
+        """``first_trial .. first_trial + trials - 1``."""
+        return np.arange(self.first_trial, self.first_trial + self.trials)
+
+    def check_model(self, model) -> None:
+        """Raise :class:`ConfigError` unless ``model`` is the one these policies were learned on."""
+        if model.content_hash() != self.model_hash:
+            raise ConfigError(
+                f"these policies were learned on model {self.model_name!r} "
+                f"(hash {self.model_hash[:12]}), not on {model.name!r} "
+                f"(hash {model.content_hash()[:12]})"
+            )
+
+
+@dataclass(eq=False)
+class LearnResult(LearnedOn):
     """Learned parameters of ``trials`` independent trials (``K``) of ``n`` agents.
 
     Attributes
@@ -75,7 +110,7 @@ class LearnResult:
     version : str
         ``decpomdp.__version__`` that produced it.
     selection : dict or None
-        With ``config.candidates > 1`` (:mod:`decpomdp.evaluation.selection`): how each
+        With ``config.candidates > 1`` (:mod:`decpomdp.learning.selection`): how each
         trial's policy was chosen (``candidates``, ``runs``, ``run_steps``,
         ``candidate_steps``, ``seed`` of the candidates' streams, ``chosen (K,)`` and
         ``scores (K, candidates)`` the selection runs' means); ``steps`` is then the whole
@@ -83,13 +118,6 @@ class LearnResult:
     """
 
     config: LearnerConfig
-    steps: int
-    seed: int
-    first_trial: int
-    trials: int
-    engine: str
-    model_name: str
-    model_hash: str
     model_discount: float
     discount: float
     theta: np.ndarray
@@ -107,11 +135,6 @@ class LearnResult:
     @property
     def n_agents(self) -> int:
         return int(self.theta.shape[1])
-
-    @property
-    def trial_indices(self) -> np.ndarray:
-        """``first_trial .. first_trial + trials - 1``."""
-        return np.arange(self.first_trial, self.first_trial + self.trials)
 
     def metadata(self) -> dict:
         """The JSON-ready description stored next to the arrays."""
@@ -179,12 +202,3 @@ class LearnResult:
             selection=meta.get("selection"),
             **arrays,
         )
-
-    def check_model(self, model) -> None:
-        """Raise :class:`ConfigError` unless ``model`` is the one these policies were learned on."""
-        if model.content_hash() != self.model_hash:
-            raise ConfigError(
-                f"these policies were learned on model {self.model_name!r} "
-                f"(hash {self.model_hash[:12]}), not on {model.name!r} "
-                f"(hash {model.content_hash()[:12]})"
-            )

@@ -70,14 +70,13 @@ def learn_and_evaluate(cell: CellTask) -> dict[str, Any]:
     plus the learner's diagnostics where its result has them.
     """
     from decpomdp.evaluation import evaluate
-    from decpomdp.evaluation.selection import train
-    from decpomdp.learning import LearnerConfig
+    from decpomdp.learning import LearnerConfig, learn
 
     _set_threads(cell.threads)
     model = _model(cell.problem_path, cell.discount)
     config = LearnerConfig(**cell.config)
     start = time.perf_counter()
-    result = train(
+    result = learn(
         model, config=config, steps=cell.steps, trials=cell.trials, seed=cell.seed,
         engine=typing.cast(Any, cell.engine),
     )

@@ -1,4 +1,4 @@
-"""Selection among candidate learners (decpomdp.evaluation.selection), every step counted."""
+"""Selection among candidate learners (decpomdp.learning.selection), every step counted."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 import decpomdp
 from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate, evaluate_learned
-from decpomdp.evaluation.selection import candidate_steps, learn_selected, selection_seed, train
 from decpomdp.learning import LearnerConfig, LearnResult, learn
+from decpomdp.learning.selection import candidate_steps, selection_seed
 
 SELECT = LearnerConfig(discount=0.95, candidates=3, selection_runs=4, selection_steps=10)
 BUDGET = 3 * 4 * 10 + 3 * 200  # 200 learning steps per candidate
@@ -29,24 +29,18 @@ def test_candidate_steps_count_the_selection_runs_as_experience():
         candidate_steps(SELECT, 3 * 4 * 10 + 2)
 
 
-def test_one_candidate_is_learn_bit_for_bit(tiger):
-    config = LearnerConfig(discount=0.95)
-    a = train(tiger, config, steps=300, trials=3, seed=11)
-    b = learn(tiger, config, steps=300, trials=3, seed=11)
-    for name in ("theta", "theta_bar", "v", "w", "wins", "losses"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+def test_one_candidate_or_no_step_is_no_selection(tiger):
+    a = learn(tiger, LearnerConfig(discount=0.95), steps=300, trials=3, seed=11)
     assert a.selection is None
-
-
-def test_learn_refuses_candidates_but_not_the_untrained_policy(tiger):
-    with pytest.raises(ConfigError, match="decpomdp.evaluation.train"):
-        learn(tiger, SELECT, steps=100)
+    # with steps = 0 every candidate is the initialisation: no selection runs
     untrained = learn(tiger, SELECT, steps=0, trials=2)
-    np.testing.assert_array_equal(untrained.theta, train(tiger, SELECT, steps=0, trials=2).theta)
+    plain = learn(tiger, LearnerConfig(discount=0.95), steps=0, trials=2)
+    assert untrained.selection is None
+    np.testing.assert_array_equal(untrained.theta, plain.theta)
 
 
 def test_the_chosen_candidate_is_the_best_of_an_independent_recomputation(tiger):
-    result = learn_selected(tiger, SELECT, steps=BUDGET, trials=4, seed=5)
+    result = learn(tiger, SELECT, steps=BUDGET, trials=4, seed=5)
     # the candidates by hand: trials K i + c of the selection seed, scored by M runs each
     pool = learn(tiger, LearnerConfig(discount=0.95), steps=200, trials=12,
                  seed=selection_seed(5))
@@ -63,14 +57,14 @@ def test_the_chosen_candidate_is_the_best_of_an_independent_recomputation(tiger)
 
 
 def test_a_trial_is_the_same_alone_and_in_a_batch(tiger):
-    batch = learn_selected(tiger, SELECT, steps=BUDGET, trials=3, seed=8)
-    alone = learn_selected(tiger, SELECT, steps=BUDGET, trials=1, seed=8, first_trial=2)
+    batch = learn(tiger, SELECT, steps=BUDGET, trials=3, seed=8)
+    alone = learn(tiger, SELECT, steps=BUDGET, trials=1, seed=8, first_trial=2)
     np.testing.assert_array_equal(batch.theta[2:], alone.theta)
     assert batch.selection["chosen"][2:] == alone.selection["chosen"]
 
 
 def test_the_reported_test_run_is_held_out_from_the_selection(tiger):
-    result = learn_selected(tiger, SELECT, steps=BUDGET, trials=3, seed=8)
+    result = learn(tiger, SELECT, steps=BUDGET, trials=3, seed=8)
     assert selection_seed(8) != 8
     # the protocol's test run reads the trial's own testing stream (seed 8), which differs
     # from the stream of the candidate's selection runs (the selection seed)
@@ -80,15 +74,15 @@ def test_the_reported_test_run_is_held_out_from_the_selection(tiger):
 
 
 def test_engines_agree(tiger):
-    a = learn_selected(tiger, SELECT, steps=BUDGET, trials=2, seed=3, engine="compiled")
-    b = learn_selected(tiger, SELECT, steps=BUDGET, trials=2, seed=3, engine="reference")
+    a = learn(tiger, SELECT, steps=BUDGET, trials=2, seed=3, engine="compiled")
+    b = learn(tiger, SELECT, steps=BUDGET, trials=2, seed=3, engine="reference")
     assert a.selection["chosen"] == b.selection["chosen"]
     np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.selection["scores"], b.selection["scores"], rtol=0, atol=1e-9)
 
 
 def test_save_and_load_keep_the_selection(tiger, tmp_path):
-    result = learn_selected(tiger, SELECT, steps=BUDGET, trials=2, seed=3)
+    result = learn(tiger, SELECT, steps=BUDGET, trials=2, seed=3)
     back = LearnResult.load(result.save(tmp_path / "sel.npz"), model=tiger)
     assert back.selection == result.selection
     assert back.config == result.config
