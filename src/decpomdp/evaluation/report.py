@@ -20,9 +20,9 @@ from typing import Literal
 import numpy as np
 
 from decpomdp._json import to_jsonable
-from decpomdp.evaluation.selection import candidate_steps
 from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning import LearnerConfig
+from decpomdp.learning.selection import candidate_steps
 
 __all__ = ["PAPER_VALUES", "PLANNER_WORK", "BOUND_WORK", "ProtocolConfig", "ProblemRow",
            "Reproduction", "AblationRow", "table1_markdown", "table1_csv", "table1_json",

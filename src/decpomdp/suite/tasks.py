@@ -243,10 +243,10 @@ def learned(task: SuiteTask, *, record_rewards: bool = False, progress: bool = F
     """A ``learner`` row's learners, trained and tested: ``(LearnResult, test scores,
     seconds the tests took)``. ``record_rewards``: keep every learning step's reward (the
     learning curves); ``progress``: a progress bar."""
-    from decpomdp.evaluation.selection import train
+    from decpomdp.learning import learn
 
     config, steps = _learner_config(task)
-    result = _shared(task, config, steps, lambda: train(
+    result = _shared(task, config, steps, lambda: learn(
         _model_of(task), config=config, steps=steps, trials=_learn_trials(task),
         seed=task.seed, record_rewards=record_rewards, progress=progress))
     tick = time.perf_counter()
