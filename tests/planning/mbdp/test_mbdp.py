@@ -24,7 +24,7 @@ from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, load_mbdp_
 from decpomdp.planning.mbdp.backup import Problem
 from decpomdp.planning.mbdp.improve import best_response_sweep
 
-GOLDEN = Path(__file__).with_name("golden_values.csv")
+GOLDEN = Path(__file__).parents[1] / "golden_values.csv"
 
 
 def _golden_rows(max_horizon: int) -> list[tuple[str, float, int, float]]:

@@ -30,7 +30,7 @@ from decpomdp.planning.relaxations.pomdp import (
 from decpomdp.planning.result import PlanResult
 from decpomdp.policy import Policy
 
-GOLDEN = Path(__file__).with_name("golden_values.csv")
+GOLDEN = Path(__file__).parents[1] / "golden_values.csv"
 _MODELS: dict[str, object] = {}
 
 

@@ -38,7 +38,7 @@ from decpomdp.planning.occupancy._states import canonical_order, state_key, succ
 from decpomdp.planning.occupancy._terminal import TwoStageGame
 from decpomdp.planning.policies.evaluate import joint_action_table
 
-GOLDEN = Path(__file__).with_name("golden_values.csv")
+GOLDEN = Path(__file__).parents[1] / "golden_values.csv"
 
 #: (problem, horizon) cases checked against GMAA*-ICE; brute force where it is cheap.
 TINY = [("dectiger", h) for h in (1, 2, 3, 4)] + [
@@ -490,7 +490,7 @@ def test_a_gridsmall_h7_policy_is_worth_more_than_the_published_optimum():
 
     from decpomdp.models.joint import component_table
 
-    record = json.loads((Path(__file__).parent / "data" / "gridsmall_h7_fbhsvi.json").read_text())
+    record = json.loads((Path(__file__).parents[1] / "data" / "gridsmall_h7_fbhsvi.json").read_text())
     m = decpomdp.load("GridSmall").flatten()
     H, Z = record["horizon"], m.n_observations
     actions = [np.array(a) for a in record["actions"]]
