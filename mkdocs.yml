@@ -75,6 +75,7 @@ nav:
       - The centralized bound: bound.md
       - Policies: policies.md
       - Sweeps: sweeps.md
+  - Architecture: architecture.md
   - The SPEC: spec.md
   - API reference:
       - Overview: api/index.md
