@@ -162,6 +162,10 @@ def planner(
 ) -> Callable[[Callable[..., Outcome]], Callable[..., PlanResult]]:
     """Make ``solve(run, **options) -> Outcome`` the planner ``method`` of the vocabulary.
 
+    The entry point has the vocabulary's signature followed by ``solve``'s own keyword
+    options (their defaults included), and carries ``method``, ``work_unit`` and
+    ``options`` (the own options' names) as attributes, which the registry reads.
+
     Parameters
     ----------
     method : the name the result carries (:attr:`PlanResult.method`, the registry's).
@@ -174,10 +178,6 @@ def planner(
     problem : the planner's own check of ``(model, horizon, discount)`` instead of
         :func:`check_problem`, given the budget and the progress callback too (the
         centralized bound reserves the flat model's memory before it flattens).
-
-    The entry point has the vocabulary's signature followed by ``solve``'s own keyword
-    options (their defaults included), and carries ``method``, ``work_unit`` and
-    ``options`` (the own options' names) as attributes, which the registry reads.
     """
 
     def wrap(solve: Callable[..., Outcome]) -> Callable[..., PlanResult]:
