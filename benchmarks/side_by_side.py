@@ -7,11 +7,12 @@ alternating, and prints the medians and their ratio.
 
 Usage::
 
-    python benchmarks/bench_side_by_side.py OLD_CHECKOUT NEW_CHECKOUT [--rounds 5]
+    python benchmarks/side_by_side.py OLD_CHECKOUT NEW_CHECKOUT [--rounds 5]
 
 Each checkout must have ``.venv/bin/python``. The learner's row is the compiled engine's
 agent-steps per second (``bench_learner.py``); the factored learner's is its CPU µs per
-agent-step at the largest ``--agents`` (``bench_locality.py``).
+agent-step at the largest ``--agents`` (``bench_locality.py``). Not named ``bench_*``: it
+needs two checkouts, so ``make bench`` (which runs every ``bench_*.py`` bare) leaves it out.
 """
 
 from __future__ import annotations
