@@ -15,12 +15,40 @@ def _json(capsys, argv):
     return json.loads(capsys.readouterr().out)
 
 
-def test_exact_json(capsys):
+def test_default_method_json(capsys):
+    """No --method: the default exact planner (FB-HSVI) with its defaults, proven optimal."""
     out = _json(capsys, ["plan", "dectiger", "--horizon", "3", "--discount", "1", "--json"])
     for key in ("value", "horizon", "method", "discount", "seconds", "optimal"):
         assert key in out
     assert out["value"] == pytest.approx(5.1908125)
-    assert out["method"] == "exact" and out["optimal"] is True and out["discount"] == 1.0
+    assert out["method"] == "fbhsvi" and out["optimal"] is True and out["discount"] == 1.0
+
+
+def test_exact_json(capsys):
+    out = _json(capsys, ["plan", "dectiger", "--horizon", "3", "--discount", "1", "--method",
+                         "exact", "--json"])
+    assert out["value"] == pytest.approx(5.1908125)
+    assert out["method"] == "exact" and out["optimal"] is True
+
+
+@pytest.mark.parametrize("value,recursion", [("auto", 4), ("0", 0), ("3", 3)])
+def test_recursion_flag_takes_auto_and_zero(capsys, value, recursion):
+    """``--recursion 0`` is off (it was refused as "must be >= 1"); ``auto`` resolves to
+    ``H - 1`` on Dec-Tiger."""
+    out = _json(capsys, ["plan", "dectiger", "--horizon", "5", "--discount", "1",
+                         "--recursion", value, "--json", "--quiet"])
+    assert out["optimal"] is True and out["value"] == pytest.approx(7.02645, abs=1e-4)
+    assert out["recursion"] == recursion
+
+
+@pytest.mark.parametrize("value", ["2", "x", "-1"])
+def test_recursion_flag_refuses_bad_values(capsys, value):
+    try:
+        code = main(["plan", "dectiger", "--horizon", "5", "--recursion", value, "--quiet"])
+    except SystemExit as stop:  # argparse's own refusal of a value that is not a number
+        code = stop.code
+    assert code == 2
+    assert "recursion" in capsys.readouterr().err
 
 
 def test_discount_defaults_to_the_file(capsys):
@@ -121,7 +149,7 @@ def test_work_limit_is_deterministic_and_reported(capsys):
 def test_an_option_of_another_method_is_ignored_with_a_warning(capsys):
     assert main(["plan", "dectiger", "--horizon", "2", "--max-trees", "3", "--quiet"]) == 0
     err = capsys.readouterr().err
-    assert "--max-trees applies to --method mbdp, not exact; ignored" in err
+    assert "--max-trees applies to --method mbdp, not fbhsvi; ignored" in err
 
 
 def test_saved_plan_is_evaluated_by_the_evaluate_command(capsys, tmp_path):
@@ -130,7 +158,7 @@ def test_saved_plan_is_evaluated_by_the_evaluate_command(capsys, tmp_path):
                  "--quiet"]) == 0
     capsys.readouterr()
     saved = json.loads(path.read_text())
-    assert saved["kind"] == "policy-tree" and saved["method"] == "exact"
+    assert saved["kind"] == "policy-tree" and saved["method"] == "fbhsvi"
     assert main(["evaluate", str(path), "--episodes", "20000", "--discount", "1",
                  "--test-steps", "3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -1,7 +1,8 @@
 """``decpomdp plan PROBLEM``: any registered planner (SPEC 10), by name.
 
 ``--horizon H --method NAME`` runs the planner ``NAME`` of
-:data:`decpomdp.planning.PLANNERS` (GMAA*-ICE ``exact``, ``jesp``, ``bruteforce``,
+:data:`decpomdp.planning.PLANNERS` (without ``--method``: FB-HSVI ``fbhsvi``, the best
+exact planner, with its defaults; GMAA*-ICE ``exact``, ``jesp``, ``bruteforce``,
 ``mbdp``, ``controllers``, the centralized ``bound``, the finite-horizon ``mmdp``)
 within ``--work-limit`` (deterministic), ``--time-limit`` and ``--memory-limit``
 (safety stops); ``--controller-size N`` alone optimises stochastic ``N``-node
@@ -25,7 +26,7 @@ from decpomdp.commands._common import (
     print_json,
 )
 from decpomdp.errors import ConfigError
-from decpomdp.planning.registry import OPTIONS, PLANNERS, get_planner
+from decpomdp.planning.registry import DEFAULT_METHOD, OPTIONS, PLANNERS, get_planner
 from decpomdp.problems import load
 
 METHODS = tuple(PLANNERS)
@@ -44,8 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_problem_argument(p)
     p.add_argument("--horizon", type=int, default=None, help="number of stages H >= 1")
     p.add_argument("--method", default=None,
-                   help=f"one of {', '.join(METHODS)} (default exact; controllers when "
-                   "--controller-size is given)")
+                   help=f"one of {', '.join(METHODS)} (default {DEFAULT_METHOD}, the best exact "
+                   "planner; controllers when --controller-size is given)")
     p.add_argument(
         "--discount",
         type=float,
@@ -94,7 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _check_args(args: argparse.Namespace) -> None:
     """Semantic checks, each failing with one line (exit code 2)."""
     if args.method is None:
-        args.method = "exact" if args.controller_size is None else "controllers"
+        args.method = DEFAULT_METHOD if args.controller_size is None else "controllers"
     if args.method not in METHODS:
         raise ConfigError(f"--method must be one of {', '.join(METHODS)}, got {args.method!r}")
     planner = PLANNERS[args.method]

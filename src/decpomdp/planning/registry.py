@@ -16,6 +16,7 @@ it claims (:attr:`Planner.proves_optima`, :attr:`Planner.bounds`,
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import math
 from collections.abc import Callable
@@ -25,7 +26,7 @@ from typing import Any
 from decpomdp.errors import ConfigError
 from decpomdp.planning.result import PlanResult
 
-__all__ = ["Option", "Planner", "PLANNERS", "get_planner", "plan", "OPTIONS"]
+__all__ = ["Option", "Planner", "PLANNERS", "DEFAULT_METHOD", "get_planner", "plan", "OPTIONS"]
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,17 @@ def _controllers_refuse(model: Any, horizon: int, discount: float,
     return None
 
 
+def _recursion(text: str) -> int | str:
+    """``--recursion``: ``auto`` or a number of steps to go (the planner checks its range)."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected auto, 0 (off) or an integer >= 3, got {text!r}") from None
+
+
 _RESTARTS = Option("restarts", int, "random restarts")
 # shared by the exact planner and FB-HSVI (a flag two planners share means the same)
 _HEURISTIC = Option("heuristic", str, "heuristic Q of GMAA* and FB-HSVI's initial upper bound "
@@ -200,9 +212,11 @@ PLANNERS: dict[str, Planner] = {
                                       "(default: to its 1e-3 gap)"),
              Option("bound_gap", float, "with --heuristic bound: the relative gap at which "
                     "the centralized bound it starts from stops (default 1e-3)"),
-             Option("recursion", int, "the recursive payoffs up to this many steps to go: "
-                    "each a nested search with the joint history made public (default 0: off; "
-                    "e.g. 7 proves Dec-Tiger h8)")),
+             Option("recursion", _recursion, "the recursive payoffs up to this many steps "
+                    "to go, each a nested search with the joint history made public: auto "
+                    "(default: H - 1, capped at 64 observation histories per agent in a "
+                    "nested search, off with the bound heuristic), 0 (off) or K >= 3",
+                    metavar="auto|K")),
             proves_optima=True,
             bounds=True,
         ),
@@ -269,6 +283,12 @@ PLANNERS: dict[str, Planner] = {
 }
 
 
+#: The planner :func:`plan` and ``decpomdp plan`` run when no method is named: the exact
+#: planner that proves the most within 10 minutes on the bundled problems (FB-HSVI with its
+#: defaults: docs/planners.md, "Defaults").
+DEFAULT_METHOD = "fbhsvi"
+
+
 def _all_options() -> tuple[Option, ...]:
     seen: dict[str, Option] = {}
     for planner in PLANNERS.values():
@@ -291,8 +311,10 @@ def get_planner(name: str) -> Planner:
         ) from None
 
 
-def plan(model: Any, horizon: int | None, method: str = "exact", **kwargs: Any) -> PlanResult:
-    """Run the planner ``method`` (:data:`PLANNERS`) on ``model`` for ``horizon`` stages.
+def plan(model: Any, horizon: int | None, method: str = DEFAULT_METHOD,
+         **kwargs: Any) -> PlanResult:
+    """Run the planner ``method`` (:data:`PLANNERS`; default :data:`DEFAULT_METHOD`) on
+    ``model`` for ``horizon`` stages.
 
     ``kwargs`` are the vocabulary's (``discount``, ``seed``, ``budget``, ``work_limit``,
     ``time_limit``, ``memory_limit``, ``progress``) and the planner's own options.

@@ -83,7 +83,7 @@ KINDS: dict[str, dict[str, str]] = {
                "min_horizon": "an integer >= 1 (skip shorter horizons)",
                "bound_work_limit": "an integer >= 1 (the centralized bound's point backups)",
                "bound_gap": "a number > 0 (the centralized bound's relative gap)",
-               "recursion": "0 or an integer >= 3 (the recursive payoffs' steps to go)"},
+               "recursion": "auto, 0 or an integer >= 3 (the recursive payoffs' steps to go)"},
     "bound": {"work_limit": "an integer >= 1", "gap": "a number >= 0"},
     "mmdp": {},
 }
@@ -383,6 +383,8 @@ def _check_option(kind: str, key: str, value: Any, where: str, fail: Fail) -> No
                 or (key == "bound_gap" and value == 0)):
             fail(where, f"expected {want}, got {value!r}")
     elif key == "recursion":
+        if value == "auto":
+            return
         if isinstance(value, bool) or not isinstance(value, int) or value in (1, 2) or value < 0:
             fail(where, f"expected {want}, got {value!r}")
     else:

@@ -32,7 +32,7 @@ from decpomdp.planning import (
 from decpomdp.planning.bayes.game import BGEnumerator
 from decpomdp.planning.bayes.stages import initial_state, joint_actions
 from decpomdp.planning.occupancy import _search as occupancy_module
-from decpomdp.planning.occupancy._bound import Payoffs, choose_payoffs
+from decpomdp.planning.occupancy._bound import Payoffs, choose_payoffs, choose_recursion
 from decpomdp.planning.occupancy._kernels import best_policy
 from decpomdp.planning.occupancy._states import canonical_order, state_key, successor
 from decpomdp.planning.occupancy._terminal import TwoStageGame
@@ -115,12 +115,30 @@ def test_three_agents_equal_brute_force(random_model, seed):
     assert result.value == pytest.approx(oracle.value, abs=1e-9)
 
 
+@pytest.mark.parametrize("problem,horizon,expected",
+                         [("dectiger", 3, 0), ("dectiger", 5, 4), ("dectiger", 8, 7),
+                          ("dectiger", 10, 7), ("Mars", 5, 3), ("boxPushingUAI07", 4, 3),
+                          ("GridSmall", 8, 7)])
+def test_auto_recursion_is_h_minus_1_capped_by_the_nested_histories(problem, horizon, expected):
+    """``recursion="auto"``: ``K = H - 1`` while ``|Z_i|^(K - 1) <= 64`` (Dec-Tiger and
+    GridSmall |Z_i| = 2: 7; Mars 8 and boxPushing 5: 3), 0 below 3 and with ``"bound"``."""
+    model = decpomdp.load(problem)
+    assert choose_recursion(model, horizon, "qbg") == expected
+    assert choose_recursion(model, horizon, "bound") == 0
+
+
+def test_the_default_runs_the_auto_recursion_and_proves_dectiger_7(tiger):
+    result = fbhsvi(tiger, 7, discount=1.0)
+    assert result.settings["recursion"] == 6 and result.stats["nested_searches"] > 0
+    assert result.optimal and result.value == pytest.approx(9.993568, abs=1e-6)
+
+
 @pytest.mark.parametrize("problem,horizon,recursion",
                          [("dectiger", 5, 4), ("dectiger", 6, 5), ("recycling", 5, 4),
                           ("broadcastChannel", 5, 4), ("GridSmall", 4, 3)])
 def test_the_recursive_payoffs_prove_the_same_optimum(problem, horizon, recursion):
     model = decpomdp.load(problem)
-    plain = fbhsvi(model, horizon, discount=1.0)
+    plain = fbhsvi(model, horizon, discount=1.0, recursion=0)
     result = fbhsvi(model, horizon, discount=1.0, recursion=recursion)
     assert result.optimal and result.settings["recursion"] == recursion
     assert result.value == pytest.approx(plain.value, abs=1e-9)

@@ -65,7 +65,7 @@ from decpomdp.planning.occupancy._terminal import TwoStageGame
 from decpomdp.planning.relaxations.pomdp import pomdp_bound
 from decpomdp.planning.result import PlanResult
 
-__all__ = ["PAYOFFS", "Payoffs", "choose_payoffs"]
+__all__ = ["PAYOFFS", "Payoffs", "choose_payoffs", "choose_recursion"]
 
 #: The heuristics the occupancy search takes (``"auto"`` is resolved before).
 PAYOFFS = ("qbg", "qpomdp", "qmdp", "bound")
@@ -77,6 +77,8 @@ _EXACT_TREES = 1024
 _AUTO_BELIEFS = 20_000
 #: Beliefs whose successors are formed at once while counting them.
 _AUTO_CHUNK = 256
+#: ``recursion="auto"``: the observation histories per agent a nested search may end with.
+_AUTO_HISTORIES = 64
 
 
 def choose_payoffs(model: DecPOMDP, horizon: int) -> str:
@@ -106,6 +108,28 @@ def choose_payoffs(model: DecPOMDP, horizon: int) -> str:
             break
         level = np.array(fresh)
     return kind
+
+
+def choose_recursion(model: DecPOMDP, horizon: int, kind: str) -> int:
+    """``recursion="auto"``: the recursive payoffs' depth ``K`` from the model, the horizon
+    and the heuristic that runs (``kind``, resolved).
+
+    ``K = H - 1`` (every stage but the root's), capped where a nested search grows large:
+    the ``k``-step payoffs' nested searches end at histories of ``k - 1`` observations, so
+    ``K`` is the largest ``k`` with ``|Z_i|^(k - 1) <= 64`` for every agent (Dec-Tiger,
+    GridSmall, fireFighting: 7; boxPushingUAI07: 3; Mars: 3). The recursion is memoised by
+    belief, so it is off (0) where the heuristic is not (``"bound"``: too many beliefs are
+    reachable from ``b0``), and 0 when ``K < 3``. Measured (docs/planners.md): Dec-Tiger h8
+    and Mars h5 are proven with it and not without; GridSmall h6, whose beliefs are many, is
+    proven 3x faster without.
+    """
+    if kind == "bound" or horizon < 4:
+        return 0
+    depth = 2
+    while depth + 1 <= horizon - 1 and all(
+            int(z) ** depth <= _AUTO_HISTORIES for z in model.n_observations):
+        depth += 1
+    return depth if depth >= 3 else 0
 
 
 class Payoffs:

@@ -73,7 +73,7 @@ import numpy as np
 from decpomdp.errors import ConfigError
 from decpomdp.models import DecPOMDP
 from decpomdp.planning.harness import Outcome, Run, planner
-from decpomdp.planning.occupancy._bound import PAYOFFS, choose_payoffs
+from decpomdp.planning.occupancy._bound import PAYOFFS, choose_payoffs, choose_recursion
 from decpomdp.planning.occupancy._search import _Search
 
 __all__ = ["fbhsvi", "WORK_UNIT"]
@@ -121,13 +121,17 @@ def _check_bound_gap(gap: Any) -> float | None:
     return float(gap)
 
 
-def _check_recursion(recursion: Any, horizon: int) -> int:
+def _check_recursion(recursion: Any, horizon: int) -> int | None:
     """``recursion`` as 0 or an int >= 3, capped at ``H - 1`` (the root's payoffs are never
-    recursive; 0 when that leaves less than 3), or a :class:`ConfigError`."""
+    recursive; 0 when that leaves less than 3), ``None`` for ``"auto"`` (resolved with the
+    heuristic, :func:`~decpomdp.planning.occupancy._bound.choose_recursion`), or a
+    :class:`ConfigError`."""
+    if isinstance(recursion, str) and recursion == "auto":
+        return None
     if (isinstance(recursion, bool) or not isinstance(recursion, (int, np.integer))
             or not (recursion == 0 or recursion >= 3)):
-        raise ConfigError(f"recursion must be 0 (off) or an integer >= 3 (steps to go), "
-                          f"got {recursion!r}")
+        raise ConfigError(f"recursion must be 'auto', 0 (off) or an integer >= 3 (steps to "
+                          f"go), got {recursion!r}")
     depth = int(min(recursion, horizon - 1))
     return depth if depth >= 3 else 0
 
@@ -139,7 +143,7 @@ def fbhsvi(
     heuristic: str = "auto",
     gap: float = 0.0,
     bound_work_limit: int | None = None,
-    recursion: int = 0,
+    recursion: int | str = "auto",
     bound_gap: float | None = None,
 ) -> Outcome:
     """The optimal joint policy for horizon ``H`` by HSVI over occupancy states (FB-HSVI).
@@ -177,8 +181,10 @@ def fbhsvi(
         ``bound_gap=0.01`` with ``bound_work_limit=N`` reruns exactly the
         ``plan(..., "bound", work_limit=N)`` of the same model: the upper bound is then at
         most that bound's upper end (the suite's ``fbhsvi-bound`` row).
-    recursion : int
-        0 (the default) or ``K >= 3``: with ``k`` steps to go, ``3 <= k <= K``, the payoffs
+    recursion : int or "auto"
+        ``"auto"`` (the default; :func:`~decpomdp.planning.occupancy._bound.choose_recursion`:
+        ``K = H - 1`` capped where a nested search would end with more than 64 observation
+        histories per agent, 0 with the ``"bound"`` heuristic), 0 (off) or ``K >= 3``: with ``k`` steps to go, ``3 <= k <= K``, the payoffs
         are the recursive bound ``Q^dec_k(b, a) = R(b, a) + gamma V*_{k-1}(eta_1(b, a))``
         (the joint history made public, the next ``k - 1`` steps decentralized; Koops,
         Jansen, Junges and Simao, IJCAI 2023), each ``V*_{k-1}`` the upper bound of a nested
@@ -217,6 +223,8 @@ def fbhsvi(
     depth = _check_recursion(recursion, H)
     bound_gap = _check_bound_gap(bound_gap)
     kind = kind or choose_payoffs(flat, H)
+    if depth is None:
+        depth = choose_recursion(flat, H, kind)
     search = _Search(flat, H, gamma, kind, gap_value, run.budget, bound_work, depth,
                      bound_gap=bound_gap)
     ended = search.run(run.progress)
