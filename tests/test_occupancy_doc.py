@@ -226,3 +226,20 @@ def decpomdp_states(name: str) -> int:
     import decpomdp
 
     return int(decpomdp.load(name).n_states)  # the joint states, without flattening
+
+
+def test_the_recursion_table_is_the_rendering_of_its_committed_record(load_script):
+    """docs/planners.md's "Defaults that prove" table is bench_recursion.py's rendering of
+    docs/data/recursion.json, and the record shows what the page says of the default."""
+    script = load_script("benchmarks/bench_recursion.py")
+    record = json.loads((ROOT / "docs" / "data" / "recursion.json").read_text())
+    text = (ROOT / "docs" / "planners.md").read_text()
+    start, end = "<!-- recursion-bench:start -->\n", "\n<!-- recursion-bench:end -->"
+    assert text.split(start, 1)[1].split(end, 1)[0] == script.render(record)
+    runs = {(e["problem"], e["horizon"], e["asked"]): e for e in record["runs"]}
+    for case, value in ((("dectiger", 8), 12.21726), (("Mars", 5), 13.26654)):
+        auto, off = runs[case + ("auto",)], runs[case + (0,)]
+        assert auto["optimal"] and abs(auto["value"] - value) < 1e-4 * value
+        assert not off["optimal"]  # proven with the default, not without the recursion
+    gridsmall = runs[("GridSmall", 6, "auto")]
+    assert gridsmall["recursion"] == 0 and gridsmall["heuristic"] == "bound"
