@@ -71,6 +71,7 @@ nav:
       - "Departures, pre-registered": departures.md
       - Locality of interaction: locality.md
       - Planners: planners.md
+      - RS-MAA*, side by side: peer.md
       - MBDP: mbdp.md
       - The centralized bound: bound.md
       - Policies: policies.md
