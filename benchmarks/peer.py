@@ -56,7 +56,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DRIVER = ROOT / "benchmarks" / "peer_driver.py"
 RECORD = ROOT / "docs" / "data" / "peer" / "records.json"
 PAGE = ROOT / "docs" / "peer.md"
-MARKERS = ("<!-- peer-bench:start -->\n", "\n<!-- peer-bench:end -->")
+MARKERS = ("<!-- peer-bench:start -->", "<!-- peer-bench:end -->")
 
 #: Our problem names and the peer's script for each (its own copy of the model).
 PEER_SCRIPTS = {"dectiger": "sdec_tiger", "Mars": "sdec_mars", "boxPushingUAI07": "sdec_box"}
@@ -174,6 +174,20 @@ def model_check(solves: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
             "agree": all(abs(d) <= TOLERANCE for d in against.values())}
 
 
+def bounds_check(solves: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """The peer's proven value against the bounds of each of ours that stopped unproven."""
+    peer = solves.get("peer")
+    if not peer or not peer["proven"]:
+        return None
+    bracketed = {name: e["value"] - TOLERANCE <= peer["value"] <= e["upper"] + TOLERANCE
+                 for name, e in solves.items()
+                 if name != "peer" and not e["proven"] and e["value"] is not None
+                 and e["upper"] is not None}
+    if not bracketed:
+        return None
+    return {"against": sorted(bracketed), "within": all(bracketed.values())}
+
+
 def _git(*args: str) -> str:
     return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
                           check=True).stdout.strip()
@@ -251,6 +265,7 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
             print(f"{problem} h{horizon} {solver}: {entry['status']} value {entry['value']} "
                   f"wall {entry['wall_seconds']:.1f} s", file=sys.stderr, flush=True)
         case["model_check"] = model_check(case["solves"])
+        case["bounds_check"] = bounds_check(case["solves"])
         record["cases"].append(case)
         atomic_write_text(args.out, json.dumps(record, indent=1) + "\n")  # after every case
     return record
@@ -301,15 +316,29 @@ def render(record: dict[str, Any]) -> str:
         lines.append(f"Model check: on the {len(checks)} cases proven by both sides the "
                      f"values agree to {record['tolerance']:g} (largest difference "
                      f"{largest:.1e}).")
+    brackets = [(c["problem"], c["horizon"], c["bounds_check"]) for c in record["cases"]
+                if c.get("bounds_check") is not None]
+    if brackets:
+        outside = [f"{p} h{h}" for p, h, c in brackets if not c["within"]]
+        where = ", ".join(f"{p} h{h}" for p, h, _ in brackets)
+        lines.append(f"Where the peer proves a case and one of ours stops unproven ({where}), "
+                     + (f"the peer's value lies outside our bounds on {', '.join(outside)}."
+                        if outside else "the peer's value lies within our bounds."))
     return "\n".join(lines)
 
 
-def write_page(page: Path, table: str) -> None:
-    """Put ``table`` between the page's marker comments."""
-    text = page.read_text()
+def quoted(text: str) -> str:
+    """The table of a page: what lies between its marker comments, on lines of its own."""
     start, end = MARKERS
-    head, rest = text.split(start, 1)
-    atomic_write_text(page, head + start + table + end + rest.split(end, 1)[1])
+    return text.split(start + "\n", 1)[1].split("\n" + end, 1)[0]
+
+
+def write_page(page: Path, table: str) -> None:
+    """Put ``table`` between the page's marker comments (each on a line of its own)."""
+    start, end = MARKERS
+    head, rest = page.read_text().split(start, 1)
+    tail = rest.split(end, 1)[1]
+    atomic_write_text(page, f"{head}{start}\n{table}\n{end}{tail}")
 
 
 def main(argv: list[str] | None = None) -> int:
