@@ -62,7 +62,10 @@ MARKERS = ("<!-- peer-bench:start -->", "<!-- peer-bench:end -->")
 PEER_SCRIPTS = {"dectiger": "sdec_tiger", "Mars": "sdec_mars", "boxPushingUAI07": "sdec_box"}
 DEFAULT_CASES = ("dectiger:6", "dectiger:7", "dectiger:8", "dectiger:9", "dectiger:10",
                  "Mars:4", "Mars:5", "boxPushingUAI07:3", "boxPushingUAI07:4")
-SOLVERS = ("peer", "exact", "fbhsvi")
+#: ``default``: ``decpomdp plan`` with no method (FB-HSVI, its defaults); ``fbhsvi``: the
+#: same planner at the recursion depth that was the best known before the default chose it.
+SOLVERS = ("peer", "default", "exact", "fbhsvi")
+DEFAULT_SOLVERS = ("peer", "default", "exact")
 #: The peer's commit this benchmark was written against (an archive has no .git to ask).
 PEER_COMMIT = "90b33e7"
 #: Seconds past the time limit before a child is killed: start-up, and ours writing its result.
@@ -83,6 +86,8 @@ def commands(solver: str, problem: str, horizon: int, args: argparse.Namespace) 
                 str(horizon)]
     line = [sys.executable, "-m", "decpomdp", "plan", problem, "--horizon", str(horizon),
             "--discount", "1", "--json", "--quiet", "--time-limit", f"{args.time_limit:g}"]
+    if solver == "exact":
+        line += ["--method", "exact"]
     if solver == "fbhsvi":
         line += ["--method", "fbhsvi"]
         if recursion(problem, horizon):
@@ -246,6 +251,19 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         "env": {"OPENBLAS_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"},
         "cases": [],
     }
+    earlier: dict[tuple[str, int], dict[str, Any]] = {}
+    if args.merge:
+        old = json.loads(args.out.read_text())
+        for case in old["cases"]:
+            for entry in case["solves"].values():  # records from before entries named them
+                entry.setdefault("ours_commit", old["ours"]["commit"])
+                entry.setdefault("date", old["date"])
+            earlier[(case["problem"], case["horizon"])] = case["solves"]
+        record["merged"] = old.get("merged", [{"command": old["command"],
+                                               "ours": old["ours"]["commit"],
+                                               "date": old["date"]}])
+        record["merged"].append({"command": record["command"],
+                                 "ours": record["ours"]["commit"], "date": record["date"]})
     for problem, horizon in args.cases:
         optimum = known_optimum(problem, 1.0, horizon)
         case: dict[str, Any] = {"problem": problem, "horizon": horizon,
@@ -261,9 +279,16 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
                                   else env)
             entry = measure(solver, child, args.time_limit)
             entry["command"] = shlex.join(line)
+            entry["ours_commit"] = record["ours"]["commit"]
+            entry["date"] = record["date"]
             case["solves"][solver] = entry
             print(f"{problem} h{horizon} {solver}: {entry['status']} value {entry['value']} "
                   f"wall {entry['wall_seconds']:.1f} s", file=sys.stderr, flush=True)
+        if args.merge:  # the other solvers' entries of the record this run adds to
+            kept = earlier.get((problem, horizon), {})
+            rerun = dict(case["solves"])
+            case["solves"] = {name: rerun[name] if name in rerun else kept[name]
+                              for name in SOLVERS if name in rerun or name in kept}
         case["model_check"] = model_check(case["solves"])
         case["bounds_check"] = bounds_check(case["solves"])
         record["cases"].append(case)
@@ -271,7 +296,8 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     return record
 
 
-LABELS = {"peer": "RS-MAA* (peer)", "exact": "exact (GMAA*-ICE)", "fbhsvi": "fbhsvi"}
+LABELS = {"peer": "RS-MAA* (peer)", "default": "default (fbhsvi, no flags)",
+          "exact": "exact (GMAA*-ICE)", "fbhsvi": "fbhsvi"}
 
 
 def _num(value: float | None, digits: int) -> str:
@@ -281,8 +307,14 @@ def _num(value: float | None, digits: int) -> str:
 def render(record: dict[str, Any]) -> str:
     """The page's section: what ran, where, and one row per case and solver."""
     m, ours, peer = record["machine"], record["ours"], record["peer"]
+    commits = sorted({e.get("ours_commit", ours["commit"]) for c in record["cases"]
+                      for name, e in c["solves"].items() if name != "peer"})
+    at = " and ".join(f"`{c}`" for c in commits)
+    if "merged" in record:
+        at += " (" + "; ".join(f"`{r['command']}` at `{r['ours']}` on {r['date'][:10]}"
+                               for r in record["merged"]) + ")"
     lines = [f"Recorded {record['date'][:10]} on {m['cpu']}, {m['cores']} cores, "
-             f"{m['memory_gib']:g} GiB (`{m['uname']}`); decpomdp at `{ours['commit']}` "
+             f"{m['memory_gib']:g} GiB (`{m['uname']}`); decpomdp at {at} "
              f"(Python {ours['python']}), the peer {peer['repository']} at "
              f"`{peer['commit']}` ({peer['python']}); at most {record['time_limit']:g} s per "
              f"solve, single runs.", "",
@@ -352,7 +384,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", nargs="+", type=parse_case, metavar="PROBLEM:H",
                         default=[parse_case(c) for c in DEFAULT_CASES],
                         help=f"default: {' '.join(DEFAULT_CASES)}")
-    parser.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
+    parser.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(DEFAULT_SOLVERS),
+                        help=f"default: {' '.join(DEFAULT_SOLVERS)}")
+    parser.add_argument("--merge", action="store_true",
+                        help="keep the other solvers' entries of the record at --out (each "
+                             "entry names the commit and date it ran at)")
     parser.add_argument("--time-limit", type=float, default=600.0, metavar="SECONDS",
                         help="per solve (default 600); the child is killed "
                              f"{GRACE:g} s later")
