@@ -125,3 +125,56 @@ def test_action_lookup_follows_the_history_indexing():
             for z in obs:
                 h = 2 * h + z
             assert policy.action(0, list(obs)) == tables[0][(2**t - 1) + h]
+
+
+def _reference_end_state(model, policy):
+    """``P(s_H)`` summed over every joint observation sequence, as directly as possible."""
+    n, Zs = model.n_agents, model.n_observations
+    out = np.zeros(model.n_states)
+
+    def recurse(t, weight, obs_seqs):
+        nonlocal out
+        a = joint_index([policy.action(k, obs_seqs[k]) for k in range(n)], model.n_actions)
+        if t + 1 == policy.horizon:
+            out = out + weight @ model.T[a]
+            return
+        for z in range(model.n_joint_observations):
+            nxt = (weight @ model.T[a]) * model.O[a][:, z]
+            if nxt.sum() > 0:
+                comps = np.unravel_index(z, Zs)
+                recurse(t + 1, nxt, [obs_seqs[k] + [int(comps[k])] for k in range(n)])
+
+    recurse(0, model.b0.copy(), [[] for _ in range(n)])
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n_states=st.integers(1, 3),
+    agents=st.sampled_from([((2, 2), (2, 2)), ((3, 1), (2, 2)), ((2, 2, 1), (1, 2, 2))]),
+    horizon=st.integers(1, 3),
+)
+def test_state_distribution_equals_reference_recursion(random_model, seed, n_states, agents,
+                                                       horizon):
+    from decpomdp.planning.policies.evaluate import state_distribution
+
+    rng = np.random.default_rng(seed)
+    model = random_model(rng, n_states, agents[0], agents[1])
+    policy = random_policy(model, horizon, rng)
+    end = state_distribution(model, policy)
+    np.testing.assert_allclose(end, _reference_end_state(model, policy), atol=1e-12)
+    assert end.sum() == pytest.approx(1.0, abs=1e-12)
+
+
+def test_state_distribution_of_relay4_keeps_the_state_when_sensing():
+    """Sensing leaves relay4's state where it is; shuffling both agents makes it uniform."""
+    from decpomdp.planning.policies.evaluate import state_distribution
+
+    model = decpomdp.load("relay4").flatten()
+    sense, shuffle = model.action_names[0].index("sense"), model.action_names[0].index("shuffle")
+    np.testing.assert_allclose(
+        state_distribution(model, JointPolicy.constant(model, 3, (sense, sense))), model.b0)
+    np.testing.assert_allclose(
+        state_distribution(model, JointPolicy.constant(model, 1, (shuffle, shuffle))),
+        np.full(4, 0.25))

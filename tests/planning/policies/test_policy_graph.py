@@ -164,3 +164,51 @@ def test_broadcast_channel_reaches_the_published_optima(horizon, published):
     assert result.optimal and result.budget is None
     assert result.value == pytest.approx(published, abs=1e-6)
     assert evaluate_policy(model, result.policy, 1.0) == pytest.approx(result.value, abs=1e-9)
+
+
+def test_concatenated_graphs_reset_every_agent_at_each_join():
+    """Stage t of the result is the graph's own stage since its start: an agent's action
+    depends only on what it saw since the last reset, whatever it saw before."""
+    from decpomdp.planning.policies.trees import concatenate, truncate
+
+    model = decpomdp.load("dectiger").flatten()
+    rng = np.random.default_rng(3)
+    parts = [PolicyGraph.from_policy(random_policy(model, h, rng)) for h in (3, 2, 3)]
+    whole = concatenate(parts)
+    assert whole.horizon == 8
+    starts = [0, 3, 5]
+    for k in range(model.n_agents):
+        for obs in np.ndindex(*(2,) * 7):
+            for t in range(8):
+                j = max(i for i, s in enumerate(starts) if s <= t)
+                since = list(obs[starts[j]:t])
+                assert whole.action(k, list(obs[:t])) == parts[j].action(k, since)
+    np.testing.assert_equal(truncate(whole, 3).to_policy().actions, parts[0].to_policy().actions)
+    with pytest.raises(ConfigError):
+        truncate(whole, 9)
+    with pytest.raises(ConfigError):
+        concatenate([])
+    other = PolicyGraph.from_policy(random_policy(decpomdp.load("relay4").flatten(), 2, rng))
+    with pytest.raises(ConfigError):
+        concatenate([parts[0], other])
+
+
+def test_a_concatenated_policy_is_worth_its_periods_values():
+    """V(pi_0 pi_1) = V(pi_0; b0) + gamma^{H_0} V(pi_1; b_1), b_1 the state distribution
+    pi_0 leaves: the periods' values from their own start distributions add up."""
+    import dataclasses
+
+    from decpomdp.planning.policies.evaluate import state_distribution
+    from decpomdp.planning.policies.trees import concatenate
+
+    model = decpomdp.load("relay4").flatten()
+    rng = np.random.default_rng(5)
+    first, second = (PolicyGraph.from_policy(random_policy(model, h, rng)) for h in (3, 4))
+    gamma = 0.9
+    b1 = state_distribution(model, first)
+    later = dataclasses.replace(model, b0=b1, validate=False)
+    parts = evaluate_policy(model, first, gamma) + gamma**3 * evaluate_policy(later, second, gamma)
+    whole = concatenate([first, second])
+    assert evaluate_policy(model, whole, gamma) == pytest.approx(parts, abs=1e-10)
+    assert float(_stage_rewards_by_histories(model, whole.to_policy())
+                 @ gamma ** np.arange(7)) == pytest.approx(parts, abs=1e-10)

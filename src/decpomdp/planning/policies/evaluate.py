@@ -30,6 +30,7 @@ from decpomdp.planning.policies.trees import (
 __all__ = [
     "evaluate_policy",
     "stage_rewards",
+    "state_distribution",
     "joint_action_table",
 ]
 
@@ -99,18 +100,47 @@ def stage_rewards(
     model = model.flatten()
     _check(model, policy)
     graph = PolicyGraph.from_policy(policy)
+    stage_reward = np.zeros(graph.horizon)
+    for t, P, a in _forward(model, graph, budget):
+        stage_reward[t] = float(np.einsum("ks,ks->", P, model.R[a]))
+    return stage_reward
+
+
+def state_distribution(
+    model: DecPOMDP, policy: JointPolicy | PolicyGraph, *, budget: Budget | None = None
+) -> np.ndarray:
+    """``(S,)``: the distribution of the state ``s_H`` after the policy's ``H`` steps from ``b0``.
+
+    The same forward propagation as :func:`stage_rewards`, one transition further:
+    ``P(s_H = y) = sum_{q, s} P(s_{H-1} = s, q) T[a_q, s, y]``. Where every agent's
+    memory is reset at step ``H`` (a policy run in periods on the shared clock), this is
+    the start distribution of the next period.
+    """
+    model = model.flatten()
+    _check(model, policy)
+    graph = PolicyGraph.from_policy(policy)
+    out = np.zeros(model.n_states)
+    for t, P, a in _forward(model, graph, budget):
+        if t == graph.horizon - 1:
+            for action in np.unique(a):
+                out += (P[a == action] @ model.T[action]).sum(axis=0)
+    return out
+
+
+def _forward(model: DecPOMDP, graph: PolicyGraph, budget: Budget | None):
+    """Yield ``(t, P (K, S), a (K,))`` for each stage ``t < H``: the probability of each
+    reachable joint node and state, and the joint node's joint action (:func:`stage_rewards`)."""
     n, S = model.n_agents, model.n_states
     Z = model.n_joint_observations
     ja = joint_action_table(model.n_actions)
     zc = component_table(model.n_observations)  # (Z, n)
     nodes = np.zeros((1, n), dtype=np.int64)
     P = model.b0[None, :].astype(float)
-    stage_reward = np.zeros(graph.horizon)
     meter = Meter(budget, every=1)
     for t in range(graph.horizon):
         acts = np.stack([graph.actions[k][t][nodes[:, k]] for k in range(n)], axis=1)
         a = ja[tuple(acts.T)]
-        stage_reward[t] = float(np.einsum("ks,ks->", P, model.R[a]))
+        yield t, P, a
         if t == graph.horizon - 1:
             break
         meter.tick("evaluating a policy")
@@ -129,7 +159,6 @@ def stage_rewards(
         nodes, inverse = np.unique(child, axis=0, return_inverse=True)
         P = np.zeros((nodes.shape[0], S))
         np.add.at(P, inverse.reshape(-1), nxt[keep_k, :, keep_z])
-    return stage_reward
 
 
 def _stage_rewards_by_histories(model: DecPOMDP, policy: JointPolicy) -> np.ndarray:

@@ -43,6 +43,8 @@ __all__ = [
     "n_histories",
     "save_policy",
     "load_policy",
+    "concatenate",
+    "truncate",
 ]
 
 
@@ -399,6 +401,46 @@ class PolicyGraph(_FollowsTree):
             for k, agent in enumerate(data["graph"]["successors"])
         )
         return cls(acts, succ, tuple(data["n_actions"]), tuple(Zs), H)
+
+
+def concatenate(graphs: list[PolicyGraph] | tuple[PolicyGraph, ...]) -> PolicyGraph:
+    """The graphs run one after another, every agent's memory reset between two of them.
+
+    Stage ``t`` of the result is stage ``t - H_0 - ... - H_{j-1}`` of graph ``j``; after the
+    last stage of graph ``j`` every node moves, on every observation, to the root of graph
+    ``j + 1``. The agents share the clock, so they all reset at the same step: the result
+    is a decentralized policy of horizon ``sum_j H_j`` (a periodic policy when the graphs
+    are equal).
+    """
+    if not graphs:
+        raise ConfigError("concatenate needs at least one policy graph")
+    first = graphs[0]
+    for g in graphs[1:]:
+        if (g.n_actions, g.n_observations) != (first.n_actions, first.n_observations):
+            raise ConfigError("concatenate: the graphs are for different models")
+    acts_all, succ_all = [], []
+    for k in range(first.n_agents):
+        acts: list[np.ndarray] = []
+        succ: list[np.ndarray] = []
+        for j, g in enumerate(graphs):
+            acts += list(g.actions[k])
+            succ += list(g.successors[k])
+            if j + 1 < len(graphs):  # the last stage's nodes all go to the next root
+                succ.append(np.zeros((g.actions[k][-1].size, g.n_observations[k]), np.int64))
+        acts_all.append(tuple(acts))
+        succ_all.append(tuple(succ))
+    return PolicyGraph(tuple(acts_all), tuple(succ_all), first.n_actions, first.n_observations,
+                       sum(g.horizon for g in graphs))
+
+
+def truncate(graph: PolicyGraph, horizon: int) -> PolicyGraph:
+    """The first ``horizon`` stages of ``graph`` (``1 <= horizon <= graph.horizon``)."""
+    if not 1 <= int(horizon) <= graph.horizon:
+        raise ConfigError(f"truncate: horizon must lie in [1, {graph.horizon}], got {horizon}")
+    H = int(horizon)
+    return PolicyGraph(tuple(a[:H] for a in graph.actions),
+                       tuple(s[:H - 1] for s in graph.successors),
+                       graph.n_actions, graph.n_observations, H)
 
 
 def save_policy(path: str | os.PathLike, record: dict[str, Any]) -> None:
