@@ -159,6 +159,7 @@ nav:
           - decpomdp.planning.local:
               - decpomdp.planning.local: api/decpomdp.planning.local.md
               - decpomdp.planning.local.jesp: api/decpomdp.planning.local.jesp.md
+              - decpomdp.planning.local.periodic: api/decpomdp.planning.local.periodic.md
           - decpomdp.planning.mbdp:
               - decpomdp.planning.mbdp: api/decpomdp.planning.mbdp.md
               - decpomdp.planning.mbdp.backup: api/decpomdp.planning.mbdp.backup.md

@@ -29,6 +29,7 @@ CASES = {
     "exact": (3, 1.0, {}, 3),
     "fbhsvi": (3, 1.0, {}, 1),
     "jesp": (3, 1.0, {"restarts": 2}, 3),
+    "periodic": (6, 1.0, {"period": 3, "restarts": 2}, 3),
     "bruteforce": (2, 1.0, {}, 20),
     "mbdp": (4, 1.0, {"max_trees": 2}, 5),
     "controllers": (10, 0.9, {"n_nodes": 2, "restarts": 2, "iterations": 15}, 12),

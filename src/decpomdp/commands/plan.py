@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = add_command(
         sub, "plan", run,
         help="plan with any registered method: exact (GMAA*-ICE), fbhsvi (occupancy-state "
-        "HSVI), jesp, bruteforce, mbdp, controllers, bound, mmdp",
+        "HSVI), jesp, periodic (JESP in periods on the clock), bruteforce, mbdp, controllers, "
+        "bound, mmdp",
         description=f"""Finite horizon: --horizon H [--method NAME]. Infinite horizon:
         --controller-size N alone (stochastic finite-state controllers, discount < 1).
         Methods: {lines}.""",

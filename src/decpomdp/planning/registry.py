@@ -140,6 +140,11 @@ def _jesp_refuses(model: Any, horizon: int, discount: float,
     return None
 
 
+def _periodic_refuses(model: Any, horizon: int, discount: float,
+                      options: dict[str, Any]) -> str | None:
+    return _jesp_refuses(model, min(horizon, int(options.get("period", 8))), discount, options)
+
+
 def _mbdp_refuses(model: Any, horizon: int, discount: float,
                   options: dict[str, Any]) -> str | None:
     n_obs = tuple(model.n_observations)
@@ -212,6 +217,16 @@ PLANNERS: dict[str, Planner] = {
             "best Nash equilibrium over random restarts (DP-JESP); no optimality claim",
             (_RESTARTS,),
             refuses=_jesp_refuses,
+        ),
+        Planner(
+            "periodic",
+            "decpomdp.planning.local.periodic:periodic",
+            "JESP policies of --period steps run one after another, every agent's memory "
+            "reset on the shared clock, each planned from the state distribution its period "
+            "starts in; no optimality claim",
+            (Option("period", int, "periodic: steps between two memory resets (the periods' "
+                    "policy-tree horizon; default 8)", metavar="K"), _RESTARTS),
+            refuses=_periodic_refuses,
         ),
         Planner(
             "bruteforce",
