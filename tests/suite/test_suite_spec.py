@@ -59,6 +59,10 @@ def test_a_suite_file_reads_back_what_it_says():
          "[problems.recycling] skip"),
         (("[criteria.literature]", "[criteria.literature]\nhorizon = 3"),
          "[criteria.literature]"),
+        (("work_limit = 100", "work_limit = 100\nproblems = \"dectiger\""),
+         "[methods.mbdp-k2] problems"),
+        (("work_limit = 100", "work_limit = 100\nproblems = [\"nosuch\"]"),
+         "[methods.mbdp-k2] problems"),
     ],
 )
 def test_every_mistake_names_the_file_and_the_key(change, where):
@@ -67,6 +71,22 @@ def test_every_mistake_names_the_file_and_the_key(change, where):
     with pytest.raises(ConfigError) as error:
         parse_suite(BASE.replace(old, new, 1), path="my-suite.toml")
     assert str(error.value).startswith(f"my-suite.toml: {where}")
+
+
+def test_a_row_with_problems_runs_on_those_only():
+    spec = parse_suite(BASE.replace("work_limit = 100", "work_limit = 100\nproblems = "
+                                    "[\"recycling\"]"), path="s.toml")
+    assert spec.methods[1].problems == ("recycling",) and "problems" not in spec.methods[1].options
+    assert spec.name == "suite"
+    skipped = {(c.problem, c.criterion): c.skipped for c in cells_of(spec)
+               if c.method == "mbdp-k2"}
+    assert skipped[("dectiger", "paper")] == (
+        "this row runs on recycling only (the problems its entry in the suite file names)")
+    assert skipped[("recycling", "paper")] is None
+    # the key of a cell that runs is the same as without the restriction
+    plain = {(c.problem, c.criterion, c.method): c.key for c in cells_of(parse_suite(BASE))}
+    assert all(plain[(c.problem, c.criterion, c.method)] == c.key for c in cells_of(spec)
+               if c.problem == "recycling")
 
 
 def test_invalid_toml_and_missing_file(tmp_path):
@@ -92,8 +112,8 @@ def test_the_shipped_suites_read_and_cover_every_bundled_problem():
     paper = default.criteria[0]
     assert (paper.horizon, paper.discount) == (50, 0.95)
     kinds = {m.kind for m in default.methods}
-    assert kinds == {"random", "init", "learner", "factored", "mbdp", "jesp", "exact", "fbhsvi",
-                     "controllers", "bound", "mmdp"}
+    assert kinds == {"random", "init", "learner", "factored", "mbdp", "jesp", "periodic", "exact",
+                     "fbhsvi", "controllers", "bound", "mmdp"}
     for method in default.methods:  # every planner row of the default suite has a work budget
         if not method.sampled and method.kind != "mmdp":
             assert "work_limit" in method.options, method.name

@@ -137,6 +137,9 @@ def _cell(spec, index, problem, criterion, setting, method, model, content, thre
         reason = f"criterion {criterion}: {setting}"
     elif method.name in problem.skip:
         reason = problem.skip[method.name]
+    elif method.problems and problem.name not in method.problems:
+        reason = (f"this row runs on {', '.join(method.problems)} only (the problems its "
+                  "entry in the suite file names)")
     else:
         reason = skip_reason(model, method.kind, options, horizon, discount)
     identity = {"format": CELL_FORMAT, "problem": problem.name, "content_hash": content,

@@ -29,12 +29,13 @@ the reference)::
     kind = "mbdp"
     max_trees = 5
     work_limit = 2000000
+    problems = ["dectiger"]     # optional: the only problems it runs on (others: skipped)
 
 Kinds: ``random`` (``config``), ``init`` (``preset``, ``config``), ``learner`` (``preset``,
 ``steps``, ``config``), the three tested as ``reading`` and ``greedy`` say (default: one
 sampled test run per trial), ``factored`` (``steps``, ``config``), and the planners
-``exact``, ``jesp``, ``mbdp``, ``controllers``, ``bound``, ``mmdp`` with their registry
-options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake is a
+``exact``, ``fbhsvi``, ``jesp``, ``periodic``, ``mbdp``, ``controllers``, ``bound``, ``mmdp``
+with their registry options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake is a
 :class:`~decpomdp.errors.ConfigError` naming the file and the key.
 """
 
@@ -70,6 +71,10 @@ KINDS: dict[str, dict[str, str]] = {
     "jesp": {"work_limit": "an integer >= 1", "restarts": "an integer >= 1",
              "max_horizon": "an integer >= 1 (skip longer horizons)",
              "max_tree_nodes": "an integer >= 1 (skip when a policy tree has more nodes)"},
+    "periodic": {"work_limit": "an integer >= 1", "period": "an integer >= 1",
+                 "restarts": "an integer >= 1",
+                 "max_tree_nodes": "an integer >= 1 (skip when a period's policy tree has "
+                                   "more nodes)"},
     "mbdp": {"work_limit": "an integer >= 1", "max_trees": "an integer >= 1",
              "max_observations": "an integer >= 1 (IMBDP)",
              "min_observations": "an integer >= 1 (skip unless an agent has this many)",
@@ -114,11 +119,13 @@ class Criterion:
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """A row of the suite: a method kind and its options, as written."""
+    """A row of the suite: a method kind and its options, as written; ``problems``, when
+    given, the only problems the row runs on (its other cells are skipped, saying so)."""
 
     name: str
     kind: str
     options: dict[str, Any]
+    problems: tuple[str, ...] = ()
 
     @property
     def sampled(self) -> bool:
@@ -249,13 +256,16 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
         kind = raw.get("kind", mname)
         if kind not in KINDS:
             fail(f"{where} kind", f"unknown kind {kind!r} (known: {', '.join(KINDS)})")
-        options = {k: v for k, v in raw.items() if k != "kind"}
+        only = raw.get("problems", [])
+        if not isinstance(only, list) or not all(isinstance(p, str) and p for p in only):
+            fail(f"{where} problems", f"expected a list of problem names, got {only!r}")
+        options = {k: v for k, v in raw.items() if k not in ("kind", "problems")}
         for key, value in options.items():
             if key not in KINDS[kind]:
                 fail(f"{where} {key}", f"not an option of kind {kind!r} (options: "
                                        f"{', '.join(KINDS[kind]) or 'none'})")
             _check_option(kind, key, value, f"{where} {key}", fail)
-        methods.append(MethodSpec(mname, kind, options))
+        methods.append(MethodSpec(mname, kind, options, tuple(only)))
     if not methods:
         fail("[methods]", "no method: add e.g. [methods.random]")
     method_names = {m.name for m in methods}
@@ -315,6 +325,12 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
                                     {m: dict(v) for m, v in overrides.items()}))
     if not problems:
         fail("[problems]", "no problem: add e.g. [problems.dectiger]")
+    problem_names = {p.name for p in problems}
+    for method in methods:
+        for only in method.problems:
+            if only not in problem_names:
+                fail(f"[methods.{method.name}] problems", f"{only!r} is not a problem of this "
+                                                          "suite")
     return SuiteSpec(path, name, seed, trials, float(time_limit), memory, out,
                      tuple(criteria), tuple(problems), tuple(methods))
 

@@ -391,5 +391,5 @@ def _exact(task: SuiteTask) -> dict[str, Any]:
 
 
 _PLANNED = {"exact": _exact, "fbhsvi": _planner,
-            "jesp": _planner, "mbdp": _planner, "controllers": _planner,
+            "jesp": _planner, "periodic": _planner, "mbdp": _planner, "controllers": _planner,
             "bound": _planner, "mmdp": _planner}
