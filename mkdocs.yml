@@ -72,6 +72,7 @@ nav:
       - Locality of interaction: locality.md
       - Planners: planners.md
       - MBDP: mbdp.md
+      - "relay4: long horizons": relay4.md
       - The centralized bound: bound.md
       - Policies: policies.md
       - Sweeps: sweeps.md
