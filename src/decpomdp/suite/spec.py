@@ -35,7 +35,8 @@ Kinds: ``random`` (``config``), ``init`` (``preset``, ``config``), ``learner`` (
 ``steps``, ``config``), the three tested as ``reading`` and ``greedy`` say (default: one
 sampled test run per trial), ``factored`` (``steps``, ``config``), and the planners
 ``exact``, ``fbhsvi``, ``jesp``, ``periodic``, ``mbdp``, ``controllers``, ``bound``, ``mmdp``
-with their registry options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake is a
+with their registry options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``; every
+row may also name the only ``problems`` it runs on. Every mistake is a
 :class:`~decpomdp.errors.ConfigError` naming the file and the key.
 """
 
