@@ -28,10 +28,10 @@ graph from ``b0`` by the library's exact evaluation
 optimum: it is the exact value of a decentralized policy.
 
 Why: relay4's optimal policy of horizon 8 has both agents exchange at its last step, and only
-there, each having sensed that it is at the door: a meeting at an agreed time, which the
-point-based selection of MBDP and stationary controllers of one or two nodes do not represent
-(docs/relay4.md measures it). Policies of ``k`` steps run one after another on the clock keep
-such a meeting every ``k`` steps.
+there, having sensed and shuffled to be at the door by then: a meeting at an agreed time,
+which the point-based selection of MBDP and stationary controllers of one or two nodes do not
+represent (docs/relay4.md measures it). Policies of ``k`` steps run one after another on the
+clock keep such a meeting every ``k`` steps.
 
 The work unit is JESP's (one best response), spent from one budget across the periods; a
 work limit stops the search at the same response on every machine. When a budget ends
