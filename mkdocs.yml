@@ -73,6 +73,7 @@ nav:
       - Planners: planners.md
       - RS-MAA*, side by side: peer.md
       - MBDP: mbdp.md
+      - "relay4: long horizons": relay4.md
       - The centralized bound: bound.md
       - Policies: policies.md
       - Sweeps: sweeps.md
@@ -160,6 +161,7 @@ nav:
           - decpomdp.planning.local:
               - decpomdp.planning.local: api/decpomdp.planning.local.md
               - decpomdp.planning.local.jesp: api/decpomdp.planning.local.jesp.md
+              - decpomdp.planning.local.periodic: api/decpomdp.planning.local.periodic.md
           - decpomdp.planning.mbdp:
               - decpomdp.planning.mbdp: api/decpomdp.planning.mbdp.md
               - decpomdp.planning.mbdp.backup: api/decpomdp.planning.mbdp.backup.md
