@@ -5,14 +5,17 @@
 #   make test-latest   the suite on the newest versions pyproject.toml allows (in .venv-latest)
 #   make lock          rerun test-latest and, if it passes, write those versions to constraints.txt
 #   make docs          the documentation site, in build/site (strict: any warning fails the build)
+#   make test-marl     tests/marl with the [marl] extra (BenchMARL, CPU torch) in .venv-marl
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 EXTRAS := .[test,envs,ray,dev,docs]
 LATEST := .venv-latest
+MARL_VENV := .venv-marl
+MARL_STAMP := $(MARL_VENV)/.installed
 
-.PHONY: reproduce test test-latest lock setup lint bench docs clean
+.PHONY: reproduce test test-latest test-marl setup-marl lock setup lint bench docs clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +24,19 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 setup: $(STAMP)
+
+# The [marl] extra lives in its own venv, so that `make setup` stays light (no torch).
+$(MARL_STAMP): pyproject.toml constraints.txt constraints-marl.txt
+	$(PYTHON) -m venv $(MARL_VENV)
+	$(MARL_VENV)/bin/pip install --quiet -c constraints.txt pip
+	PIP_CONSTRAINT="constraints.txt constraints-marl.txt" $(MARL_VENV)/bin/pip install --quiet \
+	  -c constraints.txt -c constraints-marl.txt -e '.[test,envs,dev,marl]'
+	touch $(MARL_STAMP)
+
+setup-marl: $(MARL_STAMP)
+
+test-marl: $(MARL_STAMP)
+	OMP_NUM_THREADS=1 $(MARL_VENV)/bin/python -m pytest -q tests/marl
 
 reproduce: $(STAMP)
 	$(BIN)/decpomdp reproduce $(ARGS)
@@ -54,4 +70,4 @@ docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 clean:
-	rm -rf $(VENV) $(LATEST) build dist src/*.egg-info
+	rm -rf $(VENV) $(LATEST) $(MARL_VENV) build dist src/*.egg-info

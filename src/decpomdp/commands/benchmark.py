@@ -29,6 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the suite file (default: the shipped suite; --quick: the quick one)")
     p.add_argument("--quick", action="store_true",
                    help="the shipped quick suite (four small problems, small budgets: minutes)")
+    p.add_argument("--marl", action="store_true",
+                   help="the shipped MARL suite: BenchMARL's IPPO, MAPPO, QMIX on every bundled "
+                   "problem (hours; needs decpomdp[marl]); with --quick: Dec-Tiger and the "
+                   "grid at a few thousand steps")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="results folder (default: [suite] out, else results/benchmark/NAME)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -53,11 +57,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _spec(args: argparse.Namespace):
     from decpomdp.errors import ConfigError
-    from decpomdp.suite import default_suite_path, load_suite, quick_suite_path
+    from decpomdp.suite import default_suite_path, load_suite, marl_suite_path, quick_suite_path
 
-    if args.quick and args.file:
-        raise ConfigError("give a suite file or --quick, not both")
-    path = quick_suite_path() if args.quick else Path(args.file or default_suite_path())
+    if (args.quick or args.marl) and args.file:
+        raise ConfigError("give a suite file or --quick / --marl, not both")
+    if args.marl:
+        path = marl_suite_path(quick=args.quick)
+    else:
+        path = quick_suite_path() if args.quick else Path(args.file or default_suite_path())
     return load_suite(path)
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 __all__ = [
     "joint_index",
+    "joint_indices",
     "joint_components",
     "component_table",
     "n_joint",
@@ -30,6 +31,12 @@ def n_joint(sizes: Sequence[int]) -> int:
 def joint_index(components: Sequence[int], sizes: Sequence[int]) -> int:
     """Joint index of ``components`` (one per agent), last agent fastest."""
     return int(np.ravel_multi_index(tuple(int(c) for c in components), tuple(sizes)))
+
+
+def joint_indices(components: np.ndarray, sizes: Sequence[int]) -> np.ndarray:
+    """:func:`joint_index` of each row of ``components``: ``(R, n)`` -> ``(R,)`` int64."""
+    components = np.asarray(components, dtype=np.int64)
+    return np.ravel_multi_index(tuple(components.T), tuple(sizes)).astype(np.int64)
 
 
 def joint_components(index: int, sizes: Sequence[int]) -> tuple[int, ...]:

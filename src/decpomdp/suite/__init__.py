@@ -15,9 +15,10 @@ from decpomdp.suite.spec import (
     SuiteSpec,
     default_suite_path,
     load_suite,
+    marl_suite_path,
     parse_suite,
     quick_suite_path,
 )
 
 __all__ = ["SuiteSpec", "SuiteOutcome", "load_suite", "parse_suite", "run_suite", "cells_of",
-           "default_out", "default_suite_path", "quick_suite_path"]
+           "default_out", "default_suite_path", "quick_suite_path", "marl_suite_path"]

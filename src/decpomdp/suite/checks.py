@@ -10,7 +10,8 @@
 - FB-HSVI's upper bound (a bound on decentralized play) is at least every decentralized
   value (a sampled mean within 4 standard errors) and at most the centralized bound's upper
   end, and a value it proves equals the known optimum;
-- every learner's mean is above uniform random's.
+- every learner's mean (the joint and factored learners', the MARL rows') is above uniform
+  random's.
 
 Each check is a dict ``{problem, criterion, check, method, passed, detail}``; a failed one
 fails the run's exit status, never silently.
@@ -29,7 +30,7 @@ EXACT_TOLERANCE = 1e-7
 #: How many standard errors a sampled mean may lie above an upper bound.
 SAMPLED_SIGMAS = 4.0
 _HEURISTIC = ("mbdp", "jesp", "controllers")
-_LEARNERS = ("learner", "factored")
+_LEARNERS = ("learner", "factored", "marl")
 
 
 def _slack(scale: float) -> float:

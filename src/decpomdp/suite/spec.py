@@ -32,8 +32,9 @@ the reference)::
 
 Kinds: ``random`` (``config``), ``init`` (``preset``, ``config``), ``learner`` (``preset``,
 ``steps``, ``config``), the three tested as ``reading`` and ``greedy`` say (default: one
-sampled test run per trial), ``factored`` (``steps``, ``config``), and the planners
-``exact``, ``jesp``, ``mbdp``, ``controllers``, ``bound``, ``mmdp`` with their registry
+sampled test run per trial), ``factored`` (``steps``, ``config``), ``marl`` (BenchMARL's
+IPPO, MAPPO or QMIX: ``algorithm``, ``frames``, ``seeds`` and BenchMARL's settings), and
+the planners ``exact``, ``jesp``, ``mbdp``, ``controllers``, ``bound``, ``mmdp`` with their registry
 options (:data:`decpomdp.planning.PLANNERS`) and ``work_limit``. Every mistake is a
 :class:`~decpomdp.errors.ConfigError` naming the file and the key.
 """
@@ -50,7 +51,7 @@ from decpomdp.engine.spec import Fail, read_head
 from decpomdp.errors import ConfigError
 
 __all__ = ["SuiteSpec", "Criterion", "MethodSpec", "ProblemSpec", "load_suite", "parse_suite",
-           "KINDS", "default_suite_path", "quick_suite_path"]
+           "KINDS", "default_suite_path", "quick_suite_path", "marl_suite_path"]
 
 #: Method kinds and the options each takes (besides ``kind``), with what they must be.
 _TESTS = {"greedy": "true or false (test with greedy instead of sampled actions)",
@@ -65,6 +66,15 @@ KINDS: dict[str, dict[str, str]] = {
                 "config": "a table of LearnerConfig fields", **_TESTS},
     "factored": {"trials": "an integer >= 1", "steps": "an integer >= 0",
                  "config": "a table of FactoredConfig fields"},
+    "marl": {"trials": "an integer >= 1 (test runs, split between the seeds' policies)",
+             "algorithm": "ippo | mappo | qmix (default: the row's name)",
+             "frames": "an integer >= 1 (environment steps per seed; default 10^6)",
+             "seeds": "an integer >= 1 (independent BenchMARL runs; default 3)",
+             "experiment": "a table of BenchMARL ExperimentConfig fields",
+             "algorithm_config": "a table of the algorithm's BenchMARL config fields",
+             "model": "a table of BenchMARL GruConfig fields",
+             "greedy": "true or false (PPO: test with the argmax; default true)",
+             "max_states": "an integer >= 1 (skip larger models; default 2500)"},
     "exact": {"work_limit": "an integer >= 1", "heuristic": "auto | qbg | qpomdp | qmdp",
               "max_horizon": "an integer >= 1 (skip longer horizons)"},
     "jesp": {"work_limit": "an integer >= 1", "restarts": "an integer >= 1",
@@ -123,7 +133,7 @@ class MethodSpec:
     @property
     def sampled(self) -> bool:
         """Whether the row's value is a sample mean (learners, random, init)."""
-        return self.kind in ("random", "init", "learner", "factored")
+        return self.kind in ("random", "init", "learner", "factored", "marl")
 
 
 @dataclass(frozen=True)
@@ -184,6 +194,13 @@ def default_suite_path() -> Path:
 def quick_suite_path() -> Path:
     """The shipped ``--quick`` suite (a few small problems, small budgets: minutes)."""
     return Path(__file__).with_name("quick.toml")
+
+
+def marl_suite_path(quick: bool = False) -> Path:
+    """The shipped MARL suite (BenchMARL's IPPO, MAPPO, QMIX on every bundled problem at the
+    paper's criterion), or its ``--quick`` version (Dec-Tiger and the paper's grid, a few
+    thousand steps)."""
+    return Path(__file__).with_name("marl-quick.toml" if quick else "marl.toml")
 
 
 def load_suite(path: str | os.PathLike) -> SuiteSpec:
@@ -255,6 +272,10 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
                 fail(f"{where} {key}", f"not an option of kind {kind!r} (options: "
                                        f"{', '.join(KINDS[kind]) or 'none'})")
             _check_option(kind, key, value, f"{where} {key}", fail)
+        if kind == "marl" and "algorithm" not in options and mname not in ("ippo", "mappo",
+                                                                          "qmix"):
+            fail(f"{where} algorithm", "a marl row named other than ippo, mappo or qmix "
+                                       "needs algorithm = ...")
         methods.append(MethodSpec(mname, kind, options))
     if not methods:
         fail("[methods]", "no method: add e.g. [methods.random]")
@@ -365,7 +386,10 @@ def _check_option(kind: str, key: str, value: Any, where: str, fail: Fail) -> No
 
         if value not in PRESETS:
             fail(where, f"unknown preset {value!r} (known: {', '.join(PRESETS)})")
-    elif key == "config":
+    elif key == "algorithm":
+        if value not in ("ippo", "mappo", "qmix"):
+            fail(where, f"expected {want}, got {value!r}")
+    elif key in ("config", "experiment", "algorithm_config", "model"):
         if not isinstance(value, dict):
             fail(where, f"expected {want}")
     elif key == "greedy":

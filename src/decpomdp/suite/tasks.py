@@ -31,7 +31,7 @@ __all__ = ["SuiteTask", "run_suite_cell", "run_method", "learned", "planned", "s
 
 #: The kinds whose policies agents that see only their own observations can run: the
 #: learners' and every planner's that the registry calls decentralized.
-DECENTRALIZED = frozenset({"random", "init", "learner", "factored"}
+DECENTRALIZED = frozenset({"random", "init", "learner", "factored", "marl"}
                           | {p.name for p in PLANNERS.values() if p.decentralized})
 #: The discount learners learn at where the criterion's is 1 (SPEC 3).
 LEARN_DISCOUNT = 0.95
@@ -148,8 +148,31 @@ def skip_reason(model, kind: str, options: dict[str, Any], horizon: int,
             return "the factored learner needs local and pairwise reward pieces (robot-grid)"
         if discount >= 1.0:
             return "the factored learner's test score is discounted (gamma < 1)"
+    if kind == "marl":
+        return _marl_skip(model, options)
     if kind in PLANNERS:
         return PLANNERS[kind].applicable(model, (horizon, discount), options)
+    return None
+
+
+#: A ``marl`` row's default largest model: the state one-hot of MAPPO's critic and QMIX's
+#: mixer, and the flat model the environment steps (twoCorridors_2's 6,561 states hold 3.1 GB).
+MARL_MAX_STATES = 2500
+
+
+def _marl_skip(model, options: dict[str, Any]) -> str | None:
+    from decpomdp.marl import missing_reason
+
+    reason = missing_reason()
+    if reason is not None:
+        return reason
+    limit = int(options.get("max_states", MARL_MAX_STATES))
+    if int(model.n_states) > limit:
+        return (f"{model.n_states} states: over this row's max_states {limit} (the critic's "
+                "state one-hot and the flat model the environment steps)")
+    if len(set(model.n_actions)) != 1:
+        return (f"the agents have {tuple(model.n_actions)} actions: one policy network shared "
+                "by the agents needs one action set")
     return None
 
 
@@ -315,7 +338,44 @@ def _config_dict(config) -> dict[str, Any]:
     return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
 
 
-_SAMPLED = {"random": _random, "init": _init, "learner": _learner, "factored": _factored}
+def _marl(task: SuiteTask) -> dict[str, Any]:
+    """``seeds`` BenchMARL runs of ``frames`` environment steps each (seed ``j``: child ``j``
+    of the suite's seed, whose child 0 seeds BenchMARL and child 1 the test runs), each
+    policy tested on ``ceil(trials / seeds)`` runs of the criterion's horizon; the value is
+    the mean of every test run (its CI is over test runs, given the trained policies)."""
+    from decpomdp._rng import resolve_rng, spawn_seeds
+    from decpomdp.evaluation import evaluate
+    from decpomdp.marl import train
+
+    seeds = int(task.options.get("seeds", 3))
+    frames = int(task.options.get("frames", 1_000_000))
+    runs = -(-task.trials // seeds)
+    settings = {"experiment": task.options.get("experiment", {}),
+                "algorithm": task.options.get("algorithm_config", {}),
+                "model": task.options.get("model", {})}
+    model = _model_of(task)
+    scores, per_seed, trained, seconds, result = [], [], [], 0.0, None
+    for child in spawn_seeds(task.seed, seeds):
+        train_seed, test_seed = spawn_seeds(child, 2)
+        result = train(model, task.options.get("algorithm", task.method), frames=frames,
+                       horizon=task.horizon, discount=learn_discount(task.discount),
+                       seed=int(train_seed.generate_state(1)[0]), settings=settings,
+                       greedy=bool(task.options.get("greedy", True)))
+        s = np.asarray(evaluate(model, result.policy, test_steps=task.horizon, episodes=runs,
+                                discount=task.discount, seed=resolve_rng(test_seed))).ravel()
+        scores.append(s)
+        per_seed.append(float(s.mean()))
+        trained.append(result.frames)
+        seconds += result.seconds
+    assert result is not None
+    return _sampled(np.concatenate(scores), steps_per_trial=frames, seeds=seeds,
+                    test_runs_per_policy=runs, per_seed=per_seed, frames_trained=trained,
+                    learn_seconds=seconds, algorithm=result.algorithm,
+                    library=result.library, marl_settings=result.settings)
+
+
+_SAMPLED = {"random": _random, "init": _init, "learner": _learner, "factored": _factored,
+            "marl": _marl}
 
 #: Suite options that are the suite's, not the planner's.
 _ROW_OPTIONS = ("work_limit", "max_horizon", "min_horizon", "max_tree_nodes", "min_observations",
