@@ -81,6 +81,8 @@ class MarlResult:
     settings : the BenchMARL configuration as run (experiment, algorithm, model).
     library : name and versions (:func:`library_versions`).
     training_return : BenchMARL's mean undiscounted episode return of the last batch.
+    actor : BenchMARL's trained policy module (torch), which ``policy`` reproduces; not
+        part of any record.
     """
 
     policy: MarlPolicy
@@ -91,6 +93,7 @@ class MarlResult:
     settings: dict[str, dict[str, Any]]
     library: dict[str, Any] = field(default_factory=dict)
     training_return: float | None = None
+    actor: Any = field(default=None, repr=False)
 
 
 def _jsonable(value: Any) -> Any:
@@ -200,7 +203,8 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
               "model": _jsonable(dataclasses.asdict(gru))}
     record["experiment"].pop("save_folder", None)
     return MarlResult(policy, algorithm, frames_done, int(seed), seconds, record,
-                      {"name": "BenchMARL", "versions": library_versions()}, mean_return)
+                      {"name": "BenchMARL", "versions": library_versions()}, mean_return,
+                      run.policy)
 
 
 @contextlib.contextmanager

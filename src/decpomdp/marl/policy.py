@@ -104,42 +104,44 @@ class MarlPolicy:
         self._t = 0
         self._pending: list[np.ndarray] | None = None
 
-    def outputs(self, k: int) -> np.ndarray:
-        """Agent ``k``'s outputs (logits or utilities) for its next action, from its own
-        state only; its GRU state advances when it :meth:`observe`\\ s."""
-        x = self.features.encode(k, self._t, self._last_obs[k], self._last_action[k])[None, :]
-        x = x.astype(np.float64)
+    def outputs(self, k: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Agent ``k``'s outputs (logits or utilities) for its next action and its next GRU
+        states, one per layer, from its own state only (nothing is changed)."""
+        x = self.features.encode(k, self._t, self._last_obs[k], self._last_action[k])
+        x = x.astype(np.float64)[None, :]
         hs = []
         for layer, h in zip(self.gru, self._h):
             x = layer(x, h[k:k + 1])
             hs.append(x[0])
-        if self._pending is not None:
-            for i, h in enumerate(hs):
-                self._pending[i][k] = h
         for step in self.mlp:
             x = x @ step[1].T + step[2] if step[0] == "linear" else ACTIVATIONS[step[0]](x)
-        return x[0]
+        return x[0], hs
 
     def act(self, u: np.ndarray) -> np.ndarray:
         """``(n,)`` actions; agent ``k`` samples with ``u[k]`` (inverse CDF) or takes the argmax."""
-        self._pending = [np.zeros_like(h) for h in self._h]
+        pending = [np.zeros_like(h) for h in self._h]
         actions = np.empty(self.n_agents, dtype=np.int64)
         for k in range(self.n_agents):
-            out = self.outputs(k)
+            out, hs = self.outputs(k)
+            for i, h in enumerate(hs):
+                pending[i][k] = h
             if self.greedy:
                 actions[k] = int(np.argmax(out))
             else:
                 p = np.exp(out - out.max())
-                p /= p.sum()
-                actions[k] = sample_index(p, float(u[k]))
+                actions[k] = sample_index(p / p.sum(), float(u[k]))
+        self._pending = pending
         return actions
 
     def observe(self, actions: np.ndarray, observations: np.ndarray, reward: float) -> None:
-        """Agent ``k`` keeps its GRU state of the step just acted, ``actions[k]`` and
-        ``observations[k]``."""
-        if self._pending is not None:
-            self._h = self._pending
-            self._pending = None
+        """Agent ``k`` moves to the GRU state of the step it acted in and keeps
+        ``actions[k]`` and ``observations[k]``."""
+        if self._pending is None:  # observe without act: the step's states are computed here
+            self._pending = [np.zeros_like(h) for h in self._h]
+            for k in range(self.n_agents):
+                for i, h in enumerate(self.outputs(k)[1]):
+                    self._pending[i][k] = h
+        self._h, self._pending = self._pending, None
         for k in range(self.n_agents):
             self._last_action[k] = int(actions[k])
             self._last_obs[k] = int(observations[k])

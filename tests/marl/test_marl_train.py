@@ -1,0 +1,80 @@
+"""Training with BenchMARL on a tiny budget: records with value, CI and provenance, the
+same policy for the same seed, and the quick MARL suite's rows never above the bounds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("benchmarl")
+
+import torch  # noqa: E402
+
+from decpomdp.evaluation import evaluate  # noqa: E402
+from decpomdp.marl import train  # noqa: E402
+from decpomdp.problems import load  # noqa: E402
+from decpomdp.suite import load_suite, marl_suite_path, run_suite  # noqa: E402
+from decpomdp.suite.tasks import SuiteTask, run_method  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+def _task(method, kind, options, trials=20, problem="dectiger"):
+    return SuiteTask(problem, "paper", 50, 0.95, method, kind, options, trials, 0, 600.0,
+                     None)
+
+
+def test_a_tiny_run_gives_a_record_with_value_ci_and_provenance():
+    out = run_method(_task("mappo", "marl", {"frames": 2000, "seeds": 2}, trials=21))
+    assert out["sampled"] and out["n"] == 22 and out["seeds"] == 2  # ceil(21 / 2) per seed
+    assert out["ci95"][0] <= out["value"] <= out["ci95"][1]
+    assert len(out["per_seed"]) == 2 and all(f >= 2000 for f in out["frames_trained"])
+    assert out["library"]["name"] == "BenchMARL"
+    assert set(out["library"]["versions"]) == {"benchmarl", "torchrl", "tensordict", "torch"}
+    settings = out["marl_settings"]
+    assert settings["experiment"]["gamma"] == 0.95
+    assert settings["experiment"]["max_n_frames"] == 2000
+    assert settings["model"]["hidden_size"] == 64  # the adapter's default, recorded
+    mmdp = run_method(_task("mmdp", "mmdp", {}))
+    assert out["value"] - 4 * out["stderr"] <= mmdp["value"]
+
+
+def test_the_same_seed_gives_the_same_policy_and_scores():
+    model = load("dectiger")
+    runs = [train(model, "ippo", frames=1000, horizon=50, discount=0.95, seed=4)
+            for _ in range(2)]
+    a, b = (r.policy.to_arrays() for r in runs)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    scores = [evaluate(model, r.policy, test_steps=50, episodes=20, discount=0.95,
+                       seed=np.random.default_rng(9)) for r in runs]
+    np.testing.assert_array_equal(*scores)
+
+
+def test_settings_reach_benchmarl_and_unknown_ones_are_refused():
+    from decpomdp.errors import ConfigError
+
+    model = load("dectiger")
+    r = train(model, "qmix", frames=600, horizon=50, seed=0,
+              settings={"algorithm": {"mixing_embed_dim": 8}, "model": {"hidden_size": 4}})
+    assert r.settings["algorithm"]["mixing_embed_dim"] == 8
+    assert r.policy.gru[0].W_hh.shape == (12, 4)
+    with pytest.raises(ConfigError, match="not a field"):
+        train(model, "qmix", frames=600, settings={"model": {"hidden": 4}})
+    with pytest.raises(ConfigError, match="fixed by the adapter"):
+        train(model, "ippo", frames=600, settings={"experiment": {"loggers": ["csv"]}})
+    with pytest.raises(ConfigError, match="algorithm must be"):
+        train(model, "vdn", frames=600)
+
+
+def test_the_quick_marl_suite_never_exceeds_the_bounds_and_resumes(tmp_path):
+    spec = load_suite(marl_suite_path(quick=True))
+    outcome = run_suite(spec, tmp_path / "marl-quick", workers=1)
+    marl = [r for r in outcome.records if r["kind"] == "marl"]
+    assert len(marl) == 6 and all(r["status"] == "ok" for r in marl)
+    assert {r["problem"] for r in marl} == {"dectiger", "paper-grid"}
+    assert all(r["library"]["name"] == "BenchMARL" and r["decentralized"] for r in marl)
+    bound_checks = [c for c in outcome.checks if c["check"] == "decentralized <= upper bounds"
+                    and c["method"] in ("ippo", "mappo", "qmix")]
+    assert len(bound_checks) == 12 and all(c["passed"] for c in bound_checks), bound_checks
+    again = run_suite(spec, tmp_path / "marl-quick", workers=1)
+    assert again.ran == 0
