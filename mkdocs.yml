@@ -134,6 +134,12 @@ nav:
           - decpomdp.learning.result: api/decpomdp.learning.result.md
           - decpomdp.learning.scoring: api/decpomdp.learning.scoring.md
           - decpomdp.learning.selection: api/decpomdp.learning.selection.md
+      - decpomdp.marl:
+          - decpomdp.marl: api/decpomdp.marl.md
+          - decpomdp.marl.env: api/decpomdp.marl.env.md
+          - decpomdp.marl.experiment: api/decpomdp.marl.experiment.md
+          - decpomdp.marl.policy: api/decpomdp.marl.policy.md
+          - decpomdp.marl.task: api/decpomdp.marl.task.md
       - decpomdp.models:
           - decpomdp.models: api/decpomdp.models.md
           - decpomdp.models.decpomdp: api/decpomdp.models.decpomdp.md
