@@ -62,6 +62,7 @@ nav:
       - The centralized bound: guide/bound.md
       - Evaluating any policy: guide/evaluation.md
       - PettingZoo environments: guide/envs.md
+      - IPPO, MAPPO, QMIX (BenchMARL): guide/marl.md
       - Sweeps, local and on Ray: guide/sweeps.md
       - The benchmark suite: guide/benchmarks.md
   - Findings:

@@ -72,7 +72,25 @@ def _suite_quotes() -> list[tuple[str, str]]:
             ("docs/bound.md", g), ("docs/fidelity.md", g), ("docs/learner.md", g)]
 
 
-@pytest.mark.parametrize("path,text", _quotes() + _suite_quotes())
+def _marl_quotes() -> list[tuple[str, str]]:
+    """docs/guide/marl.md's install and speed numbers (docs/data/marl.json)."""
+    data = _load("marl.json")
+    rows = {(r["problem"], r["algorithm"]): r["frames_per_second"]
+            for r in data["throughput"]["rows"]}
+    install = data["install"]["rows"]
+    hours = [r["suite_cell_hours"] for r in data["throughput"]["rows"]]
+    page = "docs/guide/marl.md"
+    out = [(page, f"| {p} | {rows[p, 'ippo']} | {rows[p, 'mappo']} | {rows[p, 'qmix']} |")
+           for p in ("dectiger", "paper-grid")]
+    out += [(page, f"`make setup-marl` from nothing: {install[0]['seconds']} s without pip's "
+                   f"cache, {install[0]['venv_mb']:,} MB"),
+            (page, f"(of which torch's CPU build {install[3]['venv_mb']} MB); the default "
+                   f"`make setup`: {install[2]['seconds']} s, {install[2]['venv_mb']} MB"),
+            (page, f"takes {min(hours):.1f} to {max(hours):.1f} hours")]
+    return out
+
+
+@pytest.mark.parametrize("path,text", _quotes() + _suite_quotes() + _marl_quotes())
 def test_the_page_quotes_the_data(path, text):
     page = " ".join((ROOT / path).read_text().split())  # line breaks are not part of a number
     assert " ".join(text.split()) in page, f"{path} does not say {text!r} (from docs/data)"

@@ -62,6 +62,10 @@ class GruLayer:
 class MarlPolicy:
     """A trained shared recurrent actor as a :class:`decpomdp.policy.Policy`.
 
+    Agent ``k``'s internal state is its GRU state, its last own observation and action and
+    the step count; :meth:`observe` writes ``observations[k]`` and ``actions[k]`` into
+    agent ``k``'s state only.
+
     Parameters
     ----------
     features : the input layout the actor was trained on.
@@ -70,10 +74,6 @@ class MarlPolicy:
     head : ``"categorical"`` (sample the softmax of the outputs with the agent's uniform,
         or take its argmax when ``greedy``) or ``"greedy"`` (QMIX: argmax of the utilities).
     greedy : act by the argmax for a categorical head (BenchMARL's deterministic mode).
-
-    Agent ``k``'s internal state is its GRU state, its last own observation and action and
-    the step count; :meth:`observe` writes ``observations[k]`` and ``actions[k]`` into
-    agent ``k``'s state only.
     """
 
     def __init__(self, features: Features, gru: list[GruLayer], mlp: list[tuple],
