@@ -18,6 +18,7 @@ GRU cell (torch's gate order ``r, z, n``)::
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,8 @@ from decpomdp.simulate import sample_index
 
 __all__ = ["MarlPolicy", "GruLayer", "ACTIVATIONS"]
 
-ACTIVATIONS = {
+#: The MLP activations the policy runs, by torch's class name.
+ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "Tanh": np.tanh,
     "ReLU": lambda x: np.maximum(x, 0.0),
     "Sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),

@@ -191,8 +191,8 @@ def _order(cells: list[SuiteCell]) -> list[SuiteCell]:
     """Long cells first (learners and bounds on large models), so workers finish together,
     and the learners of a problem's later criteria last (they load the policies its first
     criterion's learners saved); the order never changes a result."""
-    weight = {"learner": 4, "marl": 4, "factored": 3, "bound": 3, "mbdp": 2, "exact": 2, "fbhsvi": 2,
-              "controllers": 2}
+    weight = {"learner": 4, "marl": 4, "factored": 3, "bound": 3, "mbdp": 2, "exact": 2,
+              "fbhsvi": 2, "controllers": 2}
     first = min((c.criterion for c in cells), default=None, key=[c.criterion for c in cells].index)
     return sorted(cells, key=lambda c: (c.kind == "learner" and c.criterion != first,
                                         -weight.get(c.kind, 1), -c.size, c.index))
