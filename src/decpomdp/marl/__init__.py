@@ -43,7 +43,7 @@ def available() -> bool:
 
 def train(model: Any, algorithm: str = "mappo", *, frames: int, horizon: int = 50,
           discount: float | None = None, seed: int = 0, settings: dict | None = None,
-          greedy: bool = True, progress: bool = False, folder: Any = None):
+          greedy: bool = False, progress: bool = False, folder: Any = None):
     """Train BenchMARL's ``algorithm`` (``ippo``, ``mappo``, ``qmix``) on ``model``.
 
     ``model`` is a model or a name or path :func:`decpomdp.load` accepts; ``frames``

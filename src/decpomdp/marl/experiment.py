@@ -143,7 +143,7 @@ def _configs(algorithm: str, settings: dict[str, dict[str, Any]] | None):
 
 def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 50,
                discount: float = 0.95, seed: int = 0,
-               settings: dict[str, dict[str, Any]] | None = None, greedy: bool = True,
+               settings: dict[str, dict[str, Any]] | None = None, greedy: bool = False,
                progress: bool = False, folder: str | Path | None = None) -> MarlResult:
     """Train ``algorithm`` on ``model`` for ``frames`` environment steps; return the policy.
 
@@ -160,7 +160,8 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
         BenchMARL's ``ExperimentConfig``, the algorithm's config and ``GruConfig``, over
         :data:`ADAPTER_SETTINGS`.
     greedy : the extracted PPO policy takes its argmax (BenchMARL's deterministic
-        evaluation); QMIX's is always greedy.
+        evaluation) instead of sampling its softmax, as the library's learners are tested;
+        QMIX's is always greedy.
     progress : BenchMARL's progress bar (mean training return per batch).
     folder : where BenchMARL writes its experiment folder (default: a temporary one).
     """

@@ -73,7 +73,7 @@ KINDS: dict[str, dict[str, str]] = {
              "experiment": "a table of BenchMARL ExperimentConfig fields",
              "algorithm_config": "a table of the algorithm's BenchMARL config fields",
              "model": "a table of BenchMARL GruConfig fields",
-             "greedy": "true or false (PPO: test with the argmax; default true)",
+             "greedy": "true or false (PPO: test with the argmax, not sampled actions)",
              "max_states": "an integer >= 1 (skip larger models; default 2500)"},
     "exact": {"work_limit": "an integer >= 1", "heuristic": "auto | qbg | qpomdp | qmdp",
               "max_horizon": "an integer >= 1 (skip longer horizons)"},
