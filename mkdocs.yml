@@ -62,6 +62,7 @@ nav:
       - The centralized bound: guide/bound.md
       - Evaluating any policy: guide/evaluation.md
       - PettingZoo environments: guide/envs.md
+      - IPPO, MAPPO, QMIX (BenchMARL): guide/marl.md
       - Sweeps, local and on Ray: guide/sweeps.md
       - The benchmark suite: guide/benchmarks.md
   - Findings:
@@ -136,6 +137,12 @@ nav:
           - decpomdp.learning.result: api/decpomdp.learning.result.md
           - decpomdp.learning.scoring: api/decpomdp.learning.scoring.md
           - decpomdp.learning.selection: api/decpomdp.learning.selection.md
+      - decpomdp.marl:
+          - decpomdp.marl: api/decpomdp.marl.md
+          - decpomdp.marl.env: api/decpomdp.marl.env.md
+          - decpomdp.marl.experiment: api/decpomdp.marl.experiment.md
+          - decpomdp.marl.policy: api/decpomdp.marl.policy.md
+          - decpomdp.marl.task: api/decpomdp.marl.task.md
       - decpomdp.models:
           - decpomdp.models: api/decpomdp.models.md
           - decpomdp.models.decpomdp: api/decpomdp.models.decpomdp.md
