@@ -28,17 +28,24 @@ def test_the_record_ran_what_the_page_says(script):
     assert RECORD["peer"]["commit"] == "90b33e7"
     assert [(c["problem"], c["horizon"]) for c in RECORD["cases"]] == [
         script.parse_case(c) for c in script.DEFAULT_CASES]
+    # the first run's commit, where `decpomdp plan` without a method ran GMAA*-ICE
+    first = RECORD["merged"][0]["ours"] if "merged" in RECORD else RECORD["ours"]["commit"]
     for case in RECORD["cases"]:
         problem, horizon = case["problem"], case["horizon"]
         solves = case["solves"]
-        assert list(solves) == ["peer", "exact", "fbhsvi"]
+        assert list(solves) == ["peer", "default", "exact", "fbhsvi"]
         limit = f"--time-limit {RECORD['time_limit']:g}"
         assert solves["peer"]["command"].endswith(
             f"peer_driver.py {RECORD['peer']['path']} {script.PEER_SCRIPTS[problem]} {horizon}")
-        for name in ("exact", "fbhsvi"):
+        for name in ("default", "exact", "fbhsvi"):
             command = solves[name]["command"]
             assert f"-m decpomdp plan {problem} --horizon {horizon} --discount 1 --json" in command
             assert limit in command
+        assert "--method" not in solves["default"]["command"]
+        assert solves["default"]["ours_commit"] != first
+        exact = solves["exact"]
+        assert "--method exact" in exact["command"] or (
+            exact["ours_commit"] == first and "--method" not in exact["command"])
         recursion = {"dectiger": horizon - 1, "Mars": 3}.get(problem)
         fbhsvi = solves["fbhsvi"]["command"]
         assert fbhsvi.endswith(f"--method fbhsvi --recursion {recursion}" if recursion
