@@ -11,7 +11,7 @@ from decpomdp.problems import available
 from decpomdp.problems.optima import known_optimum, optima
 
 GOLDEN = Path(__file__).resolve().parents[1] / "planning" / "golden_values.csv"
-SOURCES = {"madp", "given", "bruteforce", "analytic", "published"}
+SOURCES = {"madp", "given", "bruteforce", "analytic", "published", "proven"}
 
 
 def _golden():

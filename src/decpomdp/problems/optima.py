@@ -2,9 +2,10 @@
 
 Each row is ``(problem, discount, horizon, value, source)``: the value of the best
 deterministic joint policy from ``b0`` over ``horizon`` steps, ``sum_{t<H} gamma^t E[r_t]``,
-taken from a source outside this library's exact planner (the file's header lists them:
-MADP's optimal-value database, the JAIR 2016 table of FB-HSVI, brute force and closed
-forms computed in the tests).
+taken from a source outside this library's exact planners, or proven by them and by an
+independent planner (the file's header lists them: MADP's optimal-value database, the JAIR
+2016 table of FB-HSVI, brute force and closed forms computed in the tests, and values
+proven here that RS-MAA*'s reference implementation proves too).
 """
 
 from __future__ import annotations
