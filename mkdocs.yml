@@ -57,6 +57,7 @@ nav:
   - Getting started: getting-started.md
   - User guide:
       - Models and files: guide/models.md
+      - Bundled problems: problems.md
       - Learning and presets: guide/learning.md
       - Planning and budgets: guide/planning.md
       - The centralized bound: guide/bound.md
