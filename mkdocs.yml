@@ -81,6 +81,7 @@ nav:
       - Sweeps: sweeps.md
   - Architecture: architecture.md
   - The SPEC: spec.md
+  - Citing and reporting: citing.md
   - API reference:
       - Overview: api/index.md
       - decpomdp: api/decpomdp.md
