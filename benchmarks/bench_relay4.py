@@ -4,7 +4,9 @@ Run: ``.venv/bin/python benchmarks/bench_relay4.py`` (every part, gamma 0.95, ho
 MBDP with K = 3, 5, 8, controllers of 1 and 2 nodes, the periodic planner at 50 steps), or
 choose: ``--parts portfolio selection controllers periodic --horizon 8 --discount 0.95
 --max-trees 3 5 8 --nodes 1 2 --long-horizon 50 --periods 6 7 8 --restarts 20
---seeds 0 1 2 --monte-carlo 20000 --seed 0``. docs/relay4.md reads the tables.
+--seeds 0 1 2 --monte-carlo 20000 --seed 0``. ``--record PATH`` also adds the run's command
+and printed tables to a JSON record (docs/data/relay4.json: docs/relay4.md quotes its tables,
+and tests/test_relay4_doc.py checks that every table on the page is one of the record's).
 
 Four tables:
 
@@ -43,8 +45,13 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
+import io  # noqa: E402
 import itertools  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -318,7 +325,44 @@ def main() -> None:
                         help="the periodic planner's seeds (default: --seed)")
     parser.add_argument("--monte-carlo", type=int, default=0, metavar="N")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--record", default=None, metavar="PATH",
+                        help="add this run's command and tables to the JSON record at PATH")
     args = parser.parse_args()
+    if args.record is None:
+        run(args)
+        return
+    out = io.StringIO()
+    with contextlib.redirect_stdout(_Tee(sys.stdout, out)):
+        run(args)
+    record(args.record, " ".join(["benchmarks/bench_relay4.py", *sys.argv[1:]]), out.getvalue())
+
+
+class _Tee(io.TextIOBase):
+    """Writes to both streams (the terminal and the record's buffer)."""
+
+    def __init__(self, *streams):
+        self.streams = streams
+
+    def write(self, text: str) -> int:
+        for stream in self.streams:
+            stream.write(text)
+        return len(text)
+
+
+def record(path: str, command: str, output: str) -> None:
+    """Add (or replace) ``command``'s run in the record at ``path``, written atomically."""
+    from decpomdp._atomic import atomic_write_text
+    from decpomdp._provenance import provenance
+
+    target = Path(path)
+    runs = json.loads(target.read_text())["runs"] if target.exists() else []
+    runs = [r for r in runs if r["command"] != command]
+    runs.append({"command": command, "provenance": provenance(command), "output": output})
+    atomic_write_text(target, json.dumps({"runs": runs}, indent=1) + "\n")
+
+
+def run(args: argparse.Namespace) -> None:
+    """Print the tables ``args.parts`` name."""
 
     model = decpomdp.load(args.problem).flatten()
     gamma, H = args.discount, args.horizon

@@ -243,3 +243,16 @@ def test_the_recursion_table_is_the_rendering_of_its_committed_record(load_scrip
         assert not off["optimal"]  # proven with the default, not without the recursion
     gridsmall = runs[("GridSmall", 6, "auto")]
     assert gridsmall["recursion"] == 0 and gridsmall["heuristic"] == "bound"
+
+
+def test_what_the_defaults_section_says_of_the_other_records():
+    """"Dec-Tiger h9 and h10 are not proven by the default within 300 s" (the peer record's
+    default rows) "nor GridSmall h8 within 600 s" (the occupancy record, recursion off)."""
+    peer = json.loads((ROOT / "docs" / "data" / "peer" / "records.json").read_text())
+    for case in peer["cases"]:
+        if case["problem"] == "dectiger" and case["horizon"] in (9, 10):
+            default = case["solves"]["default"]
+            assert not default["proven"] and peer["time_limit"] == 300
+    gridsmall = _case("GridSmall", 8)
+    assert not gridsmall["optimal"] and not gridsmall.get("recursion")
+    assert gridsmall["seconds"] >= 600

@@ -20,12 +20,16 @@ from typing import Any
 
 from decpomdp.errors import ConfigError
 
-__all__ = ["train", "available", "missing_reason", "MISSING_EXTRA", "ALGORITHMS"]
+__all__ = ["train", "available", "missing_reason", "refuses", "action_sets_differ",
+           "MISSING_EXTRA", "ALGORITHMS", "MAX_STATES"]
 
 #: What to install when BenchMARL is missing.
 MISSING_EXTRA = "pip install -e '.[marl]'"
 #: The algorithms :func:`train` runs.
 ALGORITHMS = ("ippo", "mappo", "qmix")
+#: The largest model trained by default: the state one-hot of MAPPO's critic and QMIX's
+#: mixer, and the flat model the environment steps (twoCorridors_2's 6,561 states hold 3.1 GB).
+MAX_STATES = 2500
 
 
 def missing_reason() -> str | None:
@@ -34,6 +38,27 @@ def missing_reason() -> str | None:
         if importlib.util.find_spec(name) is None:
             return f"the [marl] extra is not installed ({name} is missing): {MISSING_EXTRA}"
     return None
+
+
+def action_sets_differ(model: Any) -> str | None:
+    """Why one policy network cannot serve every agent of ``model`` (their action sets
+    differ), or ``None``."""
+    if len(set(model.n_actions)) != 1:
+        return (f"the agents have {tuple(model.n_actions)} actions; the MARL rows share one "
+                "policy network between the agents, which needs one action set")
+    return None
+
+
+def refuses(model: Any, max_states: int = MAX_STATES) -> str | None:
+    """Why a MARL row cannot train on ``model`` here, from its sizes and the installed
+    packages alone, or ``None``."""
+    reason = missing_reason()
+    if reason is not None:
+        return reason
+    if int(model.n_states) > max_states:
+        return (f"{model.n_states} states: over this row's max_states {max_states} (the "
+                "critic's state one-hot and the flat model the environment steps)")
+    return action_sets_differ(model)
 
 
 def available() -> bool:

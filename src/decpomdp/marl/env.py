@@ -32,6 +32,7 @@ from torchrl.envs import EnvBase
 from decpomdp import simulate
 from decpomdp._rng import resolve_rng
 from decpomdp.errors import ConfigError
+from decpomdp.marl import action_sets_differ
 from decpomdp.models import DecPOMDP
 from decpomdp.models.joint import component_table, joint_indices
 
@@ -90,11 +91,9 @@ class Features:
 
 def features_of(model: DecPOMDP, horizon: int) -> Features:
     """The input layout for ``model`` (a ConfigError when the agents' action sets differ)."""
-    if len(set(model.n_actions)) != 1:
-        raise ConfigError(
-            f"{model.name}: the agents have {model.n_actions} actions; the MARL rows share one "
-            "policy network between the agents, which needs one action set"
-        )
+    reason = action_sets_differ(model)
+    if reason is not None:
+        raise ConfigError(f"{model.name}: {reason}")
     return Features(model.n_agents, int(model.n_actions[0]), int(max(model.n_observations)),
                     int(horizon))
 

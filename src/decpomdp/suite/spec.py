@@ -51,6 +51,7 @@ from typing import Any
 
 from decpomdp.engine.spec import Fail, read_head
 from decpomdp.errors import ConfigError
+from decpomdp.marl import ALGORITHMS
 
 __all__ = ["SuiteSpec", "Criterion", "MethodSpec", "ProblemSpec", "load_suite", "parse_suite",
            "KINDS", "default_suite_path", "quick_suite_path", "marl_suite_path"]
@@ -283,8 +284,7 @@ def parse_suite(text: str, *, path: str = "<string>", default_name: str = "suite
                 fail(f"{where} {key}", f"not an option of kind {kind!r} (options: "
                                        f"{', '.join(KINDS[kind]) or 'none'})")
             _check_option(kind, key, value, f"{where} {key}", fail)
-        if kind == "marl" and "algorithm" not in options and mname not in ("ippo", "mappo",
-                                                                          "qmix"):
+        if kind == "marl" and "algorithm" not in options and mname not in ALGORITHMS:
             fail(f"{where} algorithm", "a marl row named other than ippo, mappo or qmix "
                                        "needs algorithm = ...")
         methods.append(MethodSpec(mname, kind, options, tuple(only)))
@@ -404,7 +404,7 @@ def _check_option(kind: str, key: str, value: Any, where: str, fail: Fail) -> No
         if value not in PRESETS:
             fail(where, f"unknown preset {value!r} (known: {', '.join(PRESETS)})")
     elif key == "algorithm":
-        if value not in ("ippo", "mappo", "qmix"):
+        if value not in ALGORITHMS:
             fail(where, f"expected {want}, got {value!r}")
     elif key in ("config", "experiment", "algorithm_config", "model"):
         if not isinstance(value, dict):

@@ -155,25 +155,10 @@ def skip_reason(model, kind: str, options: dict[str, Any], horizon: int,
     return None
 
 
-#: A ``marl`` row's default largest model: the state one-hot of MAPPO's critic and QMIX's
-#: mixer, and the flat model the environment steps (twoCorridors_2's 6,561 states hold 3.1 GB).
-MARL_MAX_STATES = 2500
-
-
 def _marl_skip(model, options: dict[str, Any]) -> str | None:
-    from decpomdp.marl import missing_reason
+    from decpomdp.marl import MAX_STATES, refuses
 
-    reason = missing_reason()
-    if reason is not None:
-        return reason
-    limit = int(options.get("max_states", MARL_MAX_STATES))
-    if int(model.n_states) > limit:
-        return (f"{model.n_states} states: over this row's max_states {limit} (the critic's "
-                "state one-hot and the flat model the environment steps)")
-    if len(set(model.n_actions)) != 1:
-        return (f"the agents have {tuple(model.n_actions)} actions: one policy network shared "
-                "by the agents needs one action set")
-    return None
+    return refuses(model, int(options.get("max_states", MAX_STATES)))
 
 
 def run_suite_cell(task: SuiteTask) -> dict[str, Any]:

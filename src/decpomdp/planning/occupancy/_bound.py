@@ -123,7 +123,7 @@ def choose_recursion(model: DecPOMDP, horizon: int, kind: str) -> int:
     and Mars h5 are proven with it and not without; GridSmall h6, whose beliefs are many, is
     proven 3x faster without.
     """
-    if kind == "bound" or horizon < 4:
+    if kind == "bound":
         return 0
     depth = 2
     while depth + 1 <= horizon - 1 and all(

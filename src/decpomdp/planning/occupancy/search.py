@@ -184,7 +184,8 @@ def fbhsvi(
     recursion : int or "auto"
         ``"auto"`` (the default; :func:`~decpomdp.planning.occupancy._bound.choose_recursion`:
         ``K = H - 1`` capped where a nested search would end with more than 64 observation
-        histories per agent, 0 with the ``"bound"`` heuristic), 0 (off) or ``K >= 3``: with ``k`` steps to go, ``3 <= k <= K``, the payoffs
+        histories per agent, 0 with the ``"bound"`` heuristic), 0 (off) or ``K >= 3``: with
+        ``k`` steps to go, ``3 <= k <= K``, the payoffs
         are the recursive bound ``Q^dec_k(b, a) = R(b, a) + gamma V*_{k-1}(eta_1(b, a))``
         (the joint history made public, the next ``k - 1`` steps decentralized; Koops,
         Jansen, Junges and Simao, IJCAI 2023), each ``V*_{k-1}`` the upper bound of a nested
