@@ -28,8 +28,8 @@ from typing import Any  # noqa: E402
 
 import decpomdp  # noqa: E402
 from decpomdp._atomic import atomic_write_text  # noqa: E402
-from decpomdp.planning.occupancy.search import fbhsvi  # noqa: E402
 from decpomdp._provenance import provenance  # noqa: E402
+from decpomdp.planning.occupancy.search import fbhsvi  # noqa: E402
 
 CASES = ("dectiger:6", "dectiger:7", "dectiger:8", "Mars:4", "Mars:5", "boxPushingUAI07:4",
          "fireFighting_2_3_3:4", "fireFighting_2_3_3:5", "GridSmall:6")

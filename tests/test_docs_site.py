@@ -50,9 +50,8 @@ def nav_pages(node) -> list[str]:
 
 def test_the_package_has_public_modules():
     modules = public_modules()
-    assert {"decpomdp.learning.learner", "decpomdp.planning.mbdp.planner", "decpomdp.sweeps"} <= set(
-        modules
-    )
+    expected = {"decpomdp.learning.learner", "decpomdp.planning.mbdp.planner", "decpomdp.sweeps"}
+    assert expected <= set(modules)
 
 
 def test_every_public_module_has_an_api_page():

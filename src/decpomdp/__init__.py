@@ -48,14 +48,14 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and editors
     from decpomdp.learning.config import LearnerConfig
     from decpomdp.learning.factored import FactoredConfig, learn_factored
     from decpomdp.learning.learner import learn
-    from decpomdp.planning.exact.bruteforce import brute_force
     from decpomdp.planning.controllers.planner import optimize_controllers
+    from decpomdp.planning.exact.bruteforce import brute_force
     from decpomdp.planning.exact.gmaa import gmaa_ice
     from decpomdp.planning.local.jesp import jesp
     from decpomdp.planning.mbdp.planner import mbdp
+    from decpomdp.planning.registry import PLANNERS, plan
     from decpomdp.planning.relaxations.mmdp import finite_horizon_mmdp, solve_mmdp
     from decpomdp.planning.relaxations.pomdp import pomdp_bound
-    from decpomdp.planning.registry import PLANNERS, plan
     from decpomdp.planning.result import PlanResult
     from decpomdp.policy import Policy
 

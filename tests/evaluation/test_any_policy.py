@@ -19,7 +19,6 @@ from decpomdp.planning.policies.acting import (
     load_policy_file,
     save_policy_file,
 )
-from decpomdp.planning.policies.trees import JointPolicy
 from decpomdp.policy import Policy
 from decpomdp.statistics import Summary
 

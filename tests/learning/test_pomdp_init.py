@@ -32,7 +32,8 @@ def _look_ahead(flat, bound, steps, gamma, b, a):
         joint = predicted * flat.O[a, :, z]
         p = joint.sum()
         if p > 0:
-            q += gamma * p * bound.extra.bounds_at(joint / p, steps)[0]  # the lower bound at b^{a,z}
+            # the lower bound at b^{a,z}
+            q += gamma * p * bound.extra.bounds_at(joint / p, steps)[0]
     return q
 
 

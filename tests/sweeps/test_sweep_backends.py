@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from sweep_standin import STANDIN
 
-from decpomdp.errors import ConfigError
 from decpomdp.engine import RayBackend, make_backend
+from decpomdp.errors import ConfigError
 from decpomdp.sweeps import cells_of, load_sweep, parse_sweep, run_sweep
 
 VOLATILE = {"seconds", "pid", "learn_seconds", "evaluate_seconds"}

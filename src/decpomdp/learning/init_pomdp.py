@@ -70,8 +70,9 @@ FIT_TOLERANCE = 1e-2
 #: A cap on ``H`` (reached for ``gamma > 0.955``): the bound's fast informed bound alone
 #: costs ``S A`` point backups per stage, which must leave room in :data:`WORK_LIMIT`.
 MAX_FIT_HORIZON = 100
-#: Point backups of the bound (:data:`decpomdp.planning.relaxations.pomdp.WORK_UNIT`; deterministic, unlike
-#: a time limit). At ``gamma = 0.95``, ``H = 90``: Dec-Tiger's bound converges in about 28,000;
+#: Point backups of the bound (:data:`decpomdp.planning.relaxations.pomdp.WORK_UNIT`;
+#: deterministic, unlike a time limit). At ``gamma = 0.95``, ``H = 90``: Dec-Tiger's bound
+#: converges in about 28,000;
 #: paper-grid's stops here with its lower bound within 0.3 % of what 10^6 reach, in a fifth
 #: of the time. A stop at this limit is not an error: every lower vector is a plan's value.
 WORK_LIMIT = 200_000
@@ -180,8 +181,9 @@ def pomdp_theta(model: DecPOMDP | TIDecPOMDP, gamma: float, *, work_limit: int =
     """``Q_fit (S, A)``: the fit of the centralized POMDP's look-ahead (module docstring).
 
     ``model`` : any model the learner takes (flattened here); ``gamma`` in ``[0, 1)``;
-    ``work_limit``, ``memory_limit`` : the bound's budget (:func:`~decpomdp.planning.relaxations.pomdp.
-    pomdp_bound`). The result (read-only) is remembered per model content, discount and
+    ``work_limit``, ``memory_limit`` : the bound's budget
+    (:func:`~decpomdp.planning.relaxations.pomdp.pomdp_bound`). The result (read-only) is
+    remembered per model content, discount and
     limits for the rest of the process.
 
     Raises

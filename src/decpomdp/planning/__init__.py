@@ -15,6 +15,12 @@ Every result's ``.policy`` is a :class:`decpomdp.policy.Policy`, which
 :func:`decpomdp.evaluation.evaluate` scores.
 """
 
+from decpomdp.planning.controllers.planner import ControllerResult, optimize_controllers
+from decpomdp.planning.exact.bruteforce import brute_force
+from decpomdp.planning.exact.gmaa import gmaa_ice
+from decpomdp.planning.local.jesp import jesp
+from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, mbdp
+from decpomdp.planning.occupancy.search import fbhsvi
 from decpomdp.planning.policies.acting import (
     ControllerPolicy,
     CountingPolicy,
@@ -22,12 +28,9 @@ from decpomdp.planning.policies.acting import (
     save_policy_file,
 )
 from decpomdp.planning.policies.best_response import best_response
-from decpomdp.planning.exact.bruteforce import brute_force
-from decpomdp.planning.controllers.planner import ControllerResult, optimize_controllers
 from decpomdp.planning.policies.evaluate import evaluate_policy
-from decpomdp.planning.exact.gmaa import gmaa_ice
-from decpomdp.planning.local.jesp import jesp
-from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, mbdp
+from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, load_policy, save_policy
+from decpomdp.planning.registry import PLANNERS, Planner, get_planner, plan
 from decpomdp.planning.relaxations.mmdp import (
     FiniteHorizonMMDP,
     MMDPPolicy,
@@ -36,10 +39,7 @@ from decpomdp.planning.relaxations.mmdp import (
     solve_mmdp,
     solve_mmdp_finite,
 )
-from decpomdp.planning.occupancy.search import fbhsvi
-from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, load_policy, save_policy
 from decpomdp.planning.relaxations.pomdp import CentralizedBound, CentralizedPolicy, pomdp_bound
-from decpomdp.planning.registry import PLANNERS, Planner, get_planner, plan
 from decpomdp.planning.result import PlanResult
 
 

@@ -24,9 +24,9 @@ from decpomdp.planning import (
     gmaa_ice,
 )
 from decpomdp.planning.bayes.game import BGEnumerator
-from decpomdp.planning.exact.bruteforce import DEFAULT_WORK_LIMIT, count_policies
-from decpomdp.planning.bayes.types import cluster_types
 from decpomdp.planning.bayes.heuristics import Heuristic
+from decpomdp.planning.bayes.types import cluster_types
+from decpomdp.planning.exact.bruteforce import DEFAULT_WORK_LIMIT, count_policies
 from decpomdp.planning.local.jesp import random_policy
 from decpomdp.policy import Policy
 

@@ -19,10 +19,10 @@ from hypothesis import strategies as st
 
 import decpomdp
 from decpomdp.planning import evaluate_policy
-from decpomdp.planning.policies.best_response import best_response
-from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, load_mbdp_policy, mbdp
 from decpomdp.planning.mbdp.backup import Problem
 from decpomdp.planning.mbdp.improve import best_response_sweep
+from decpomdp.planning.mbdp.planner import MBDPPolicy, evaluate_mbdp, load_mbdp_policy, mbdp
+from decpomdp.planning.policies.best_response import best_response
 
 GOLDEN = Path(__file__).parents[1] / "golden_values.csv"
 

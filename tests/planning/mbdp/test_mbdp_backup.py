@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 
 import decpomdp
 from decpomdp.models.joint import component_table
-from decpomdp.planning.policies.evaluate import joint_action_table
-from decpomdp.planning.mbdp.planner import mbdp
 from decpomdp.planning.mbdp.backup import Problem, backup, complete, search, select
+from decpomdp.planning.mbdp.planner import mbdp
+from decpomdp.planning.policies.evaluate import joint_action_table
 
 GAMMA = 0.9
 

@@ -14,7 +14,6 @@ from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.models.joint import component_table
 from decpomdp.planning import evaluate_policy
-from decpomdp.planning.policies.evaluate import joint_action_table
 from decpomdp.planning.mbdp.planner import (
     MBDPPolicy,
     evaluate_mbdp,
@@ -23,6 +22,7 @@ from decpomdp.planning.mbdp.planner import (
     mbdp_stage_rewards,
     save_mbdp_policy,
 )
+from decpomdp.planning.policies.evaluate import joint_action_table
 from decpomdp.policy import Policy
 from decpomdp.simulate import realized_reward_table, sample_start, step
 from decpomdp.statistics import Summary

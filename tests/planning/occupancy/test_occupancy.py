@@ -508,7 +508,8 @@ def test_a_gridsmall_h7_policy_is_worth_more_than_the_published_optimum():
 
     from decpomdp.models.joint import component_table
 
-    record = json.loads((Path(__file__).parents[1] / "data" / "gridsmall_h7_fbhsvi.json").read_text())
+    path = Path(__file__).parents[1] / "data" / "gridsmall_h7_fbhsvi.json"
+    record = json.loads(path.read_text())
     m = decpomdp.load("GridSmall").flatten()
     H, Z = record["horizon"], m.n_observations
     actions = [np.array(a) for a in record["actions"]]

@@ -21,8 +21,8 @@ from decpomdp.planning import (
     load_policy,
     save_policy,
 )
-from decpomdp.planning.policies.evaluate import stage_rewards
 from decpomdp.planning.local.jesp import random_policy
+from decpomdp.planning.policies.evaluate import stage_rewards
 from decpomdp.statistics import Summary
 
 

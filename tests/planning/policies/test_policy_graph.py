@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import decpomdp
-from decpomdp.errors import ConfigError
 from decpomdp.budget import Budget, BudgetExceeded
+from decpomdp.errors import ConfigError
 from decpomdp.planning import (
     JointPolicy,
     PolicyGraph,
@@ -18,8 +18,8 @@ from decpomdp.planning import (
     load_policy,
     save_policy,
 )
-from decpomdp.planning.policies.evaluate import _stage_rewards_by_histories, stage_rewards
 from decpomdp.planning.local.jesp import random_policy
+from decpomdp.planning.policies.evaluate import _stage_rewards_by_histories, stage_rewards
 from decpomdp.policy import Policy
 
 
