@@ -1,0 +1,142 @@
+"""What both engines of the ``ctde`` learner read: :class:`CtdeArrays` (:func:`prepare_ctde`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from decpomdp.errors import ConfigError
+from decpomdp.learning.ctde.config import MAX_CRITIC_ENTRIES, CtdeConfig
+from decpomdp.models.joint import component_table, n_joint
+from decpomdp.simulate import realized_reward_table
+
+__all__ = ["CtdeArrays", "prepare_ctde", "window_of"]
+
+
+def window_of(n_states: int, tokens: int, window: int, per: int = 1) -> int:
+    """``K_k``: the largest ``k <= window`` with ``n_states · tokens^k · per <= 2^22``, at
+    least 1 (``per``: 1, or the agent's actions for the counterfactual critic)."""
+    k = 1
+    while k < window and n_states * tokens ** (k + 1) * per <= MAX_CRITIC_ENTRIES:
+        k += 1
+    return k
+
+
+@dataclass(frozen=True)
+class CtdeArrays:
+    """The flat model's arrays and each agent's memory layout.
+
+    Attributes
+    ----------
+    T, O, reward, b0 : the model's (``reward`` as :func:`~decpomdp.simulate.realized_reward_table`).
+    n_actions, n_observations : ``(n,)`` int64 per agent.
+    strides : ``(n,)`` joint action ``= Σ_k a_k strides[k]``.
+    obs_table : ``(Z, n)`` each agent's component of a joint observation.
+    tokens : ``(n,)`` ``B_k = |A_k| |Z_k| + 1``.
+    windows : ``(n,)`` ``K_k``, the window after the cap.
+    memories : ``(n,)`` ``M_k = B_k^{K_k}``.
+    act_table : ``(A, n)`` each agent's component of a joint action.
+    gamma, alpha, beta : scalars; episode : steps per learning episode.
+    scale : the learner's rewards are ``r / scale`` (1, or the model's reward range).
+    counterfactual : the critic is ``Q(s, m, a)`` (``config.critic``).
+    q0_start : ``(S, A_joint)`` the counterfactual critic's start ``q0`` (``Q* / scale`` with
+        ``critic_init="mmdp"``), or None (zeros).
+    """
+
+    T: np.ndarray
+    O: np.ndarray
+    reward: np.ndarray
+    b0: np.ndarray
+    n_actions: np.ndarray
+    n_observations: np.ndarray
+    strides: np.ndarray
+    obs_table: np.ndarray
+    tokens: np.ndarray
+    windows: np.ndarray
+    memories: np.ndarray
+    act_table: np.ndarray
+    gamma: float
+    alpha: float
+    beta: float
+    episode: int
+    scale: float
+    counterfactual: bool
+    q0_start: np.ndarray | None = None
+    entropy: float = 0.0
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.n_actions)
+
+    @property
+    def n_states(self) -> int:
+        return self.T.shape[1]
+
+    @property
+    def draws_per_episode(self) -> int:
+        """One uniform for the start state, then ``n + 2`` per step."""
+        return 1 + self.episode * (self.n_agents + 2)
+
+    def bytes_per_trial(self) -> int:
+        """``θ``, ``w`` ``(n, M, A)`` and the critic, float64: ``(S,) + (n, S, M)``, or
+        ``(S, A_joint) + (n, S, M, A)`` for the counterfactual critic."""
+        n, M, A, S = self.n_agents, int(self.memories.max()), int(self.n_actions.max()), \
+            self.n_states
+        if self.counterfactual:
+            return 8 * (2 * n * M * A + S * len(self.act_table) + n * S * M * A)
+        return 8 * (2 * n * M * A + S + n * S * M)
+
+
+def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
+    """The arrays of ``model`` (flat or TI; flattened) for ``config``."""
+    if not isinstance(config, CtdeConfig):
+        raise ConfigError(f"config must be a CtdeConfig, got {type(config).__name__}")
+    flat = model.flatten()
+    n_actions = np.asarray(flat.n_actions, dtype=np.int64)
+    n_obs = np.asarray(flat.n_observations, dtype=np.int64)
+    n = len(n_actions)
+    S = flat.n_states
+    gamma = float(flat.discount if config.discount is None else config.discount)
+    if not 0.0 < gamma <= 1.0:
+        raise ConfigError(f"discount must be in (0, 1], got {gamma!r} (the model's)")
+    tokens = n_actions * n_obs + 1
+    counterfactual = config.critic == "counterfactual"
+    windows = np.array([window_of(S, int(b), config.window, int(a) if counterfactual else 1)
+                        for b, a in zip(tokens, n_actions)], dtype=np.int64)
+    reward = np.ascontiguousarray(realized_reward_table(flat), dtype=np.float64)
+    spread = float(reward.max() - reward.min())
+    scale = spread if config.reward_scale == "range" and spread > 0 else 1.0
+    q0_start = None
+    if config.critic_init == "mmdp":
+        if gamma >= 1.0:
+            raise ConfigError("critic_init='mmdp': the MMDP's Q* needs a discount below 1, "
+                              f"got {gamma!r}")
+        from decpomdp.planning.relaxations.mmdp import solve_mmdp
+
+        q0_start = np.ascontiguousarray(solve_mmdp(flat, discount=gamma).Q / scale)
+    return CtdeArrays(
+        T=np.ascontiguousarray(flat.T, dtype=np.float64),
+        O=np.ascontiguousarray(flat.O, dtype=np.float64),
+        reward=reward,
+        b0=np.ascontiguousarray(flat.b0, dtype=np.float64),
+        n_actions=n_actions,
+        n_observations=n_obs,
+        strides=np.array([n_joint(tuple(int(x) for x in n_actions[k + 1:])) for k in range(n)],
+                         dtype=np.int64),
+        obs_table=np.ascontiguousarray(component_table(tuple(int(z) for z in n_obs)),
+                                       dtype=np.int64),
+        tokens=tokens,
+        windows=windows,
+        memories=np.array([int(b) ** int(k) for b, k in zip(tokens, windows)], dtype=np.int64),
+        act_table=np.ascontiguousarray(component_table(tuple(int(a) for a in n_actions)),
+                                       dtype=np.int64),
+        gamma=gamma,
+        alpha=float(config.alpha),
+        beta=float(config.beta),
+        episode=int(config.episode),
+        scale=scale,
+        counterfactual=counterfactual,
+        q0_start=q0_start,
+        entropy=float(config.entropy),
+    )

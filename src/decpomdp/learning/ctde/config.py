@@ -1,0 +1,80 @@
+"""Options of the ``ctde`` learner (docs/ctde.md): :class:`CtdeConfig`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Literal
+
+from decpomdp.errors import ConfigError
+
+__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES"]
+
+#: The cap on ``|S| · B_k^K`` that limits each agent's window (docs/ctde.md, "Memory").
+MAX_CRITIC_ENTRIES = 2**22
+
+
+@dataclass(frozen=True)
+class CtdeConfig:
+    """Options of the window actor-critic with a centralized critic (docs/ctde.md)."""
+
+    window: int = field(default=2, metadata={"doc": "K: own (action, observation) pairs "
+                                             "each agent remembers (capped per agent)"})
+    alpha: float = field(default=0.05, metadata={"doc": "actor step: theta[m] += alpha w[m]"})
+    beta: float = field(default=0.05, metadata={"doc": "critic step size beta"})
+    episode: int = field(default=50, metadata={"doc": "steps of each learning episode from b0 "
+                                               "(the test runs' length)"})
+    critic: Literal["state", "counterfactual"] = field(
+        default="state", metadata={"doc": "state: V(s, m) and the TD error as every agent's "
+                                   "advantage; counterfactual: Q(s, m, a) and each agent's "
+                                   "advantage of each own action, the others' held fixed"})
+    critic_init: Literal["zero", "mmdp"] = field(
+        default="zero", metadata={"doc": "the counterfactual critic's start: 0, or q0 = the "
+                                  "MMDP's Q* (at the learner's discount, over the reward "
+                                  "scale): optimism from the model, as the paper's actor has"})
+    entropy: float = field(
+        default=0.0, metadata={"doc": "lambda: the counterfactual actor's step is alpha (A(c) - "
+                               "lambda (theta[m, c] - mean_c theta[m])), the natural gradient "
+                               "of the advantage plus lambda times the policy's entropy"})
+    reward_scale: Literal["none", "range"] = field(
+        default="none", metadata={"doc": "the learner's rewards divided by the model's reward "
+                                  "range (max - min), or as they are"})
+    discount: float | None = field(
+        default=None, metadata={"doc": "discount gamma in (0, 1] (default: the model's)"})
+
+    def __post_init__(self) -> None:
+        for name in ("window", "episode"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+        for name in ("alpha", "beta", "entropy"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+        for name, allowed in (("critic", ("state", "counterfactual")),
+                              ("critic_init", ("zero", "mmdp")),
+                              ("reward_scale", ("none", "range"))):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"{name} must be one of {', '.join(allowed)}, "
+                                  f"got {getattr(self, name)!r}")
+        if self.critic_init == "mmdp" and self.critic != "counterfactual":
+            raise ConfigError("critic_init='mmdp' needs critic='counterfactual' (its q0 is the "
+                              "MMDP's Q*[s, a])")
+        if self.entropy and self.critic != "counterfactual":
+            raise ConfigError("entropy needs critic='counterfactual'")
+        g = self.discount
+        if g is not None and (isinstance(g, bool) or not isinstance(g, (int, float))
+                              or not 0.0 < g <= 1.0):
+            raise ConfigError(f"discount must be in (0, 1], got {g!r}")
+
+    def replace(self, **changes: Any) -> CtdeConfig:
+        """A copy with ``changes`` (checked as the constructor checks)."""
+        unknown = set(changes) - set(self.to_dict())
+        if unknown:
+            raise ConfigError(f"unknown ctde option(s) {sorted(unknown)} "
+                              f"(known: {', '.join(self.to_dict())})")
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

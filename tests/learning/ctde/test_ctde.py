@@ -1,0 +1,147 @@
+"""The ``ctde`` learner (docs/ctde.md): engines equal, equations against independent checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import decpomdp
+from decpomdp.budget import BudgetExceeded
+from decpomdp.errors import ConfigError
+from decpomdp.evaluation import evaluate
+from decpomdp.learning.ctde import CtdeConfig, WindowPolicy, learn_ctde
+from decpomdp.learning.ctde import reference as ref
+from decpomdp.learning.ctde.arrays import prepare_ctde, window_of
+from decpomdp.learning.engines import trial_streams
+
+
+@pytest.fixture(scope="module")
+def tiger():
+    return decpomdp.load("dectiger")
+
+
+@pytest.mark.parametrize("critic", ["state", "counterfactual"])
+@pytest.mark.parametrize("problem, window", [("dectiger", 2), ("paper-grid", 1),
+                                             ("random-ti", 2)])
+def test_engines_agree(problem, window, critic, request):
+    model = request.getfixturevalue("ti3") if problem == "random-ti" else decpomdp.load(problem)
+    extra = {"entropy": 0.05, "critic_init": "mmdp"} if critic == "counterfactual" else {}
+    config = CtdeConfig(window=window, alpha=0.2, beta=0.2, episode=7, discount=0.9,
+                        critic=critic, reward_scale="range", **extra)
+    a = learn_ctde(model, config, steps=300, trials=4, seed=11, engine="reference")
+    b = learn_ctde(model, config, steps=300, trials=4, seed=11, engine="compiled")
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.returns, b.returns, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(a.scores, b.scores)
+    assert np.abs(a.theta).max() > 0.01  # the policies moved
+
+
+def test_trials_independent_of_batch(tiger):
+    config = CtdeConfig(window=2, discount=0.95)
+    whole = learn_ctde(tiger, config, steps=200, trials=5, seed=3)
+    alone = learn_ctde(tiger, config, steps=200, trials=1, seed=3, first_trial=3)
+    np.testing.assert_array_equal(whole.theta[3], alone.theta[0])
+    assert whole.scores[3] == alone.scores[0]
+    chunked = learn_ctde(tiger, config, steps=200, trials=5, seed=3,
+                         memory_limit=2 * prepare_ctde(tiger, config).bytes_per_trial())
+    np.testing.assert_array_equal(whole.theta, chunked.theta)
+
+
+def test_score_is_evaluate_of_the_policy(tiger):
+    """A trial's test score is evaluate() of its WindowPolicy on its testing stream."""
+    result = learn_ctde(tiger, CtdeConfig(window=2, discount=0.95), steps=500, trials=3,
+                        seed=4)
+    for i in range(3):
+        rng = trial_streams(4, 3, 0, child=1)[i]
+        again = evaluate(tiger, result.policy(i), test_steps=50, episodes=1, seed=rng,
+                         discount=0.95)
+        assert again[0, 0] == pytest.approx(result.scores[i], abs=1e-12)
+
+
+def test_memory_is_a_shifting_window():
+    """m encodes the last K tokens: decoding it gives the last K (action, observation)."""
+    model = decpomdp.load("dectiger")
+    arr = prepare_ctde(model, CtdeConfig(window=3))
+    B = int(arr.tokens[0])
+    rng = np.random.default_rng(0)
+    m, history = 0, []
+    for _ in range(10):
+        a, z = int(rng.integers(3)), int(rng.integers(2))
+        m = ref.next_memory(arr, 0, m, a, z)
+        history.append(1 + a * 2 + z)
+        digits = [(m // B**j) % B for j in range(3)][::-1]
+        want = ([0, 0, 0] + history)[-3:]
+        assert digits == want
+
+
+def test_window_cap():
+    assert window_of(2, 7, 3) == 3
+    assert window_of(2**20, 7, 3) == 1  # 2^20 · 49 > 2^22
+    assert window_of(2**16, 7, 5) == 2  # 2^16 · 49 <= 2^22 < 2^16 · 343
+
+
+def test_compatible_features_by_finite_differences():
+    """phi = d log pi(a|m) / d theta[m] = e_a - pi (the row the reference updates)."""
+    rng = np.random.default_rng(1)
+    theta = rng.normal(size=4) * 3
+    for a in range(4):
+        phi = -ref.policy_row(theta)
+        phi[a] += 1.0
+        h = 1e-6
+        fd = np.array([(np.log(ref.policy_row(theta + h * np.eye(4)[c])[a])
+                        - np.log(ref.policy_row(theta - h * np.eye(4)[c])[a])) / (2 * h)
+                       for c in range(4)])
+        np.testing.assert_allclose(phi, fd, atol=1e-7)
+
+
+def test_critic_learns_a_fixed_policys_value():
+    """With alpha = 0 (a fixed uniform policy) and one-step episodes on a one-state model,
+    the critic's value at the start, v0 + Σ_k v_k, converges to the expected reward."""
+    model = decpomdp.load("prisoners")  # one state
+    config = CtdeConfig(window=1, alpha=0.0, beta=0.01, episode=1, discount=0.9)
+    arr = prepare_ctde(model, config)
+    trial = ref.new_trial(arr)
+    gen = np.random.default_rng(0)
+    values = []
+    for i in range(30000):
+        ref.episode(arr, trial, gen.random(arr.draws_per_episode), 1)
+        if i >= 10000:
+            values.append(trial.v0[0] + trial.v[:, 0, 0].sum())
+    A = arr.reward.shape[0]
+    r = arr.reward[:, 0, 0, :]
+    expected = float(np.mean([(arr.O[a, 0, :] * r[a]).sum() if r.shape[1] > 1 else r[a, 0]
+                              for a in range(A)]))
+    assert np.mean(values) == pytest.approx(expected, abs=0.05)
+    assert abs(expected) > 0.5  # the check is not of a zero
+
+
+def test_window_policy_reads_its_own_history_only(tiger):
+    result = learn_ctde(tiger, CtdeConfig(window=2, discount=0.95), steps=300, trials=1)
+    policy = result.policy(0)
+    policy.reset()
+    policy.observe(np.array([0, 0]), np.array([1, 0]), -2.0)
+    p0 = policy.probabilities(0)
+    policy.reset()
+    policy.observe(np.array([0, 2]), np.array([1, 1]), 9.0)  # another agent's entries differ
+    np.testing.assert_array_equal(policy.probabilities(0), p0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"window": 0}, "window"), ({"alpha": -1.0}, "alpha"), ({"beta": float("nan")}, "beta"),
+    ({"discount": 1.5}, "discount"), ({"episode": 2.5}, "episode")])
+def test_config_errors(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        CtdeConfig(**kwargs)
+
+
+def test_memory_refused_before_allocating(tiger):
+    with pytest.raises(BudgetExceeded, match="memory_limit"):
+        learn_ctde(tiger, CtdeConfig(window=3), steps=10, trials=1, memory_limit=1000)
+
+
+def test_no_policies_kept(tiger):
+    result = learn_ctde(tiger, CtdeConfig(), steps=10, trials=2, keep_limit=0)
+    assert result.theta is None
+    with pytest.raises(ConfigError, match="kept no policies"):
+        result.policy(0)
+    assert isinstance(learn_ctde(tiger, CtdeConfig(), steps=10).policy(0), WindowPolicy)
