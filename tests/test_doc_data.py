@@ -31,6 +31,12 @@ def _range(pair) -> str:
     return "-".join(str(x) for x in pair)
 
 
+def _date(date: str) -> str:
+    """``2026-12-17`` as the pages write a date: ``17 December 2026``."""
+    day = datetime.date.fromisoformat(date)
+    return f"{day.day} {day:%B} {day.year}"
+
+
 def _day(date: str) -> str:
     """``2026-12-17`` as the pages name a session: ``17 December``."""
     day = datetime.date.fromisoformat(date)
@@ -51,8 +57,7 @@ def _cell(mean, se, low, high) -> str:
 
 def _learner() -> list[tuple[str, str]]:
     d = NUMBERS[LEARNER]
-    now, rewrite, before = (d["bench_learner_this_release"], d["bench_learner_rewrite_run"],
-                            d["bench_learner_before_rewrite"])
+    now, rewrite = d["bench_learner_this_release"], d["bench_learner_rewrite_run"]
     size = now["size"]
     rate = size["trials"] * size["steps"] * size["agents"] / now["wall_seconds"]
     target = d["targets"]["two_million"]["agent_steps_per_s"]
@@ -68,8 +73,7 @@ def _learner() -> list[tuple[str, str]]:
     compile_readme = (f"{comp['learn_trials']} s + {_range(comp['evaluate_runs'])} s of CPU, "
                       f"against {comp['with_prange']['learn_trials']} s + "
                       f"{comp['with_prange']['evaluate_runs']} s with `prange`")
-    one, two = d["cpu_per_agent_step_rewrite_session"]["single_thread"].values()
-    first, fm, rev = d["first_arithmetic_count"], d["fastmath"], d["tried_and_reverted"]
+    fm, rev = d["fastmath"], d["tried_and_reverted"]
     rp = floor["row_pass_cycles"]
     sweep = d["step_size_sweep"]
     return [
@@ -80,39 +84,17 @@ def _learner() -> list[tuple[str, str]]:
         (README, f"about {now['vs_reference']}× the reference engine; the {m:.0f} M "
                  f"agent-steps/s target, the arithmetic floor of `docs/learner.md`, is missed "
                  f"by {missed} here"),
-        (LEARNER, f"(commit `{now['commit']}`), on this release's machine, an AMD EPYC Zen 1 "
-                  f"(2 cores, shared): {speed} (median of {now['median_of']}), about "
-                  f"{now['vs_reference']}× the reference engine. README's benchmarks table "
-                  f"quotes this run."),
+        (LEARNER, f"**This release's run**: {_date(now['date'])}, commit `{now['commit']}`, on "
+                  f"this release's machine, an AMD EPYC Zen 1 (2 cores, shared): {speed} (median "
+                  f"of {now['median_of']}), about {now['vs_reference']}× the reference engine."),
         (LEARNER, f"It misses the {m:.0f} M agent-steps/s target, which is [the arithmetic "
                   f"floor](#the-arithmetic-floor) itself, by {missed}."),
         (LEARNER, f"(with two: this release's run above, {now['wall_seconds']:.1f} s wall, "
                   f"{rate / 1e3:.0f}k agent-steps/s)"),
         (LEARNER, f"this release's run misses the target by {missed}"),
-        # the kernel rewrite's run (12 December) and the one before it
-        (LEARNER, f"the {_day(rewrite['date'])} session (commit `{rewrite['commit']}`)"),
-        (LEARNER, f"**This release's run**: the {_day(now['date'])} session (commit "
-                  f"`{now['commit']}`)"),
+        # the run on the machine before this release's (12 December): README's, not the docs'
         (README, f"`docs/learner.md` also shows the {_day(rewrite['date'])} run on the earlier "
                  "machine"),
-        (LEARNER, rewrite["output"]),
-        (LEARNER, f"| compiled | 2000 x 10000 | {rewrite['wall_seconds']:.2f} | "
-                  f"{rewrite['agent_steps_per_s']:,} |"),
-        (LEARNER, f"compiled / reference: {rewrite['vs_reference']}x"),
-        (LEARNER, f"was **missed by {rewrite['issue_target_missed_by']:.1f}×**; it was missed by "
-                  f"{before['issue_target_missed_by']:.0f}× before the kernel rewrite "
-                  f"({before['wall_seconds']:.0f} s, "
-                  f"{before['agent_steps_per_s'] / 1e3:.0f} k agent-steps/s, "
-                  f"{before['cpu_ns_per_agent_step'] / 1e3:.1f} µs of CPU per agent-step, the "
-                  f"same day, commit `{before['commit']}`)"),
-        (LEARNER, f"about {one[0]} µs of CPU on the grid after the rewrite ({one[1]} µs before) "
-                  f"and {two[0]} µs on Dec-Tiger ({two[1]:.2f} µs before)"),
-        (LEARNER, f"rose to about {d['cpu_per_agent_step_rewrite_session']['two_threads']} µs"),
-        (LEARNER, f"put the kernel at about 2× it single-threaded: per agent-step on the grid "
-                  f"({first['support_rows']} support rows of 16 joint actions)"),
-        (LEARNER, f"about {first['flops']:,} flops and {first['exp']} exponentials."),
-        (LEARNER, f"for bitwise equality): about {first['cycles']:,} cycles. This count is "
-                  "superseded"),
         # the one floor, derived in docs/learner.md, referred to by README
         (LEARNER, f"({floor['support_rows']} support rows on average, about {floor['flops']:,} "
                   f"flops, {floor['exp']} `exp`, about {floor['divisions']} divisions at 4 "
@@ -137,9 +119,9 @@ def _learner() -> list[tuple[str, str]]:
                  f"[docs/learner.md](docs/learner.md#the-arithmetic-floor)"),
         (README, f"The compiled kernel runs at {kernel} there, single-threaded or with two "
                  f"threads, {above} the floor."),
-        (LEARNER, f"(the {d['targets']['issue_3']['wall_seconds']} s the benchmark prints, "
-                  f"issue 3's target, is {d['targets']['issue_3']['agent_steps_per_s']})"),
-        (LEARNER, f"about {d['targets']['issue_3']['agent_steps_per_s']} agent-steps/s), was"),
+        (LEARNER, f"(the {d['targets']['issue_3']['wall_seconds']} s target that "
+                  f"`bench_learner.py` prints for this size is "
+                  f"{d['targets']['issue_3']['agent_steps_per_s']})"),
         # other measurements of the page
         (LEARNER, f"about {fm['faster_percent']}% faster (400 × 10,000, two pairs alternated: "
                   f"{fm['fastmath_seconds'][0]} and {fm['fastmath_seconds'][1]} s against "
@@ -157,8 +139,6 @@ def _learner() -> list[tuple[str, str]]:
         (LEARNER, f"{sweep['seconds']} s, 2 cores"),
         (LEARNER, "chosen (now the `LearnerConfig` defaults): " +
                   ", ".join(f"{k}={v}" for k, v in sweep["chosen"].items())),
-        *[(LEARNER, f"{run['command']} # {run['seconds']} s")
-          for run in d["learn_commands"]["runs"]],
         (LEARNER, f"about {d['impossible_observations']['per_trial']} impossible-observation "
                   f"events per trial (of {d['impossible_observations']['belief_updates_per_trial']}"
                   f" belief updates)"),
