@@ -184,7 +184,7 @@ def _locality() -> list[tuple[str, str]]:
                    f"is {big['cpu_us']:.1f} µs"),
         (LOCALITY, f"From n = 2 to n = 8 the work grows {grows}×."),
         (LOCALITY, f"On CPU time that target is **missed: {sixteen['cpu_x_n2']:.1f}×**. On wall "
-                   f"time it is met in this run ({sixteen['x_n2']:.1f}×) and in an earlier one "
+                   f"time it is met in this run ({sixteen['x_n2']:.1f}×) and in a second one "
                    f"({speed['earlier_wall_ratio_n16']}×)"),
         (LOCALITY, f"CPU time is {two['cpu_us'] / two['us']:.1f}× the wall time at n = 2, "
                    f"against {sixteen['cpu_us'] / sixteen['us']:.1f}× at n = 16"),
@@ -225,7 +225,7 @@ def _locality() -> list[tuple[str, str]]:
                    f"its own share, and {_pm(small['untrained initialisation'])} untrained"),
         (LOCALITY, f"(n = 8: {big_rows['factored, shared reward (paper)'][0]} against "
                    f"{big_rows['untrained initialisation'][0]})"),
-        (LOCALITY, f"At n = 8 and the issue's size, {_pm(big_rows['factored, own reward share'])} "
+        (LOCALITY, f"At n = 8 and the larger size, {_pm(big_rows['factored, own reward share'])} "
                    f"against {_pm(big_rows['untrained initialisation'])}."),
         (LOCALITY, f"{big_rows['factored, own reward share'][0]} against "
                    f"{big_rows['independent, own reward share'][0]} at n = 8 and 20,000 steps, "
@@ -364,7 +364,6 @@ def _planners() -> list[tuple[str, str]]:
     seconds = NUMBERS[README]["bench_bound_dectiger"]["seconds"]
     quotes += [
         (README, f"Dec-Tiger: {tiger['gap'] * 100:.1f}% in {seconds} s (`docs/bound.md`) |"),
-        ("docs/bound.md", f"| {tiger['gap'] * 100:.3f}% | {seconds} |"),
     ]
     return quotes
 

@@ -23,6 +23,18 @@ def _load(name: str) -> dict:
     return json.loads((DATA / name).read_text())
 
 
+WORDS = {2: "two", 3: "three", 4: "four", 5: "five"}
+
+
+def _bound_row(row: dict) -> str:
+    """A row of docs/bound.md's results table: Table 1's bound run of that problem."""
+    d = row["pomdp_detail"]
+    seconds = f"{d['seconds']:.0f}" if d["seconds"] >= 10 else f"{d['seconds']:.1f}"
+    return (f"| {row['problem']} | {d['horizon']} | {d['discount']:g} | {d['value']:.4f} | "
+            f"{d['upper_bound']:.4f} | {d['gap'] * 100:.3f}% | {seconds} | {d['n_points']:,} | "
+            f"{row['mmdp_bound']:.3f} |")
+
+
 def _quotes() -> list[tuple[str, str]]:
     """(file, text) pairs: each text, made from the data, must appear in its file."""
     table = {row["problem"]: row for row in _load("table1.json")["rows"]}
@@ -54,7 +66,15 @@ def _quotes() -> list[tuple[str, str]]:
                                     f"{grid['decentralized_detail']['seconds']:.0f} s"),
         ("docs/getting-started.md", f"CI\nmeasured {m['ci_seconds']['value']} s from a clean"),
         ("docs/getting-started.md", f"any warning fails; {m['docs_build_seconds']['value']:.1f} s"),
-        ("docs/bound.md", f"target at {bracket} after {backups}, in about {bound:.0f} s here"),
+        ("docs/bound.md", f"target at {bracket} after {backups}, in "
+                          f"{grid['pomdp_detail']['seconds']:.0f} s in Table 1's run"),
+        ("docs/bound.md", f"ran the grid's command in {bound:.0f} s alone and in "
+                          f"{load['decpomdp bound paper-grid']['seconds_loaded']:.0f} s beside "
+                          f"{WORDS[m['bench_load']['burners']]} CPU burners"),
+        *[("docs/bound.md", _bound_row(row)) for row in (grid, tiger)],
+        ("docs/learner.md", f"In that run learning took {grid['diagnostics']['learn_seconds']:.0f} "
+                            f"s on the grid and {tiger['diagnostics']['learn_seconds']:.0f} s on "
+                            "Dec-Tiger"),
         ("docs/bound.md", f"above {grid['pomdp_upper']:.3f} (discounted,\n  50 steps; {backups})"),
     ]
 
@@ -70,6 +90,36 @@ def _suite_quotes() -> list[tuple[str, str]]:
     g = f"{grid['value']:.3f} ({grid['method']}"
     return [("README.md", g), ("README.md", f"{tiger['value']:.3f} ({tiger['method']}"),
             ("docs/bound.md", g), ("docs/fidelity.md", g), ("docs/learner.md", g)]
+
+
+def _preset_quotes() -> list[tuple[str, str]]:
+    """`tuned`'s numbers where the pages quote them: Table 1's (2,000 trials, table1_tuned.json)
+    or the suite's (200 trials, records.json), each labelled as such."""
+    tuned = {row["problem"]: row for row in _load("table1_tuned.json")["rows"]}
+    grid, tiger = tuned["paper-grid"], tuned["dectiger"]
+    records = _load("suite/records.json")["records"]
+
+    def suite(problem, method):
+        return next(r for r in records
+                    if (r["problem"], r["criterion"], r["method"]) == (problem, "paper", method))
+
+    small, bound = suite("GridSmall", "tuned"), suite("GridSmall", "bound")
+    assert small["trials"] == 200 and small["value"] > bound["upper"]
+    minus = lambda x: f"{x:.2f}".replace("-", "−")  # noqa: E731  (the page's minus sign)
+    table = [line for line in (DATA / "table1_tuned.md").read_text().splitlines()
+             if line.startswith("|")]
+    return [
+        ("docs/departures.md", f"({grid['mean']:.2f} with `tuned`, Table 1's {grid['n']:,} trials"),
+        ("docs/departures.md", f"`tuned` {grid['mean']:.3f}"),
+        ("docs/departures.md", f"`tuned` {tiger['mean']:.3f}"),
+        ("docs/departures.md", f"(the suite's {small['trials']} trials: {small['value']:.3f} "
+                               f"against its upper end {bound['upper']:.3f}"),
+        ("docs/fidelity.md", f"**Grid world: {grid['mean']:.2f} ± {grid['stderr']:.2f} "
+                             "(reward-conditioned beliefs)"),
+        ("docs/fidelity.md", f"**Dec-Tiger: {minus(tiger['mean'])} ± {tiger['stderr']:.2f} "
+                             "(reward-conditioned beliefs)"),
+        *[("docs/fidelity.md", line) for line in table],
+    ]
 
 
 def _marl_quotes() -> list[tuple[str, str]]:
@@ -90,7 +140,8 @@ def _marl_quotes() -> list[tuple[str, str]]:
     return out
 
 
-@pytest.mark.parametrize("path,text", _quotes() + _suite_quotes() + _marl_quotes())
+@pytest.mark.parametrize("path,text",
+                         _quotes() + _suite_quotes() + _preset_quotes() + _marl_quotes())
 def test_the_page_quotes_the_data(path, text):
     page = " ".join((ROOT / path).read_text().split())  # line breaks are not part of a number
     assert " ".join(text.split()) in page, f"{path} does not say {text!r} (from docs/data)"

@@ -1,5 +1,6 @@
-"""Round 2 of the departures study: docs/locality.md's table is the script's report of the
-committed cell files, every registered cell ran as registered, and the prose quotes them."""
+"""The second departures study (the factored learner): docs/locality.md's table is the
+script's report of the committed cell files, every registered cell ran as registered, and
+the prose quotes them."""
 
 from __future__ import annotations
 
