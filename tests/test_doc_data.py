@@ -247,10 +247,11 @@ def _locality() -> list[tuple[str, str]]:
 # --- MBDP (docs/mbdp.md; README's row) ---
 
 def _mbdp() -> list[tuple[str, str]]:
+    """docs/mbdp.md's prose numbers that are not the suite's table (tests/test_docs_tables.py
+    checks that one); README's MBDP row, whose seconds range covers the recorded runs."""
     d = NUMBERS[MBDP]
-    mc, run, rerun = d["dectiger_monte_carlo"], d["targets_run"], d["rerun_current"]
+    mc, run = d["dectiger_monte_carlo"], d["targets_run"]
     grid, tiger = TABLE1["paper-grid"], TABLE1["dectiger"]
-    imbdp, plain = d["imbdp"]["rows"], d["plain_mbdp"]
     low, high = NUMBERS[README]["bench_mbdp_dectiger_seconds"]["range"]
     runs = [float(line.split()[-1]) for block in (run["output"], d["suite_run"]["output"])
             for line in block.splitlines() if line.split()[:4] == ["dectiger", "50", "0.95", "5"]]
@@ -264,25 +265,10 @@ def _mbdp() -> list[tuple[str, str]]:
         (MBDP, f"({d['plain_mbdp_stall']['value']} at gamma 0.95, H = 50, for K = "
                f"{d['plain_mbdp_stall']['max_trees'][0]} to "
                f"{d['plain_mbdp_stall']['max_trees'][1]})"),
-        (MBDP, f"`{run['command']}` (defaults otherwise; this shared 2-core machine at load "
-               f"average about {run['load_average']}"),
-        (MBDP, "the same cases took " + ", ".join(str(s) for s in run["earlier_seconds"][:-1]) +
-               f" and {run['earlier_seconds'][-1]} s six minutes earlier"),
-        (MBDP, run["output"]),
-        (MBDP, "Dec-Tiger gives the same values ({}, {} and {} for K = 3, 5, 8)".format(
-            *rerun["dectiger"])),
-        (MBDP, f"{rerun['paper-grid K=3']} at K = 3 and **{grid['planner']:.4f} at K = 5**, "
-               "Table 1's planner column"),
-        (MBDP, f"{imbdp[0]['value']} (K = {imbdp[0]['max_trees']}, {imbdp[0]['seconds']} s) and "
-               f"{imbdp[1]['value']} (K = {imbdp[1]['max_trees']}, {imbdp[1]['seconds']} s)"),
-        (MBDP, f"Dec-Tiger {plain['dectiger']} (K = 3 and 5), paper-grid "
-               f"{plain['paper-grid']['3']} (K = 3), {plain['paper-grid']['5']} (K = 5)"),
         (MBDP, f"Dec-Tiger {tiger['planner']:.3f} >= 10.874"),
         (MBDP, f"paper-grid {grid['planner']:.3f} >= 28"),
         (MBDP, f"Dec-Tiger [{tiger['pomdp_lower']:.3f}, {tiger['pomdp_upper']:.3f}], paper-grid "
                f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"),
-        (MBDP, f"(load average about {d['suite_run']['load_average']})"),
-        (MBDP, d["suite_run"]["output"]),
         (README, f"| Dec-Tiger h = 50: {tiger['planner']:.2f} in {low}-{high} s;"),
     ]
 
@@ -305,17 +291,6 @@ def _planners() -> list[tuple[str, str]]:
         (PLANNERS, f"ended the search after {rows[('GridSmall', 8)][6]:.0f} s"),
         (README, f"| broadcastChannel h = 100 proven in "
                  f"{rows[('broadcastChannel', 100)][6]:.0f} s; see `docs/planners.md` |"),
-    ]
-    old = d["reach_before_clustering"]
-    q = old["quoted"]
-    quotes += [
-        (PLANNERS, f"`{old['command']}` (undiscounted; this 2-core machine while other "
-                   f"developers' jobs ran, load average about {old['load_average']};"),
-        (PLANNERS, old["output"]),
-        (PLANNERS, f"Dec-Tiger horizons 2-6 (6: {q['dectiger_6_seconds']} s), and horizons 2-4 "
-                   f"of GridSmall ({q['GridSmall_4_seconds']} s)"),
-        (PLANNERS, f"Grid3x3corners ({q['Grid3x3corners_4_seconds']} s); GridSmall reaches "
-                   f"horizon 6 ({q['GridSmall_6_seconds']} s)"),
     ]
     mbdp_suite = NUMBERS[MBDP]["suite_run"]["output"]
     channel = [line for line in mbdp_suite.splitlines()
@@ -344,21 +319,16 @@ def _planners() -> list[tuple[str, str]]:
     ]
     cases = d["issue_cases"]
     quotes += [
-        (PLANNERS, f"({cases['before']['seconds']} s and out of memory before) now proves the "
-                   f"optimum 18.313228 in {cases['search_seconds']} s of search, "
+        (PLANNERS, f"proves the optimum 18.313228 in {cases['search_seconds']} s of search, "
                    f"{cases['command_seconds']} s and {cases['peak_mib']} MiB peak for the "
-                   f"whole command (`/usr/bin/time`); horizon 16 "
-                   f"({cases['before']['old_evaluator_gib_h16']} GiB allocation before) "
+                   f"whole command (`/usr/bin/time`); horizon 16 takes "
                    f"{cases['horizon_16']['seconds']} s, {cases['horizon_16']['peak_mib']} MiB"),
-        (PLANNERS, f"broadcastChannel at horizon 16 needed "
-                   f"{cases['before']['old_evaluator_gib_h16']} GiB in the old evaluator"),
+        (PLANNERS, f"where enumerating all `2^15 x 2^15` joint histories would allocate "
+                   f"{cases['before']['old_evaluator_gib_h16']} GiB"),
         (PLANNERS, "(Dec-Tiger horizon 3 takes about "
                    f"{d['brute_force_dectiger_h3_seconds']['seconds']} s)"),
         (PLANNERS, f"made a 324x324 solve {d['openblas_threads']['slower_times']} times slower"),
-        (PLANNERS, "(9 restarts, seed 0, 120 s limit per case, same loaded machine; "
-                   "`benchmarks/bench_planners.py --controller-time-limit 120`"),
     ]
-    quotes += [(PLANNERS, "| " + " | ".join(row) + " |") for row in d["controllers"]["rows"]]
     # README's bench_bound row for Dec-Tiger: the gap is Table 1's, the seconds bound.md's
     tiger = TABLE1["dectiger"]["pomdp_detail"]
     seconds = NUMBERS[README]["bench_bound_dectiger"]["seconds"]
