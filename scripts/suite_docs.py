@@ -30,11 +30,45 @@ INTRO = (
 )
 
 
-def load() -> tuple[dict, str]:
-    from decpomdp.suite.report import runs_preamble
+def reading(records: list[dict]) -> str:
+    """What the `tuned` and `robust` columns are: their trials, and which is decentralized."""
+    trials: dict[int, set[str]] = {}
+    for r in records:
+        if r["method"] in ("tuned", "robust") and r["status"] == "ok":
+            trials.setdefault(r["trials"], set()).add(r["problem"])
+    most = max(trials, key=lambda n: len(trials[n]))
+    others = "".join(f"; {n} on {', '.join(sorted(trials[n]))}" for n in sorted(trials)
+                     if n != most)
+    return ("The `tuned` and `robust` columns are the suite's runs of those presets "
+            f"({most:,} trials{others}); Table 1's runs of them, 2,000 trials, are "
+            "`docs/data/table1_tuned.md` and `docs/data/table1_robust.md`. `tuned` conditions "
+            "its beliefs on the reward, so its values are not decentralized ([what counts as "
+            "decentralized](guide/benchmarks.md#what-counts-as-decentralized)): GridSmall's "
+            "two failed checks are that.")
 
+
+def provenance(folder: Path = DATA) -> str:
+    """One paragraph on the runs that made the data, from ``runs.json``: how many, when, at
+    which commits and on which machine (each run's command and notes stay in the file)."""
+    runs = json.loads((folder / "runs.json").read_text(encoding="utf-8"))["runs"]
+    p = [run["provenance"] for run in runs]
+    commits = list(dict.fromkeys(str(x["commit"])[:7] + ("+dirty" if "+dirty" in str(
+        x["commit"]) else "") for x in p))
+    machines = sorted({f"{x['machine']['cores']} cores of {x['machine']['cpu']}" for x in p})
+    seconds = sum(float(run.get("seconds", 0)) for run in runs)
+    cells = sum(int(run.get("ran", 0)) for run in runs)
+    dates = sorted({x["date"] for x in p})
+    return (f"Made by {len(runs)} runs of `decpomdp benchmark` from {dates[0]} to {dates[-1]} "
+            f"({cells} cells run, {seconds:.0f} s wall in all, on {' and '.join(machines)}), "
+            f"at {len(commits)} commits ({', '.join(commits)}): the records do not all come "
+            "from one commit. Each record's commit and seconds are in "
+            "`docs/data/suite/timings.json`; each run's command, cells, wall time and notes in "
+            "`docs/data/suite/runs.json`.")
+
+
+def load() -> tuple[dict, str]:
     data = json.loads((DATA / "records.json").read_text(encoding="utf-8"))
-    return data, INTRO + "\n\n" + runs_preamble(DATA)
+    return data, INTRO + "\n\n" + provenance(DATA) + "\n\n" + reading(data["records"])
 
 
 def page_text(data: dict, preamble: str) -> str:
