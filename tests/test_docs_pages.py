@@ -129,3 +129,28 @@ def test_decentralized_is_defined_once():
                                   "bound.md", "guide/learning.md"])
 def test_pages_that_quote_reward_conditioned_values_link_the_definition(page):
     assert f"#{DECENTRALIZED})" in (DOCS / page).read_text(), page
+
+
+REPO_DIRS = ("tests/", "benchmarks/", "experiments/", "scripts/", "docs/", "sweeps/", "src/")
+SOURCE = ROOT / "src" / "decpomdp"
+
+
+def _named_paths(text: str) -> list[str]:
+    """The Python files a page names in backticks with a folder (``a/b.py``, ``x/_*.py``);
+    output folders (``results/``, ``dist/``) are not files of the repository."""
+    return [m for m in re.findall(r"`([\w.*/-]+\.py)`", text) if "/" in m]
+
+
+def _exists(path: str) -> bool:
+    if path.startswith(REPO_DIRS):
+        roots = [ROOT]
+    else:  # a module path, relative to the package or to decpomdp.planning
+        roots = [SOURCE, SOURCE / "planning"]
+    return any(list(root.glob(path)) for root in roots)
+
+
+@pytest.mark.parametrize("page", [p for p in pages() if p.name not in ("peer.md",)],
+                         ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_the_files_a_page_names_exist(page):
+    missing = [p for p in _named_paths(page.read_text(encoding="utf-8")) if not _exists(p)]
+    assert not missing, f"{page.relative_to(ROOT)} names files that do not exist: {missing}"
