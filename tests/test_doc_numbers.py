@@ -75,6 +75,8 @@ def _quotes() -> list[tuple[str, str]]:
         ("docs/learner.md", f"In that run learning took {grid['diagnostics']['learn_seconds']:.0f} "
                             f"s on the grid and {tiger['diagnostics']['learn_seconds']:.0f} s on "
                             "Dec-Tiger"),
+        ("docs/learner.md", f"(Table 1's run above learned the same size in "
+                            f"{grid['diagnostics']['learn_seconds']:.0f} s"),
         ("docs/bound.md", f"above {grid['pomdp_upper']:.3f} (discounted,\n  50 steps; {backups})"),
     ]
 
