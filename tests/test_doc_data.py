@@ -31,6 +31,12 @@ def _range(pair) -> str:
     return "-".join(str(x) for x in pair)
 
 
+def _date(date: str) -> str:
+    """``2026-12-17`` as the pages write a date: ``17 December 2026``."""
+    day = datetime.date.fromisoformat(date)
+    return f"{day.day} {day:%B} {day.year}"
+
+
 def _day(date: str) -> str:
     """``2026-12-17`` as the pages name a session: ``17 December``."""
     day = datetime.date.fromisoformat(date)
@@ -51,8 +57,7 @@ def _cell(mean, se, low, high) -> str:
 
 def _learner() -> list[tuple[str, str]]:
     d = NUMBERS[LEARNER]
-    now, rewrite, before = (d["bench_learner_this_release"], d["bench_learner_rewrite_run"],
-                            d["bench_learner_before_rewrite"])
+    now, rewrite = d["bench_learner_this_release"], d["bench_learner_rewrite_run"]
     size = now["size"]
     rate = size["trials"] * size["steps"] * size["agents"] / now["wall_seconds"]
     target = d["targets"]["two_million"]["agent_steps_per_s"]
@@ -68,8 +73,7 @@ def _learner() -> list[tuple[str, str]]:
     compile_readme = (f"{comp['learn_trials']} s + {_range(comp['evaluate_runs'])} s of CPU, "
                       f"against {comp['with_prange']['learn_trials']} s + "
                       f"{comp['with_prange']['evaluate_runs']} s with `prange`")
-    one, two = d["cpu_per_agent_step_rewrite_session"]["single_thread"].values()
-    first, fm, rev = d["first_arithmetic_count"], d["fastmath"], d["tried_and_reverted"]
+    fm, rev = d["fastmath"], d["tried_and_reverted"]
     rp = floor["row_pass_cycles"]
     sweep = d["step_size_sweep"]
     return [
@@ -80,39 +84,17 @@ def _learner() -> list[tuple[str, str]]:
         (README, f"about {now['vs_reference']}× the reference engine; the {m:.0f} M "
                  f"agent-steps/s target, the arithmetic floor of `docs/learner.md`, is missed "
                  f"by {missed} here"),
-        (LEARNER, f"(commit `{now['commit']}`), on this release's machine, an AMD EPYC Zen 1 "
-                  f"(2 cores, shared): {speed} (median of {now['median_of']}), about "
-                  f"{now['vs_reference']}× the reference engine. README's benchmarks table "
-                  f"quotes this run."),
+        (LEARNER, f"**This release's run**: {_date(now['date'])}, commit `{now['commit']}`, on "
+                  f"this release's machine, an AMD EPYC Zen 1 (2 cores, shared): {speed} (median "
+                  f"of {now['median_of']}), about {now['vs_reference']}× the reference engine."),
         (LEARNER, f"It misses the {m:.0f} M agent-steps/s target, which is [the arithmetic "
                   f"floor](#the-arithmetic-floor) itself, by {missed}."),
         (LEARNER, f"(with two: this release's run above, {now['wall_seconds']:.1f} s wall, "
                   f"{rate / 1e3:.0f}k agent-steps/s)"),
         (LEARNER, f"this release's run misses the target by {missed}"),
-        # the kernel rewrite's run (12 December) and the one before it
-        (LEARNER, f"the {_day(rewrite['date'])} session (commit `{rewrite['commit']}`)"),
-        (LEARNER, f"**This release's run**: the {_day(now['date'])} session (commit "
-                  f"`{now['commit']}`)"),
+        # the run on the machine before this release's (12 December): README's, not the docs'
         (README, f"`docs/learner.md` also shows the {_day(rewrite['date'])} run on the earlier "
                  "machine"),
-        (LEARNER, rewrite["output"]),
-        (LEARNER, f"| compiled | 2000 x 10000 | {rewrite['wall_seconds']:.2f} | "
-                  f"{rewrite['agent_steps_per_s']:,} |"),
-        (LEARNER, f"compiled / reference: {rewrite['vs_reference']}x"),
-        (LEARNER, f"was **missed by {rewrite['issue_target_missed_by']:.1f}×**; it was missed by "
-                  f"{before['issue_target_missed_by']:.0f}× before the kernel rewrite "
-                  f"({before['wall_seconds']:.0f} s, "
-                  f"{before['agent_steps_per_s'] / 1e3:.0f} k agent-steps/s, "
-                  f"{before['cpu_ns_per_agent_step'] / 1e3:.1f} µs of CPU per agent-step, the "
-                  f"same day, commit `{before['commit']}`)"),
-        (LEARNER, f"about {one[0]} µs of CPU on the grid after the rewrite ({one[1]} µs before) "
-                  f"and {two[0]} µs on Dec-Tiger ({two[1]:.2f} µs before)"),
-        (LEARNER, f"rose to about {d['cpu_per_agent_step_rewrite_session']['two_threads']} µs"),
-        (LEARNER, f"put the kernel at about 2× it single-threaded: per agent-step on the grid "
-                  f"({first['support_rows']} support rows of 16 joint actions)"),
-        (LEARNER, f"about {first['flops']:,} flops and {first['exp']} exponentials."),
-        (LEARNER, f"for bitwise equality): about {first['cycles']:,} cycles. This count is "
-                  "superseded"),
         # the one floor, derived in docs/learner.md, referred to by README
         (LEARNER, f"({floor['support_rows']} support rows on average, about {floor['flops']:,} "
                   f"flops, {floor['exp']} `exp`, about {floor['divisions']} divisions at 4 "
@@ -137,9 +119,9 @@ def _learner() -> list[tuple[str, str]]:
                  f"[docs/learner.md](docs/learner.md#the-arithmetic-floor)"),
         (README, f"The compiled kernel runs at {kernel} there, single-threaded or with two "
                  f"threads, {above} the floor."),
-        (LEARNER, f"(the {d['targets']['issue_3']['wall_seconds']} s the benchmark prints, "
-                  f"issue 3's target, is {d['targets']['issue_3']['agent_steps_per_s']})"),
-        (LEARNER, f"about {d['targets']['issue_3']['agent_steps_per_s']} agent-steps/s), was"),
+        (LEARNER, f"(the {d['targets']['issue_3']['wall_seconds']} s target that "
+                  f"`bench_learner.py` prints for this size is "
+                  f"{d['targets']['issue_3']['agent_steps_per_s']})"),
         # other measurements of the page
         (LEARNER, f"about {fm['faster_percent']}% faster (400 × 10,000, two pairs alternated: "
                   f"{fm['fastmath_seconds'][0]} and {fm['fastmath_seconds'][1]} s against "
@@ -157,8 +139,6 @@ def _learner() -> list[tuple[str, str]]:
         (LEARNER, f"{sweep['seconds']} s, 2 cores"),
         (LEARNER, "chosen (now the `LearnerConfig` defaults): " +
                   ", ".join(f"{k}={v}" for k, v in sweep["chosen"].items())),
-        *[(LEARNER, f"{run['command']} # {run['seconds']} s")
-          for run in d["learn_commands"]["runs"]],
         (LEARNER, f"about {d['impossible_observations']['per_trial']} impossible-observation "
                   f"events per trial (of {d['impossible_observations']['belief_updates_per_trial']}"
                   f" belief updates)"),
@@ -204,7 +184,7 @@ def _locality() -> list[tuple[str, str]]:
                    f"is {big['cpu_us']:.1f} µs"),
         (LOCALITY, f"From n = 2 to n = 8 the work grows {grows}×."),
         (LOCALITY, f"On CPU time that target is **missed: {sixteen['cpu_x_n2']:.1f}×**. On wall "
-                   f"time it is met in this run ({sixteen['x_n2']:.1f}×) and in an earlier one "
+                   f"time it is met in this run ({sixteen['x_n2']:.1f}×) and in a second one "
                    f"({speed['earlier_wall_ratio_n16']}×)"),
         (LOCALITY, f"CPU time is {two['cpu_us'] / two['us']:.1f}× the wall time at n = 2, "
                    f"against {sixteen['cpu_us'] / sixteen['us']:.1f}× at n = 16"),
@@ -245,7 +225,7 @@ def _locality() -> list[tuple[str, str]]:
                    f"its own share, and {_pm(small['untrained initialisation'])} untrained"),
         (LOCALITY, f"(n = 8: {big_rows['factored, shared reward (paper)'][0]} against "
                    f"{big_rows['untrained initialisation'][0]})"),
-        (LOCALITY, f"At n = 8 and the issue's size, {_pm(big_rows['factored, own reward share'])} "
+        (LOCALITY, f"At n = 8 and the larger size, {_pm(big_rows['factored, own reward share'])} "
                    f"against {_pm(big_rows['untrained initialisation'])}."),
         (LOCALITY, f"{big_rows['factored, own reward share'][0]} against "
                    f"{big_rows['independent, own reward share'][0]} at n = 8 and 20,000 steps, "
@@ -267,10 +247,11 @@ def _locality() -> list[tuple[str, str]]:
 # --- MBDP (docs/mbdp.md; README's row) ---
 
 def _mbdp() -> list[tuple[str, str]]:
+    """docs/mbdp.md's prose numbers that are not the suite's table (tests/test_docs_tables.py
+    checks that one); README's MBDP row, whose seconds range covers the recorded runs."""
     d = NUMBERS[MBDP]
-    mc, run, rerun = d["dectiger_monte_carlo"], d["targets_run"], d["rerun_current"]
+    mc, run = d["dectiger_monte_carlo"], d["targets_run"]
     grid, tiger = TABLE1["paper-grid"], TABLE1["dectiger"]
-    imbdp, plain = d["imbdp"]["rows"], d["plain_mbdp"]
     low, high = NUMBERS[README]["bench_mbdp_dectiger_seconds"]["range"]
     runs = [float(line.split()[-1]) for block in (run["output"], d["suite_run"]["output"])
             for line in block.splitlines() if line.split()[:4] == ["dectiger", "50", "0.95", "5"]]
@@ -284,25 +265,10 @@ def _mbdp() -> list[tuple[str, str]]:
         (MBDP, f"({d['plain_mbdp_stall']['value']} at gamma 0.95, H = 50, for K = "
                f"{d['plain_mbdp_stall']['max_trees'][0]} to "
                f"{d['plain_mbdp_stall']['max_trees'][1]})"),
-        (MBDP, f"`{run['command']}` (defaults otherwise; this shared 2-core machine at load "
-               f"average about {run['load_average']}"),
-        (MBDP, "the same cases took " + ", ".join(str(s) for s in run["earlier_seconds"][:-1]) +
-               f" and {run['earlier_seconds'][-1]} s six minutes earlier"),
-        (MBDP, run["output"]),
-        (MBDP, "Dec-Tiger gives the same values ({}, {} and {} for K = 3, 5, 8)".format(
-            *rerun["dectiger"])),
-        (MBDP, f"{rerun['paper-grid K=3']} at K = 3 and **{grid['planner']:.4f} at K = 5**, "
-               "Table 1's planner column"),
-        (MBDP, f"{imbdp[0]['value']} (K = {imbdp[0]['max_trees']}, {imbdp[0]['seconds']} s) and "
-               f"{imbdp[1]['value']} (K = {imbdp[1]['max_trees']}, {imbdp[1]['seconds']} s)"),
-        (MBDP, f"Dec-Tiger {plain['dectiger']} (K = 3 and 5), paper-grid "
-               f"{plain['paper-grid']['3']} (K = 3), {plain['paper-grid']['5']} (K = 5)"),
         (MBDP, f"Dec-Tiger {tiger['planner']:.3f} >= 10.874"),
         (MBDP, f"paper-grid {grid['planner']:.3f} >= 28"),
         (MBDP, f"Dec-Tiger [{tiger['pomdp_lower']:.3f}, {tiger['pomdp_upper']:.3f}], paper-grid "
                f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"),
-        (MBDP, f"(load average about {d['suite_run']['load_average']})"),
-        (MBDP, d["suite_run"]["output"]),
         (README, f"| Dec-Tiger h = 50: {tiger['planner']:.2f} in {low}-{high} s;"),
     ]
 
@@ -325,17 +291,6 @@ def _planners() -> list[tuple[str, str]]:
         (PLANNERS, f"ended the search after {rows[('GridSmall', 8)][6]:.0f} s"),
         (README, f"| broadcastChannel h = 100 proven in "
                  f"{rows[('broadcastChannel', 100)][6]:.0f} s; see `docs/planners.md` |"),
-    ]
-    old = d["reach_before_clustering"]
-    q = old["quoted"]
-    quotes += [
-        (PLANNERS, f"`{old['command']}` (undiscounted; this 2-core machine while other "
-                   f"developers' jobs ran, load average about {old['load_average']};"),
-        (PLANNERS, old["output"]),
-        (PLANNERS, f"Dec-Tiger horizons 2-6 (6: {q['dectiger_6_seconds']} s), and horizons 2-4 "
-                   f"of GridSmall ({q['GridSmall_4_seconds']} s)"),
-        (PLANNERS, f"Grid3x3corners ({q['Grid3x3corners_4_seconds']} s); GridSmall reaches "
-                   f"horizon 6 ({q['GridSmall_6_seconds']} s)"),
     ]
     mbdp_suite = NUMBERS[MBDP]["suite_run"]["output"]
     channel = [line for line in mbdp_suite.splitlines()
@@ -364,27 +319,21 @@ def _planners() -> list[tuple[str, str]]:
     ]
     cases = d["issue_cases"]
     quotes += [
-        (PLANNERS, f"({cases['before']['seconds']} s and out of memory before) now proves the "
-                   f"optimum 18.313228 in {cases['search_seconds']} s of search, "
+        (PLANNERS, f"proves the optimum 18.313228 in {cases['search_seconds']} s of search, "
                    f"{cases['command_seconds']} s and {cases['peak_mib']} MiB peak for the "
-                   f"whole command (`/usr/bin/time`); horizon 16 "
-                   f"({cases['before']['old_evaluator_gib_h16']} GiB allocation before) "
+                   f"whole command (`/usr/bin/time`); horizon 16 takes "
                    f"{cases['horizon_16']['seconds']} s, {cases['horizon_16']['peak_mib']} MiB"),
-        (PLANNERS, f"broadcastChannel at horizon 16 needed "
-                   f"{cases['before']['old_evaluator_gib_h16']} GiB in the old evaluator"),
+        (PLANNERS, f"where enumerating all `2^15 x 2^15` joint histories would allocate "
+                   f"{cases['before']['old_evaluator_gib_h16']} GiB"),
         (PLANNERS, "(Dec-Tiger horizon 3 takes about "
                    f"{d['brute_force_dectiger_h3_seconds']['seconds']} s)"),
         (PLANNERS, f"made a 324x324 solve {d['openblas_threads']['slower_times']} times slower"),
-        (PLANNERS, "(9 restarts, seed 0, 120 s limit per case, same loaded machine; "
-                   "`benchmarks/bench_planners.py --controller-time-limit 120`"),
     ]
-    quotes += [(PLANNERS, "| " + " | ".join(row) + " |") for row in d["controllers"]["rows"]]
     # README's bench_bound row for Dec-Tiger: the gap is Table 1's, the seconds bound.md's
     tiger = TABLE1["dectiger"]["pomdp_detail"]
     seconds = NUMBERS[README]["bench_bound_dectiger"]["seconds"]
     quotes += [
         (README, f"Dec-Tiger: {tiger['gap'] * 100:.1f}% in {seconds} s (`docs/bound.md`) |"),
-        ("docs/bound.md", f"| {tiger['gap'] * 100:.3f}% | {seconds} |"),
     ]
     return quotes
 
