@@ -6,23 +6,21 @@ signature and must return a :class:`PlanResult` whose policy is a
 policy-file round trip, and whose exact ``value`` the one Monte Carlo path
 (:func:`decpomdp.evaluation.evaluate`) confirms within its confidence interval. Bad
 settings raise ``ConfigError``; a work-budgeted run does not depend on the clock.
+The checks are :mod:`decpomdp.planning.conformance`'s, which a planner of one's own
+meets the same way (docs/extending.md).
 """
 
 from __future__ import annotations
 
-import inspect
-import math
+import dataclasses
 
 import numpy as np
 import pytest
 
 import decpomdp
 import decpomdp.budget
-from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
-from decpomdp.planning import PLANNERS, PlanResult, plan
-from decpomdp.planning.policies.acting import policy_from_record, policy_record
-from decpomdp.policy import Policy
+from decpomdp.planning import PLANNERS, conformance, plan
 
 # (method, horizon, discount, own options, work limit that binds)
 CASES = {
@@ -67,72 +65,46 @@ def results(tiger):
 
 @pytest.mark.parametrize("method", sorted(CASES))
 def test_signature_is_the_vocabulary(method):
-    params = inspect.signature(PLANNERS[method].function).parameters
-    names = list(params)
-    assert names[:2] == ["model", "horizon"]
-    for keyword in ("discount", "seed", "budget", "work_limit", "time_limit", "memory_limit",
-                    "progress"):
-        assert params[keyword].kind is inspect.Parameter.KEYWORD_ONLY, keyword
-    assert params["seed"].default == 0 and params["budget"].default is None
+    conformance.check_signature(method)
 
 
 @pytest.mark.parametrize("method", sorted(CASES))
 def test_result_and_policy_conform(method, results, tiger):
-    result = results[method]
     H, gamma, _, _ = CASES[method]
-    assert isinstance(result, PlanResult)
-    assert result.method == method and result.horizon == H and result.discount == gamma
-    assert isinstance(result.policy, Policy)
-    assert math.isnan(result.upper) or result.upper >= result.value - 1e-9
-    if result.optimal:
-        assert result.upper == pytest.approx(result.value, abs=1e-9)
-    assert result.budget in (None, "work", "time", "memory")
-    assert result.work_unit == PLANNERS[method].work_unit and result.work >= 1
-    record = result.to_dict()
-    for key in ("method", "horizon", "discount", "value", "optimal", "upper_bound", "upper",
-                "seconds", "budget", "work", "work_unit", "complete"):
-        assert key in record
-    # reset / act / observe by hand: actions within range, one per agent
-    policy = result.policy
-    policy.reset(np.random.default_rng(0))
-    if getattr(policy, "sees_state", False):
-        policy.see_state(0)
-    acts = np.asarray(policy.act(np.full(tiger.n_agents, 0.5)))
-    assert acts.shape == (tiger.n_agents,)
-    assert all(0 <= a < n for a, n in zip(acts, tiger.n_actions))
-    policy.observe(acts, np.zeros(tiger.n_agents, dtype=np.int64), 0.0)
+    conformance.check_result(results[method], tiger, method, H, gamma)
 
 
 @pytest.mark.parametrize("method", sorted(CASES))
 def test_evaluate_confirms_the_exact_value(method, results, tiger):
-    result = results[method]
-    H, gamma, _, _ = CASES[method]
-    scores = evaluate(tiger, result.policy, test_steps=H, episodes=6000, discount=gamma, seed=3)
-    mean, stderr = scores.mean(), scores.std(ddof=1) / math.sqrt(scores.size)
-    assert abs(mean - result.value) <= 4.0 * stderr + 1e-9, (mean, stderr, result.value)
+    conformance.check_value(results[method], tiger, episodes=6000, seed=3)
 
 
 @pytest.mark.parametrize("method", sorted(CASES))
 def test_policy_file_round_trip(method, results, tiger):
-    result = results[method]
-    H, gamma, _, _ = CASES[method]
-    record = policy_record(result.policy, tiger)
-    again = policy_from_record(record, tiger)
-    a = evaluate(tiger, result.policy, test_steps=H, episodes=300, discount=gamma, seed=5)
-    b = evaluate(tiger, again, test_steps=H, episodes=300, discount=gamma, seed=5)
-    np.testing.assert_array_equal(a, b)
+    conformance.check_round_trip(results[method], tiger)
 
 
 @pytest.mark.parametrize("method", sorted(CASES))
-@pytest.mark.parametrize(
-    "bad", [{"horizon": 0}, {"discount": 1.5}, {"work_limit": 0}, {"time_limit": -1.0}]
-)
-def test_bad_settings_raise_config_error(method, bad, tiger):
+def test_bad_settings_raise_config_error(method, tiger):
     H, gamma, options, _ = CASES[method]
-    kwargs = {"discount": gamma, **options, **bad}
-    horizon = kwargs.pop("horizon", H)
-    with pytest.raises(ConfigError):
-        plan(tiger, horizon, method, **kwargs)
+    conformance.check_bad_settings(method, tiger, H, discount=gamma, options=options)
+
+
+def test_the_checks_are_the_ones_evaluate_makes(results, tiger):
+    """check_value's test runs are evaluate's, digit for digit (the one Monte Carlo path)."""
+    result = results["mbdp"]
+    H, gamma, _, _ = CASES["mbdp"]
+    direct = evaluate(tiger, result.policy, test_steps=H, episodes=50, discount=gamma, seed=3)
+    np.testing.assert_array_equal(direct[0], conformance._scores(tiger, result, 50, 3))
+
+
+def test_a_planner_that_breaks_the_contract_fails_its_check(results, tiger):
+    H, gamma, _, _ = CASES["mbdp"]
+    wrong = dataclasses.replace(results["mbdp"], value=results["mbdp"].value + 10.0)
+    with pytest.raises(AssertionError, match="test runs score"):
+        conformance.check_value(wrong, tiger, episodes=500)
+    with pytest.raises(AssertionError, match="exact: the result says method 'mbdp'"):
+        conformance.check_result(wrong, tiger, "exact", H, gamma)
 
 
 @pytest.mark.parametrize("method", sorted(m for m, case in CASES.items() if case[3]))

@@ -7,7 +7,8 @@ budget=None, **options) -> PlanResult``, and a registry that runs any of them by
   (:func:`decpomdp.planning.controllers.planner.controllers`, method ``"controllers"``);
 - relaxations (upper bounds on decentralized play): :func:`pomdp_bound` (the
   centralized POMDP), :func:`finite_horizon_mmdp` (the fully observable MMDP);
-- :func:`plan` runs any of them by its method name (:data:`PLANNERS`);
+- :func:`plan` runs any of them by its method name (:data:`PLANNERS`), and
+  :func:`register_planner` adds one's own (docs/extending.md);
   :mod:`decpomdp.planning.harness` gives each of them the one signature and result;
 - :func:`clear_caches` drops what they keep between calls.
 
@@ -30,7 +31,15 @@ from decpomdp.planning.policies.acting import (
 from decpomdp.planning.policies.best_response import best_response
 from decpomdp.planning.policies.evaluate import evaluate_policy
 from decpomdp.planning.policies.trees import JointPolicy, PolicyGraph, load_policy, save_policy
-from decpomdp.planning.registry import PLANNERS, Planner, get_planner, plan
+from decpomdp.planning.registry import (
+    PLANNERS,
+    Option,
+    Planner,
+    get_planner,
+    plan,
+    register_planner,
+    unregister_planner,
+)
 from decpomdp.planning.relaxations.mmdp import (
     FiniteHorizonMMDP,
     MMDPPolicy,
@@ -58,6 +67,9 @@ __all__ = [
     "PLANNERS",
     "Planner",
     "get_planner",
+    "register_planner",
+    "unregister_planner",
+    "Option",
     "PlanResult",
     "clear_caches",
     "gmaa_ice",

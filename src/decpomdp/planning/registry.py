@@ -12,21 +12,29 @@ about a planner it asks the registry: its work unit (read from the planner itsel
 it claims (:attr:`Planner.proves_optima`, :attr:`Planner.bounds`,
 :attr:`Planner.decentralized`) and whether it takes a problem at a criterion
 (:meth:`Planner.applicable`), decided from the sizes alone.
+
+:func:`register_planner` adds a planner of one's own to the table (one written with the
+harness's :func:`~decpomdp.planning.harness.planner`), :func:`unregister_planner` takes it
+out again; :mod:`decpomdp.planning.conformance` holds it to the contract every built-in
+planner meets.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import math
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
 from decpomdp.errors import ConfigError
 from decpomdp.planning.result import PlanResult
 
-__all__ = ["Option", "Planner", "PLANNERS", "DEFAULT_METHOD", "get_planner", "plan", "OPTIONS"]
+__all__ = ["Option", "Planner", "PLANNERS", "DEFAULT_METHOD", "get_planner", "plan", "OPTIONS",
+           "register_planner", "unregister_planner"]
 
 
 @dataclass(frozen=True)
@@ -73,7 +81,8 @@ class Planner:
     ----------
     name : the method name (``decpomdp plan --method NAME``, ``PlanResult.method``).
     target : ``"module:function"``, the planner in the vocabulary's signature (imported
-        when first used, so that the registry costs no import time; :attr:`function`).
+        when first used, so that the registry costs no import time; :attr:`function`), or
+        the planner itself (:func:`register_planner`).
     summary : one line: what it computes and what its value means.
     options : its own options (beyond the vocabulary's) that the CLI offers.
     decentralized : False for the relaxations (``mmdp``, ``bound``), whose policies are
@@ -88,7 +97,7 @@ class Planner:
     """
 
     name: str
-    target: str
+    target: str | Callable[..., PlanResult]
     summary: str
     options: tuple[Option, ...] = ()
     decentralized: bool = True
@@ -100,6 +109,8 @@ class Planner:
     @property
     def function(self) -> Callable[..., PlanResult]:
         """The planner itself."""
+        if callable(self.target):
+            return self.target
         module, _, attribute = self.target.partition(":")
         return getattr(importlib.import_module(module), attribute)
 
@@ -324,6 +335,139 @@ def get_planner(name: str) -> Planner:
         raise ConfigError(
             f"unknown planning method {name!r}; known: {', '.join(PLANNERS)}"
         ) from None
+
+
+#: The planners the library ships: :func:`unregister_planner` leaves them in place.
+_BUILT_IN = frozenset(PLANNERS)
+#: A method name: what ``decpomdp plan --method``, a suite row's ``kind`` and
+#: ``PlanResult.method`` can carry.
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+def register_planner(
+    name: str,
+    planner: Callable[..., PlanResult] | str,
+    *,
+    summary: str,
+    options: Iterable[Option] = (),
+    decentralized: bool = True,
+    infinite_horizon: bool = False,
+    proves_optima: bool = False,
+    bounds: bool = False,
+    refuses: Refusal | None = None,
+) -> Planner:
+    """Add the planner ``planner`` to :data:`PLANNERS` as method ``name``.
+
+    From then on :func:`plan` runs it by name, a suite file may use it as a row's kind
+    (:func:`decpomdp.suite.register_kind`), and :func:`decpomdp.evaluation.evaluate`
+    scores its policies, as for the built-in planners. The registration lasts as long as
+    the process that made it: the ``decpomdp`` command line offers the built-in planners.
+
+    Parameters
+    ----------
+    name : the method name; letters, digits, ``_``, ``-`` and ``.``, not already taken.
+    planner : the planner in the vocabulary's signature, as
+        :func:`decpomdp.planning.harness.planner` makes it (its ``method`` must be
+        ``name``), or ``"module:function"`` naming one (imported now, to check it).
+    summary : one line: what it computes and what its value means.
+    options : the :class:`Option` entries of its own keyword options that tools offer
+        (each must be one of the planner's options).
+    decentralized, infinite_horizon, proves_optima, bounds, refuses : what it claims,
+        as :class:`Planner` describes them.
+
+    Returns
+    -------
+    Planner
+        The entry now in :data:`PLANNERS`.
+
+    Raises
+    ------
+    ConfigError
+        A name that is taken or malformed, a planner not made by the harness (or named
+        otherwise), an option it does not take, or an argument of the wrong type.
+    """
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ConfigError(f"register_planner: name must be letters, digits, '_', '-' or '.', "
+                          f"starting with a letter or digit; got {name!r}")
+    if name in _BUILT_IN:
+        raise ConfigError(f"register_planner: {name!r} is a built-in planner; choose another "
+                          "name")
+    if name in PLANNERS:
+        raise ConfigError(f"register_planner: a planner named {name!r} is already registered; "
+                          f"unregister_planner({name!r}) first, or choose another name")
+    function = _planner_function(name, planner)
+    if not isinstance(summary, str) or not summary.strip():
+        raise ConfigError(f"register_planner {name!r}: summary must be a non-empty string")
+    options = tuple(options)
+    own = tuple(function.options)  # type: ignore[attr-defined]
+    for option in options:
+        if not isinstance(option, Option):
+            raise ConfigError(f"register_planner {name!r}: options must be Option entries, "
+                              f"got {type(option).__name__}")
+        if option.name not in own:
+            raise ConfigError(f"register_planner {name!r}: option {option.name!r} is not a "
+                              f"keyword option of the planner (its options: "
+                              f"{', '.join(own) or 'none'})")
+    flags = {"decentralized": decentralized, "infinite_horizon": infinite_horizon,
+             "proves_optima": proves_optima, "bounds": bounds}
+    for flag, value in flags.items():
+        if not isinstance(value, bool):
+            raise ConfigError(f"register_planner {name!r}: {flag} must be True or False, "
+                              f"got {value!r}")
+    if refuses is not None and not callable(refuses):
+        raise ConfigError(f"register_planner {name!r}: refuses must be None or a function "
+                          "refuses(model, horizon, discount, options) -> reason or None")
+    entry = Planner(name, function, summary, options, refuses=refuses, **flags)
+    PLANNERS[name] = entry
+    return entry
+
+
+def _planner_function(name: str, planner: Any) -> Callable[..., PlanResult]:
+    """``planner`` (or the function its ``"module:function"`` names), checked to be a
+    planner of the vocabulary called ``name``."""
+    where = f"register_planner {name!r}"
+    if isinstance(planner, str):
+        module, _, attribute = planner.partition(":")
+        if not module or not attribute:
+            raise ConfigError(f"{where}: expected a planner or 'module:function', "
+                              f"got {planner!r}")
+        try:
+            planner = getattr(importlib.import_module(module), attribute)
+        except (ImportError, AttributeError) as error:
+            raise ConfigError(f"{where}: cannot import {planner!r}: {error}") from None
+    if not callable(planner):
+        raise ConfigError(f"{where}: the planner must be callable, got "
+                          f"{type(planner).__name__}")
+    missing = [a for a in ("method", "work_unit", "options") if not hasattr(planner, a)]
+    if missing:
+        raise ConfigError(f"{where}: {getattr(planner, '__name__', planner)!r} has no "
+                          f"{missing[0]}: write it as solve(run, **options) -> Outcome and "
+                          "decorate it with decpomdp.planning.harness.planner(method, "
+                          "work_unit), which gives it the vocabulary's signature")
+    if planner.method != name:
+        raise ConfigError(f"{where}: the planner names its results {planner.method!r} (the "
+                          f"method its harness was given): register it as "
+                          f"{planner.method!r}, or build it with planner({name!r}, ...)")
+    params = inspect.signature(planner).parameters
+    keywords = ("discount", "seed", "budget", "work_limit", "time_limit", "memory_limit",
+                "progress")
+    if list(params)[:2] != ["model", "horizon"] or any(
+            k not in params or params[k].kind is not inspect.Parameter.KEYWORD_ONLY
+            for k in keywords):
+        raise ConfigError(f"{where}: its signature is not the vocabulary's "
+                          f"planner(model, horizon, *, {', '.join(keywords)}, **options)")
+    return planner
+
+
+def unregister_planner(name: str) -> Planner:
+    """Take the planner ``name`` that :func:`register_planner` added out of
+    :data:`PLANNERS`, and return its entry (the built-in planners stay)."""
+    if name in _BUILT_IN:
+        raise ConfigError(f"unregister_planner: {name!r} is a built-in planner; only those "
+                          "register_planner added can be unregistered")
+    entry = get_planner(name)
+    del PLANNERS[name]
+    return entry
 
 
 def plan(model: Any, horizon: int | None, method: str = DEFAULT_METHOD,
