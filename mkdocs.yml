@@ -66,6 +66,7 @@ nav:
       - IPPO, MAPPO, QMIX (BenchMARL): guide/marl.md
       - Sweeps, local and on Ray: guide/sweeps.md
       - The benchmark suite: guide/benchmarks.md
+      - "Extending: planners, suite kinds, problems": extending.md
   - Findings:
       - Suite benchmark (every problem, every method): benchmarks.md
       - The learner (Table 1): learner.md

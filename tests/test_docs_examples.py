@@ -10,6 +10,8 @@ split into one test per block, ``pytest -n 2`` would send a file's blocks to dif
 workers, each with its own empty namespace. The blocks run from the repository root (so a
 page may read ``sweeps/example.toml`` as a reader in a clone would); they must write only
 under a temporary folder, and the result cache is the session's private one (conftest.py).
+A page that registers a planner or a suite kind (docs/extending.md) must unregister it
+before it ends: the tables are compared before and after each page, and restored.
 """
 
 from __future__ import annotations
@@ -77,8 +79,35 @@ def test_every_python_block_is_collected():
     assert total > MIN_BLOCKS, f"only {total} Python blocks collected in {len(PAGES)} pages"
 
 
+def _registries() -> dict[str, set[str]]:
+    """The names in the tables a page may add to (and must leave as it found them)."""
+    from decpomdp.planning import PLANNERS
+    from decpomdp.suite import spec, tasks
+
+    return {"planners": set(PLANNERS), "kinds": set(spec.KINDS),
+            "decentralized": set(tasks.DECENTRALIZED), "sampled": set(spec.SAMPLED_KINDS)}
+
+
+@pytest.fixture
+def registries():
+    """Fails a page that leaves a registration behind; restores the tables either way."""
+    from decpomdp.planning import PLANNERS
+    from decpomdp.suite import spec, tasks
+
+    saved = (dict(PLANNERS), dict(spec.KINDS), set(spec.SAMPLED_KINDS),
+             set(spec.REGISTERED_KINDS), set(tasks.DECENTRALIZED), dict(tasks._REGISTERED))
+    before = _registries()
+    yield
+    after = _registries()
+    for table, values in zip((PLANNERS, spec.KINDS, spec.SAMPLED_KINDS, spec.REGISTERED_KINDS,
+                              tasks.DECENTRALIZED, tasks._REGISTERED), saved):
+        table.clear()
+        table.update(values)
+    assert after == before, "the page left a registration behind: unregister it at its end"
+
+
 @pytest.mark.parametrize("page", PAGES)
-def test_markdown_examples(page, monkeypatch, capsys):
+def test_markdown_examples(page, monkeypatch, capsys, registries):
     monkeypatch.chdir(ROOT)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     document = SYBIL.parse(ROOT / page)

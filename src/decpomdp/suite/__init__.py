@@ -7,7 +7,8 @@ them against each other and the known optima (:mod:`decpomdp.suite.checks`), and
 the tables of docs/benchmarks.md (:mod:`decpomdp.suite.report`). ``decpomdp reproduce``
 is the suite's methods (:mod:`decpomdp.suite.tasks`) on the paper's two problems, rendered
 as the paper's Table 1 (:mod:`decpomdp.suite.table1`, :mod:`decpomdp.suite.ablations`).
-Cells run on the cell engine the sweeps share (:mod:`decpomdp.engine`).
+Cells run on the cell engine the sweeps share (:mod:`decpomdp.engine`). A method kind of
+one's own joins the suite through :func:`register_kind` (docs/extending.md).
 """
 
 from decpomdp.suite.runner import SuiteOutcome, cells_of, default_out, run_suite
@@ -19,6 +20,8 @@ from decpomdp.suite.spec import (
     parse_suite,
     quick_suite_path,
 )
+from decpomdp.suite.tasks import register_kind, unregister_kind
 
 __all__ = ["SuiteSpec", "SuiteOutcome", "load_suite", "parse_suite", "run_suite", "cells_of",
-           "default_out", "default_suite_path", "quick_suite_path", "marl_suite_path"]
+           "default_out", "default_suite_path", "quick_suite_path", "marl_suite_path",
+           "register_kind", "unregister_kind"]

@@ -38,7 +38,8 @@ IPPO, MAPPO or QMIX: ``algorithm``, ``frames``, ``seeds`` and BenchMARL's settin
 the planners ``exact``, ``fbhsvi``, ``jesp``, ``periodic``, ``mbdp``, ``controllers``,
 ``bound``, ``mmdp`` with their registry options (:data:`decpomdp.planning.PLANNERS`) and
 ``work_limit``; every row may also name the only ``problems`` it runs on. Every mistake is a
-:class:`~decpomdp.errors.ConfigError` naming the file and the key.
+:class:`~decpomdp.errors.ConfigError` naming the file and the key. A kind of one's own
+joins this table through :func:`decpomdp.suite.register_kind`.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ from decpomdp.errors import ConfigError
 from decpomdp.marl import ALGORITHMS
 
 __all__ = ["SuiteSpec", "Criterion", "MethodSpec", "ProblemSpec", "load_suite", "parse_suite",
-           "KINDS", "default_suite_path", "quick_suite_path", "marl_suite_path"]
+           "KINDS", "SAMPLED_KINDS", "default_suite_path", "quick_suite_path",
+           "marl_suite_path"]
 
 #: Method kinds and the options each takes (besides ``kind``), with what they must be.
 _TESTS = {"greedy": "true or false (test with greedy instead of sampled actions)",
@@ -104,6 +106,13 @@ KINDS: dict[str, dict[str, str]] = {
     "bound": {"work_limit": "an integer >= 1", "gap": "a number >= 0"},
     "mmdp": {},
 }
+#: The kinds whose value is a mean of test runs (they take ``trials``).
+SAMPLED_KINDS = {"random", "init", "learner", "factored", "marl"}
+#: The kinds :func:`decpomdp.suite.register_kind` added: the row options they check are
+#: ``work_limit``, ``max_horizon`` and ``min_horizon``; their own, the kind checks itself.
+REGISTERED_KINDS: set[str] = set()
+#: The row options the suite itself reads, whatever the kind.
+ROW_OPTIONS = ("work_limit", "max_horizon", "min_horizon")
 _SUITE_KEYS = {
     "name": "a non-empty string",
     "seed": "an integer >= 0",
@@ -142,7 +151,7 @@ class MethodSpec:
     @property
     def sampled(self) -> bool:
         """Whether the row's value is a sample mean (learners, random, init)."""
-        return self.kind in ("random", "init", "learner", "factored", "marl")
+        return self.kind in SAMPLED_KINDS
 
 
 @dataclass(frozen=True)
@@ -398,6 +407,8 @@ def _criterion_pair(raw: dict, where: str, fail: Fail) -> tuple[int, float]:
 
 def _check_option(kind: str, key: str, value: Any, where: str, fail: Fail) -> None:
     want = KINDS[kind][key]
+    if kind in REGISTERED_KINDS and key not in ROW_OPTIONS:
+        return  # a registered kind's own option: its run checks it
     if key == "preset":
         from decpomdp.learning import PRESETS
 

@@ -8,7 +8,8 @@ suite's seed, each tested once on its own testing stream, so the ``paper`` row o
 Learners learn at the criterion's discount, or at SPEC 3's 0.95 where it is 1 (a
 discount of 1 has no infinite-horizon TD target); they are tested at the criterion's.
 Table 1 (:mod:`decpomdp.suite.table1`) runs these methods in its own process:
-:func:`run_method`, :func:`learned` and :func:`planned`.
+:func:`run_method`, :func:`learned` and :func:`planned`. :func:`register_kind` adds a kind
+of one's own (a registered planner, or any function of a :class:`SuiteTask`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,14 +28,17 @@ import numpy as np
 from decpomdp.errors import ConfigError, DecPOMDPError
 from decpomdp.planning.registry import PLANNERS
 from decpomdp.statistics import Summary
+from decpomdp.suite import spec
 
 __all__ = ["SuiteTask", "run_suite_cell", "run_method", "learned", "planned", "skip_reason",
-           "learn_discount", "controller_work", "memory_estimate", "DECENTRALIZED"]
+           "learn_discount", "controller_work", "memory_estimate", "DECENTRALIZED",
+           "register_kind", "unregister_kind"]
 
 #: The kinds whose policies agents that see only their own observations can run: the
-#: learners' and every planner's that the registry calls decentralized.
-DECENTRALIZED = frozenset({"random", "init", "learner", "factored", "marl"}
-                          | {p.name for p in PLANNERS.values() if p.decentralized})
+#: learners' and every planner's that the registry calls decentralized (and the
+#: registered kinds that say so, :func:`register_kind`).
+DECENTRALIZED = ({"random", "init", "learner", "factored", "marl"}
+                 | {p.name for p in PLANNERS.values() if p.decentralized})
 #: The discount learners learn at where the criterion's is 1 (SPEC 3).
 LEARN_DISCOUNT = 0.95
 #: Size of the linear system of a controller row's work unit: one evaluation of a 2-node
@@ -181,9 +187,11 @@ def run_suite_cell(task: SuiteTask) -> dict[str, Any]:
 
 
 def _method(task: SuiteTask):
-    runner = _SAMPLED.get(task.kind) or _PLANNED.get(task.kind)
+    runner = _SAMPLED.get(task.kind) or _PLANNED.get(task.kind) or _REGISTERED.get(task.kind)
     if runner is None:
-        raise ConfigError(f"cell {task.label}: unknown kind {task.kind!r}")
+        raise ConfigError(f"cell {task.label}: unknown kind {task.kind!r} (a kind that "
+                          "register_kind added exists in the process that added it only: run "
+                          "such a suite on a backend that runs its cells in that process)")
     return runner
 
 
@@ -438,3 +446,92 @@ def _exact(task: SuiteTask) -> dict[str, Any]:
 _PLANNED = {"exact": _exact, "fbhsvi": _planner,
             "jesp": _planner, "periodic": _planner, "mbdp": _planner, "controllers": _planner,
             "bound": _planner, "mmdp": _planner}
+
+#: The kinds :func:`register_kind` added: kind -> run(task) -> measured keys.
+_REGISTERED: dict[str, Callable[[SuiteTask], dict[str, Any]]] = {}
+_KIND_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
+def register_kind(name: str, run: Callable[[SuiteTask], dict[str, Any]] | None = None, *,
+                  options: Mapping[str, str] | None = None, sampled: bool = False,
+                  decentralized: bool | None = None) -> None:
+    """Make ``name`` a method kind that suite files may use (``kind = "name"``).
+
+    Parameters
+    ----------
+    name : the kind; letters, digits, ``_``, ``-`` and ``.``, not a kind already.
+    run : ``run(task) -> dict``: the cell's measured keys (at least ``value``; a sampled
+        kind's also ``stderr``, ``ci95``, ``n`` and ``sampled: True``, a planner's
+        ``upper``, ``budget``, ``work``, ``work_unit``), given the :class:`SuiteTask`.
+        ``None``: ``name`` is a planner that
+        :func:`~decpomdp.planning.register_planner` added, and its rows run as every
+        planner row does (:func:`planned` at the criterion, under the row's
+        ``work_limit``).
+    options : the options a row of this kind may give, each with one line of what it
+        must be. The suite checks ``work_limit``, ``max_horizon`` and ``min_horizon`` (its
+        own: a row skips horizons outside them); the others go to the kind unchecked.
+        Default for a planner: those three and the planner's own keyword options.
+    sampled : the row's value is a mean of test runs (its cells then get ``trials``).
+    decentralized : agents that see only their own observations can run its policies
+        (default: the planner's claim, else True).
+
+    The kind lasts as long as the process that registered it: the ``local`` backend's
+    workers are fresh processes, so a suite with such a kind runs on a backend that
+    runs cells in this process (docs/extending.md shows one).
+    """
+    where = f"register_kind {name!r}"
+    if not isinstance(name, str) or not _KIND_NAME.fullmatch(name):
+        raise ConfigError(f"register_kind: name must be letters, digits, '_', '-' or '.', "
+                          f"starting with a letter or digit; got {name!r}")
+    if name in spec.KINDS:
+        built_in = name not in spec.REGISTERED_KINDS
+        raise ConfigError(f"{where}: " + ("a built-in kind; choose another name" if built_in
+                          else f"already registered; unregister_kind({name!r}) first"))
+    if run is None:
+        if name not in PLANNERS:
+            raise ConfigError(f"{where}: no run function given, and no planner of that name "
+                              "is registered (register_planner first, or give run)")
+        if sampled:
+            raise ConfigError(f"{where}: a planner's rows are not sampled")
+        planner = PLANNERS[name]
+        if options is None:
+            helps = {o.name: o.help for o in planner.options}
+            options = {"work_limit": "an integer >= 1",
+                       "max_horizon": "an integer >= 1 (skip longer horizons)",
+                       "min_horizon": "an integer >= 1 (skip shorter horizons)",
+                       **{o: helps.get(o, f"an option of the planner {name!r}")
+                          for o in getattr(planner.function, "options", ())}}
+        if decentralized is None:
+            decentralized = planner.decentralized
+        run = _planner
+    elif not callable(run):
+        raise ConfigError(f"{where}: run must be a function run(task) -> measured keys, got "
+                          f"{type(run).__name__}")
+    options = dict(options or {})
+    for key, what in options.items():
+        if not isinstance(key, str) or not isinstance(what, str) or key in ("kind",
+                                                                            "problems"):
+            raise ConfigError(f"{where}: options maps option names (not kind or problems) "
+                              f"to what each must be, in words; got {key!r}: {what!r}")
+    for flag, value in (("sampled", sampled), ("decentralized", decentralized)):
+        if value is not None and not isinstance(value, bool):
+            raise ConfigError(f"{where}: {flag} must be True or False, got {value!r}")
+    spec.KINDS[name] = options
+    spec.REGISTERED_KINDS.add(name)
+    if sampled:
+        spec.SAMPLED_KINDS.add(name)
+    if decentralized is None or decentralized:
+        DECENTRALIZED.add(name)
+    _REGISTERED[name] = run
+
+
+def unregister_kind(name: str) -> None:
+    """Take the kind ``name`` that :func:`register_kind` added out of the suite's table
+    (the built-in kinds stay)."""
+    if name not in spec.REGISTERED_KINDS:
+        what = "a built-in kind" if name in spec.KINDS else "not a registered kind"
+        raise ConfigError(f"unregister_kind: {name!r} is {what}")
+    spec.REGISTERED_KINDS.discard(name)
+    spec.SAMPLED_KINDS.discard(name)
+    DECENTRALIZED.discard(name)
+    del spec.KINDS[name], _REGISTERED[name]
