@@ -457,6 +457,10 @@ def register_kind(name: str, run: Callable[[SuiteTask], dict[str, Any]] | None =
                   decentralized: bool | None = None) -> None:
     """Make ``name`` a method kind that suite files may use (``kind = "name"``).
 
+    The kind lasts as long as the process that registered it: the ``local`` backend's
+    workers are fresh processes, so a suite with such a kind runs on a backend that runs
+    cells in this process (docs/extending.md shows one).
+
     Parameters
     ----------
     name : the kind; letters, digits, ``_``, ``-`` and ``.``, not a kind already.
@@ -474,10 +478,6 @@ def register_kind(name: str, run: Callable[[SuiteTask], dict[str, Any]] | None =
     sampled : the row's value is a mean of test runs (its cells then get ``trials``).
     decentralized : agents that see only their own observations can run its policies
         (default: the planner's claim, else True).
-
-    The kind lasts as long as the process that registered it: the ``local`` backend's
-    workers are fresh processes, so a suite with such a kind runs on a backend that
-    runs cells in this process (docs/extending.md shows one).
     """
     where = f"register_kind {name!r}"
     if not isinstance(name, str) or not _KIND_NAME.fullmatch(name):
