@@ -68,6 +68,7 @@ nav:
       - The benchmark suite: guide/benchmarks.md
       - "Extending: planners, suite kinds, problems": extending.md
   - Findings:
+      - "Results: Table 1, the presets, the suite": results.md
       - Suite benchmark (every problem, every method): benchmarks.md
       - The learner (Table 1): learner.md
       - Fidelity study: fidelity.md
@@ -160,6 +161,7 @@ nav:
               - decpomdp.planning.bayes.heuristics: api/decpomdp.planning.bayes.heuristics.md
               - decpomdp.planning.bayes.stages: api/decpomdp.planning.bayes.stages.md
               - decpomdp.planning.bayes.types: api/decpomdp.planning.bayes.types.md
+          - decpomdp.planning.conformance: api/decpomdp.planning.conformance.md
           - decpomdp.planning.controllers:
               - decpomdp.planning.controllers: api/decpomdp.planning.controllers.md
               - decpomdp.planning.controllers.planner: api/decpomdp.planning.controllers.planner.md

@@ -1,11 +1,12 @@
-"""Write docs/benchmarks.md, its figure and README's suite summary from the committed suite data.
+"""Write docs/benchmarks.md, its figure, docs/results.md's suite summary and README's
+results summary from the committed data.
 
     .venv/bin/python scripts/suite_docs.py            # write them
     .venv/bin/python scripts/suite_docs.py --check    # exit 1 if a page differs from the data
 
 The data are docs/data/suite/{records,runs}.json, copied from the results folder of
-`decpomdp benchmark` (README and docs/benchmarks.md say which run made them);
-tests/test_suite_docs.py runs --check's comparison.
+`decpomdp benchmark` (docs/benchmarks.md says which run made them), and, for README's
+line on Table 1, docs/data/table1.json; tests/test_suite_docs.py runs --check's comparison.
 """
 
 from __future__ import annotations
@@ -20,7 +21,9 @@ DATA = ROOT / "docs" / "data" / "suite"
 PAGE = ROOT / "docs" / "benchmarks.md"
 FIGURE = ROOT / "docs" / "figures" / "benchmarks.png"
 README = ROOT / "README.md"
+RESULTS = ROOT / "docs" / "results.md"
 START, END = "<!-- suite-summary:start -->", "<!-- suite-summary:end -->"
+HEADLINE_START, HEADLINE_END = "<!-- suite-headline:start -->", "<!-- suite-headline:end -->"
 INTRO = (
     "Every bundled problem against every method, at the paper's criterion and the "
     "literature's: the tables below are generated from `docs/data/suite/records.json` "
@@ -45,19 +48,62 @@ def page_text(data: dict, preamble: str) -> str:
 
 
 def readme_block(data: dict) -> str:
+    """README's results summary: a line on Table 1, one on the suite, one on the data."""
+    from decpomdp.suite.report import CLOSE, paper_gaps
+
+    table = json.loads((ROOT / "docs" / "data" / "table1.json").read_text(encoding="utf-8"))
+    rows = {row["problem"]: row for row in table["rows"]}
+    grid, tiger = rows["paper-grid"], rows["dectiger"]
+    records, checks = data["records"], data["checks"]
+    problems = {r["problem"] for r in records}
+    criteria = list(dict.fromkeys(r["criterion"] for r in records))
+    methods = {r["method"] for r in records}
+    passed = sum(c["passed"] for c in checks)
+    gaps = paper_gaps(records, "paper", checks)
+    close = sum(g <= CLOSE for _, g in gaps)
+    lines = [
+        f"- **Table 1** ({table['trials']:,} trials of {table['steps']:,} learning steps, seed "
+        f"{table['seed']}; [the table](docs/results.md#table-1)): the paper's learner scores "
+        f"{grid['mean']:.3f} ± {grid['stderr']:.3f} on the grid (the paper: "
+        f"{grid['paper']:.3f}) and {tiger['mean']:.3f} ± {tiger['stderr']:.3f} on Dec-Tiger "
+        f"(the paper: {tiger['paper']:.3f}); no decentralized policy reaches "
+        f"{grid['paper']:.3f} on this grid, whose centralized bound is at most "
+        f"{grid['pomdp_upper']:.3f}.",
+        f"- **The suite benchmark** ([every row](docs/benchmarks.md)): {len(problems)} problems "
+        f"× {len(criteria)} criteria × {len(methods)} methods, {passed} of {len(checks)} checks "
+        f"passed; at the paper's criterion the paper's learner comes within {CLOSE:.0%} "
+        f"(normalised) of the best decentralized value found on {close} of {len(gaps)} "
+        "problems.",
+        "- These lines are generated from committed data (`docs/data/`, with the command, "
+        "commit and machine of each run); [the results page](docs/results.md) has the rest, "
+        "[citing and reporting](docs/citing.md) what to cite.",
+    ]
+    return f"{START}\n" + "\n".join(lines) + f"\n{END}"
+
+
+def results_block(data: dict) -> str:
+    """docs/results.md's suite summary: :func:`decpomdp.suite.report.headline`."""
     from decpomdp.suite.report import headline
 
-    return (f"{START}\n" + headline(data["records"], data["checks"])
+    return (f"{HEADLINE_START}\n" + headline(data["records"], data["checks"])
             + "\nAll of it, with every row and skip reason: "
-            "[docs/benchmarks.md](docs/benchmarks.md).\n" + END)
+            "[the suite's page](benchmarks.md).\n" + HEADLINE_END)
+
+
+def _replaced(path: Path, start: str, end: str, block: str) -> str:
+    text = path.read_text(encoding="utf-8")
+    if start not in text or end not in text:
+        raise SystemExit(f"{path}: no {start} ... {end} block")
+    head, rest = text.split(start, 1)
+    return head + block + rest.split(end, 1)[1]
 
 
 def readme_text(data: dict) -> str:
-    text = README.read_text(encoding="utf-8")
-    if START not in text or END not in text:
-        raise SystemExit(f"{README}: no {START} ... {END} block")
-    head, rest = text.split(START, 1)
-    return head + readme_block(data) + rest.split(END, 1)[1]
+    return _replaced(README, START, END, readme_block(data))
+
+
+def results_text(data: dict) -> str:
+    return _replaced(RESULTS, HEADLINE_START, HEADLINE_END, results_block(data))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -65,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="compare, write nothing")
     args = parser.parse_args(argv)
     data, preamble = load()
-    pages = {PAGE: page_text(data, preamble), README: readme_text(data)}
+    pages = {PAGE: page_text(data, preamble), README: readme_text(data),
+             RESULTS: results_text(data)}
     if args.check:
         stale = [str(p) for p, text in pages.items() if p.read_text(encoding="utf-8") != text]
         for path in stale:
@@ -77,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     for path, text in pages.items():
         path.write_text(text, encoding="utf-8")
     write_figure(data["records"], FIGURE)
-    print(f"wrote {PAGE.relative_to(ROOT)}, {FIGURE.relative_to(ROOT)}, README's suite summary")
+    print(f"wrote {PAGE.relative_to(ROOT)}, {FIGURE.relative_to(ROOT)}, the summaries of "
+          f"{RESULTS.relative_to(ROOT)} and README")
     return 0
 
 

@@ -54,11 +54,11 @@ def test_the_robust_preset_is_the_chosen_cell(script):
 
 def test_the_confirmation_quotes_the_committed_robust_table():
     text = (ROOT / "docs" / "departures.md").read_text()
-    readme = (ROOT / "README.md").read_text()
+    results = (ROOT / "docs" / "results.md").read_text()
     rows = json.loads((ROOT / "docs" / "data" / "table1_robust.json").read_text())["rows"]
     for row in rows:
         quoted = f"{row['mean']:.3f} ± {row['stderr']:.3f}"
-        assert quoted in text and quoted in readme, row["problem"]
+        assert quoted in text and quoted in results, row["problem"]
         assert f"{row['decentralized_upper']:.3f}" in text
     record = json.loads((ROOT / "docs" / "data" / "table1_robust.json").read_text())
     assert record["learner"]["candidates"] == 4 and record["steps"] == 100_000
@@ -138,7 +138,7 @@ def test_every_number_of_the_results_prose_is_the_data(script):
     text = " ".join((ROOT / "docs" / "departures.md").read_text().split())
     for quote in quotes:
         assert quote in text, quote
-    readme = " ".join((ROOT / "README.md").read_text().split())
+    results = " ".join((ROOT / "docs" / "results.md").read_text().split())
     for quote in (
         f"the grid's {robust[G]['mean']:.3f} is level with `paper` ({paper[G]['mean']:.3f})",
         f"on Dec-Tiger `robust` listens for ever ({robust[T]['mean']:.3f},",
@@ -146,4 +146,4 @@ def test_every_number_of_the_results_prose_is_the_data(script):
         f"it is {robust[T]['decentralized_upper']:.3f}, against the centralized bound's "
         f"{robust[T]['pomdp_lower']:.3f}-{robust[T]['pomdp_upper']:.3f}",
     ):
-        assert quote in readme, quote
+        assert quote in results, quote

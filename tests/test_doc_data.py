@@ -1,4 +1,4 @@
-"""The run-derived numbers of the findings pages and README's benchmarks table are data's.
+"""The run-derived numbers of the findings pages and the benchmark scripts table are data's.
 
 ``docs/data/docs_numbers.json`` holds, page by page and measurement by measurement, the
 numbers that runs gave (speeds, timings, scores, memory) with the command and the session
@@ -22,7 +22,7 @@ DATA = ROOT / "docs" / "data"
 NUMBERS = json.loads((DATA / "docs_numbers.json").read_text())
 TABLE1 = {row["problem"]: row for row in json.loads((DATA / "table1.json").read_text())["rows"]}
 
-README, LEARNER, LOCALITY = "README.md", "docs/learner.md", "docs/locality.md"
+RESULTS, LEARNER, LOCALITY = "docs/results.md", "docs/learner.md", "docs/locality.md"
 MBDP, PLANNERS, SWEEPS = "docs/mbdp.md", "docs/planners.md", "docs/sweeps.md"
 
 
@@ -47,7 +47,7 @@ def _cell(mean, se, low, high) -> str:
     return f"{mean:.1f} ± {se:.1f} [{low:.1f}, {high:.1f}]"
 
 
-# --- the joint learner's speed (docs/learner.md; README's row and the paragraph after it) ---
+# --- the joint learner's speed (docs/learner.md; docs/results.md's row and paragraph) ---
 
 def _learner() -> list[tuple[str, str]]:
     d = NUMBERS[LEARNER]
@@ -73,11 +73,11 @@ def _learner() -> list[tuple[str, str]]:
     rp = floor["row_pass_cycles"]
     sweep = d["step_size_sweep"]
     return [
-        # this release's run: README's row and docs/learner.md quote the one entry
-        (README, f"| {speed} (median of {now['median_of']}) on this release's machine (the "
-                 f"{_day(now['date'])} session, commit `{now['commit']}`)"),
-        (README, f"level ({pairs};"),
-        (README, f"about {now['vs_reference']}× the reference engine; the {m:.0f} M "
+        # this release's run: docs/results.md's row and docs/learner.md quote the one entry
+        (RESULTS, f"| {speed} (median of {now['median_of']}) on this release's machine "
+                  f"({_day(now['date'])}, commit `{now['commit']}`)"),
+        (RESULTS, f"level ({pairs};"),
+        (RESULTS, f"about {now['vs_reference']}× the reference engine; the {m:.0f} M "
                  f"agent-steps/s target, the arithmetic floor of `docs/learner.md`, is missed "
                  f"by {missed} here"),
         (LEARNER, f"(commit `{now['commit']}`), on this release's machine, an AMD EPYC Zen 1 "
@@ -93,7 +93,7 @@ def _learner() -> list[tuple[str, str]]:
         (LEARNER, f"the {_day(rewrite['date'])} session (commit `{rewrite['commit']}`)"),
         (LEARNER, f"**This release's run**: the {_day(now['date'])} session (commit "
                   f"`{now['commit']}`)"),
-        (README, f"`docs/learner.md` also shows the {_day(rewrite['date'])} run on the earlier "
+        (RESULTS, f"`docs/learner.md` also shows the {_day(rewrite['date'])} run on the earlier "
                  "machine"),
         (LEARNER, rewrite["output"]),
         (LEARNER, f"| compiled | 2000 x 10000 | {rewrite['wall_seconds']:.2f} | "
@@ -113,7 +113,7 @@ def _learner() -> list[tuple[str, str]]:
         (LEARNER, f"about {first['flops']:,} flops and {first['exp']} exponentials."),
         (LEARNER, f"for bitwise equality): about {first['cycles']:,} cycles. This count is "
                   "superseded"),
-        # the one floor, derived in docs/learner.md, referred to by README
+        # the one floor, derived in docs/learner.md, referred to by docs/results.md
         (LEARNER, f"({floor['support_rows']} support rows on average, about {floor['flops']:,} "
                   f"flops, {floor['exp']} `exp`, about {floor['divisions']} divisions at 4 "
                   f"cycles each) costs at least about {floor['cycles']:,} cycles, "
@@ -131,11 +131,11 @@ def _learner() -> list[tuple[str, str]]:
                   f"{rp['perf']:,}"),
         (LEARNER, f"arithmetic bound ({rp['arithmetic_bound']} cycles), about "
                   f"{rp['saving_percent']}% of an agent-step"),
-        (README, f"has a floor of about {floor['us']:.1f} µs (about {floor['cycles']:,} cycles), "
-                 f"so at most about {m:.0f} M agent-steps/s with both cores busy: the {m:.0f} M "
-                 f"target is that floor, derived once, in "
-                 f"[docs/learner.md](docs/learner.md#the-arithmetic-floor)"),
-        (README, f"The compiled kernel runs at {kernel} there, single-threaded or with two "
+        (RESULTS, f"has a floor of about {floor['us']:.1f} µs (about {floor['cycles']:,} "
+                  f"cycles), so at most about {m:.0f} M agent-steps/s with both cores busy: the "
+                  f"{m:.0f} M target is that floor, derived once, in "
+                  f"[the learner's page](learner.md#the-arithmetic-floor)"),
+        (RESULTS, f"The compiled kernel runs at {kernel} there, single-threaded or with two "
                  f"threads, {above} the floor."),
         (LEARNER, f"(the {d['targets']['issue_3']['wall_seconds']} s the benchmark prints, "
                   f"issue 3's target, is {d['targets']['issue_3']['agent_steps_per_s']})"),
@@ -152,7 +152,7 @@ def _learner() -> list[tuple[str, str]]:
                   f"{comp['with_prange']['evaluate_runs']} s when they were"),
         (LEARNER, f"puts {comp['inlining_percent']}% of what remains in Numba's inlining"),
         (LEARNER, f"LLVM (about {comp['llvm_seconds']} s)"),
-        (README, f"The kernels' cold compilation takes {compile_readme} (`docs/learner.md`)"),
+        (RESULTS, f"The kernels' cold compilation takes {compile_readme} (`docs/learner.md`)"),
         (LEARNER, sweep["output"]),
         (LEARNER, f"{sweep['seconds']} s, 2 cores"),
         (LEARNER, "chosen (now the `LearnerConfig` defaults): " +
@@ -178,7 +178,7 @@ def _learner_scores() -> list[tuple[str, str]]:
     return quotes
 
 
-# --- the factored learner (docs/locality.md; README's row and its opening paragraph) ---
+# --- the factored learner (docs/locality.md; docs/results.md's row and paragraph) ---
 
 def _locality() -> list[tuple[str, str]]:
     d = NUMBERS[LOCALITY]
@@ -195,9 +195,9 @@ def _locality() -> list[tuple[str, str]]:
     grows = f"{eight['cpu_x_n2']:.1f}"
     assert grows == f"{sixteen['cpu_x_n2']:.1f}"
     quotes += [
-        (README, f"({flat} µs at 8 and at 16 robots, {grows}x the 2-robot cost; "
-                 "[docs/locality.md](docs/locality.md))"),
-        (README, f"| {two['cpu_us']:.1f} µs CPU per agent-step at n = 2, {flat} at n = 8 and at "
+        (RESULTS, f"({flat} µs at 8 and at 16 robots, {grows}x the 2-robot cost; "
+                  "[the locality page](locality.md))"),
+        (RESULTS, f"| {two['cpu_us']:.1f} µs CPU per agent-step at n = 2, {flat} at n = 8 and at "
                  f"n = 16 ({grows}×), {sixteen['peak_mb']} MB peak at n = 16 "
                  "(`docs/locality.md`) |"),
         (LOCALITY, f"The CPU time is {flat} µs at n = 8 and {flat} µs at n = 16; at n = 32 it "
@@ -264,14 +264,14 @@ def _locality() -> list[tuple[str, str]]:
     return quotes
 
 
-# --- MBDP (docs/mbdp.md; README's row) ---
+# --- MBDP (docs/mbdp.md; docs/results.md's row) ---
 
 def _mbdp() -> list[tuple[str, str]]:
     d = NUMBERS[MBDP]
     mc, run, rerun = d["dectiger_monte_carlo"], d["targets_run"], d["rerun_current"]
     grid, tiger = TABLE1["paper-grid"], TABLE1["dectiger"]
     imbdp, plain = d["imbdp"]["rows"], d["plain_mbdp"]
-    low, high = NUMBERS[README]["bench_mbdp_dectiger_seconds"]["range"]
+    low, high = NUMBERS[RESULTS]["bench_mbdp_dectiger_seconds"]["range"]
     runs = [float(line.split()[-1]) for block in (run["output"], d["suite_run"]["output"])
             for line in block.splitlines() if line.split()[:4] == ["dectiger", "50", "0.95", "5"]]
     runs.append(run["earlier_seconds"][1])  # the same case, six minutes earlier
@@ -303,11 +303,11 @@ def _mbdp() -> list[tuple[str, str]]:
                f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"),
         (MBDP, f"(load average about {d['suite_run']['load_average']})"),
         (MBDP, d["suite_run"]["output"]),
-        (README, f"| Dec-Tiger h = 50: {tiger['planner']:.2f} in {low}-{high} s;"),
+        (RESULTS, f"| Dec-Tiger h = 50: {tiger['planner']:.2f} in {low}-{high} s;"),
     ]
 
 
-# --- the planners (docs/planners.md; README's rows for bench_planners and bench_bound) ---
+# --- the planners (docs/planners.md; docs/results.md's rows: bench_planners, bench_bound) ---
 
 def _planners() -> list[tuple[str, str]]:
     d = NUMBERS[PLANNERS]
@@ -323,7 +323,7 @@ def _planners() -> list[tuple[str, str]]:
         (PLANNERS, "its horizons 20, 50 and 100 are solved in about {:.0f}, {}-{} and {}-{} "
                    "s".format(quoted["20"][1], *quoted["50"], *quoted["100"])),
         (PLANNERS, f"ended the search after {rows[('GridSmall', 8)][6]:.0f} s"),
-        (README, f"| broadcastChannel h = 100 proven in "
+        (RESULTS, f"| broadcastChannel h = 100 proven in "
                  f"{rows[('broadcastChannel', 100)][6]:.0f} s; see `docs/planners.md` |"),
     ]
     old = d["reach_before_clustering"]
@@ -379,17 +379,18 @@ def _planners() -> list[tuple[str, str]]:
                    "`benchmarks/bench_planners.py --controller-time-limit 120`"),
     ]
     quotes += [(PLANNERS, "| " + " | ".join(row) + " |") for row in d["controllers"]["rows"]]
-    # README's bench_bound row for Dec-Tiger: the gap is Table 1's, the seconds bound.md's
+    # docs/results.md's bench_bound row for Dec-Tiger: the gap is Table 1's, the seconds
+    # bound.md's
     tiger = TABLE1["dectiger"]["pomdp_detail"]
-    seconds = NUMBERS[README]["bench_bound_dectiger"]["seconds"]
+    seconds = NUMBERS[RESULTS]["bench_bound_dectiger"]["seconds"]
     quotes += [
-        (README, f"Dec-Tiger: {tiger['gap'] * 100:.1f}% in {seconds} s (`docs/bound.md`) |"),
+        (RESULTS, f"Dec-Tiger: {tiger['gap'] * 100:.1f}% in {seconds} s (`docs/bound.md`) |"),
         ("docs/bound.md", f"| {tiger['gap'] * 100:.3f}% | {seconds} |"),
     ]
     return quotes
 
 
-# --- sweeps (docs/sweeps.md; README's row) and README's rows without a docs page ---
+# --- sweeps (docs/sweeps.md; docs/results.md's row) and the rows without a findings page ---
 
 def _sweeps_and_readme() -> list[tuple[str, str]]:
     t = NUMBERS[SWEEPS]["throughput"]
@@ -401,20 +402,20 @@ def _sweeps_and_readme() -> list[tuple[str, str]]:
         (SWEEPS, f"({_range(t['local_1']['one_thread'])} against "
                  f"{_range(t['local_1']['two_threads'])} cells/s for local-1"),
         (SWEEPS, f"Ray costs about {t['ray_start_seconds']} s to start"),
-        (README, f"| about {min(rates):.1f}-{max(rates):.1f} cells/s ({t['cells']} small cells; "
+        (RESULTS, f"| about {min(rates):.1f}-{max(rates):.1f} cells/s ({t['cells']} small cells; "
                  "`docs/sweeps.md`) |"),
     ]
-    r = NUMBERS[README]
+    r = NUMBERS[RESULTS]
     rep, read = r["bench_reproduce"], r["bench_read"]
     quotes += [
-        (README, f"cold Numba cache {rep['cold']['seconds']:.1f} s (learning "
+        (RESULTS, f"cold Numba cache {rep['cold']['seconds']:.1f} s (learning "
                  f"{rep['cold']['learning']} s with `learn_block`'s compilation, testing "
                  f"{rep['cold']['testing']} s), warm {rep['warm_seconds'][0]:.1f} and "
                  f"{rep['warm_seconds'][1]:.1f} s (learning {_range(rep['warm_learning'])} s;"),
-        (README, f"the previous release in the same session: cold "
+        (RESULTS, f"the previous release on the same day: cold "
                  f"{rep['previous_release']['cold']:.1f} s, warm "
                  f"{rep['previous_release']['warm']:.1f} s."),
-        (README, f"| all < {read['all_below_seconds']} s except fireFighting_2_4_3 "
+        (RESULTS, f"| all < {read['all_below_seconds']} s except fireFighting_2_4_3 "
                  f"({_range(read['fireFighting_2_4_3_cpu_seconds'])} s CPU) |"),
     ]
     return quotes

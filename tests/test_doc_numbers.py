@@ -1,4 +1,4 @@
-"""The measured numbers that README and the docs quote are the committed data's.
+"""The measured numbers that the docs quote are the committed data's.
 
 ``docs/data/table1.json`` (with ``table1.provenance.json``) is the default reproduction;
 ``docs/data/measurements.json`` holds the other timings of the same session, each with
@@ -34,22 +34,19 @@ def _quotes() -> list[tuple[str, str]]:
     bound = load["decpomdp bound paper-grid"]["seconds_alone"]
     backups = f"{grid['pomdp_detail']['work'] / 1e6:.2f} million point backups"
     bracket = f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"
+    results = "docs/results.md"
     return [
-        ("README.md", f"({wall:.0f} s measured, cold cache)"),
-        ("README.md", f"`.ci/run`, set-up, tests and docs: {m['ci_seconds']['value']} s"),
-        ("README.md", f"here {grid['diagnostics']['reference_seconds']:.0f} s for the grid, "
-                      f"{tiger['diagnostics']['reference_seconds']:.0f} s for Dec-Tiger"),
-        ("README.md", f"paper-grid: {grid['planner']:.2f} in {mbdp:.1f} s"),
-        ("README.md", f"paper-grid h = 50: {bracket} (converged to 1%, {backups}) in "
-                      f"{bound:.0f} s"),
+        (results, f"here {grid['diagnostics']['reference_seconds']:.0f} s for the grid, "
+                  f"{tiger['diagnostics']['reference_seconds']:.0f} s for Dec-Tiger"),
+        (results, f"paper-grid: {grid['planner']:.2f} in {mbdp:.1f} s"),
+        (results, f"paper-grid h = 50: {bracket} (converged to 1%, {backups}) in {bound:.0f} s"),
         ("docs/getting-started.md", f"about {wall:.0f} s measured with a cold cache, of which "
                                     f"learning took {grid['diagnostics']['learn_seconds']:.0f} s"),
         ("docs/getting-started.md", f"and {tiger['diagnostics']['learn_seconds']:.0f} s"
                                     f" (Dec-Tiger) and the reference rows "
                                     f"{grid['diagnostics']['reference_seconds']:.0f} s (grid) "
                                     f"and {tiger['diagnostics']['reference_seconds']:.0f} s"),
-        ("README.md", f"the decentralized bound's "
-                      f"{grid['decentralized_detail']['seconds']:.0f} s"),
+        (results, f"the decentralized bound's {grid['decentralized_detail']['seconds']:.0f} s"),
         ("docs/getting-started.md", f"the decentralized bound's "
                                     f"{grid['decentralized_detail']['seconds']:.0f} s"),
         ("docs/getting-started.md", f"CI\nmeasured {m['ci_seconds']['value']} s from a clean"),
@@ -68,7 +65,7 @@ def _suite_quotes() -> list[tuple[str, str]]:
     grid = best_decentralized(groups[("paper-grid", "paper")], data["checks"])
     tiger = best_decentralized(groups[("dectiger", "paper")], data["checks"])
     g = f"{grid['value']:.3f} ({grid['method']}"
-    return [("README.md", g), ("README.md", f"{tiger['value']:.3f} ({tiger['method']}"),
+    return [("docs/results.md", g), ("docs/results.md", f"{tiger['value']:.3f} ({tiger['method']}"),
             ("docs/bound.md", g), ("docs/fidelity.md", g), ("docs/learner.md", g)]
 
 

@@ -170,10 +170,11 @@ def test_a_merged_run_replaces_its_cases_and_inserts_new_ones_in_order(script):
     assert old["literature"][1]["value"] == 2.0  # the record read is not changed
 
 
-def test_the_readme_row_is_the_record():
+def test_the_benchmark_scripts_row_is_the_record():
+    """docs/results.md's row for benchmarks/bench_occupancy.py."""
     tiger8, grid7, grid8 = _case("dectiger", 8), _case("GridSmall", 7), _case("GridSmall", 8)
     assert not grid8["optimal"] and grid8["budget"] == "time"
-    text = " ".join((ROOT / "README.md").read_text().split())
+    text = " ".join((ROOT / "docs" / "results.md").read_text().split())
     assert (f"Dec-Tiger h8 ({tiger8['value']:.4f}) to the 1e-4 gap in {tiger8['seconds']:.1f} s "
             f"and GridSmall h7 in {grid7['seconds']:.1f} s; GridSmall h8 not proven in 600 s"
             ) in text

@@ -1,5 +1,6 @@
-"""docs/benchmarks.md and README's suite summary are the committed suite data's, and the
-data agree with Table 1 where the two measure the same thing."""
+"""docs/benchmarks.md, docs/results.md's suite summary and README's results summary are the
+committed data's, and the suite's data agree with Table 1 where the two measure the same
+thing."""
 
 from __future__ import annotations
 
@@ -36,8 +37,22 @@ def test_the_page_and_readme_are_generated_from_the_data():
     assert script.PAGE.read_text() == script.page_text(data, preamble), (
         "docs/benchmarks.md differs from docs/data/suite: run scripts/suite_docs.py")
     assert script.readme_block(data) in script.README.read_text(), (
-        "README's suite summary differs from docs/data/suite: run scripts/suite_docs.py")
+        "README's results summary differs from docs/data: run scripts/suite_docs.py")
+    assert script.results_block(data) in script.RESULTS.read_text(), (
+        "docs/results.md's suite summary differs from docs/data/suite: run scripts/suite_docs.py")
     assert script.FIGURE.stat().st_size > 10_000
+
+
+def test_readmes_summary_is_three_lines_of_the_data(data):
+    script = _script()
+    block = script.readme_block(data).splitlines()
+    assert block[0] == script.START and block[-1] == script.END and len(block) == 5
+    table = {r["problem"]: r for r in json.loads(
+        (ROOT / "docs" / "data" / "table1.json").read_text())["rows"]}
+    grid = table["paper-grid"]
+    assert f"{grid['mean']:.3f} ± {grid['stderr']:.3f} on the grid" in block[1]
+    assert f"at most {grid['pomdp_upper']:.3f}" in block[1]
+    assert f"{sum(c['passed'] for c in data['checks'])} of {len(data['checks'])} checks" in block[2]
 
 
 def test_the_data_cover_the_default_suite(data):

@@ -1,9 +1,10 @@
-"""README's Table 1 is the committed result of a default reproduction, not typed by hand.
+"""Table 1 on docs/results.md is the committed result of a default reproduction, not typed by hand.
 
 ``docs/data/table1.json`` and ``table1.md`` are what ``decpomdp reproduce`` wrote at its
 defaults (``docs/data/table1.provenance.json`` says when, on which commit and machine).
-The README must show that table verbatim, and every number of the table must be the JSON
-record's, so that a rerun that changes a number changes the data file first.
+docs/results.md must show that table verbatim (and the presets' tables), and every number
+of the table must be the JSON record's, so that a rerun that changes a number changes the
+data file first.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "docs" / "data"
-#: The committed reproductions: the default one, the robust preset's (issue 23) and the tuned
-#: preset's, with the learning steps per trial each ran.
+#: The committed reproductions: the default one, the robust preset's and the tuned preset's,
+#: with the learning steps per trial each ran.
 TABLES = {"table1": 10_000, "table1_robust": 100_000, "table1_tuned": 100_000}
 
 
@@ -26,11 +27,11 @@ def _record(name: str = "table1"):
 
 
 @pytest.mark.parametrize("name", TABLES)
-def test_readme_shows_the_committed_table_verbatim(name):
+def test_the_results_page_shows_the_committed_table_verbatim(name):
     table = (DATA / f"{name}.md").read_text().strip().splitlines()
-    readme = (ROOT / "README.md").read_text()
+    page = (ROOT / "docs" / "results.md").read_text()
     for line in table:
-        assert line in readme, f"README lacks this line of docs/data/{name}.md: {line[:80]}"
+        assert line in page, f"docs/results.md lacks this line of docs/data/{name}.md: {line[:80]}"
 
 
 @pytest.mark.parametrize("name", TABLES)
@@ -69,12 +70,13 @@ def test_the_committed_rows_are_work_budgeted_and_complete(name):
             (DATA / f"{name}.provenance.json").read_text())["commit"])
 
 
-def test_readme_prose_on_the_tuned_table_is_its_record():
-    """The numbers README's tuned paragraph quotes come from the tuned and default records."""
+def test_the_prose_on_the_tuned_table_is_its_record():
+    """The numbers docs/results.md's tuned paragraph quotes come from the tuned and default
+    records."""
     tuned = {r["problem"]: r for r in _record("table1_tuned")["rows"]}
     paper = {r["problem"]: r for r in _record("table1")["rows"]}
     grid, tiger = "paper-grid", "dectiger"
-    text = " ".join((ROOT / "README.md").read_text().split())
+    text = " ".join((ROOT / "docs" / "results.md").read_text().split())
     for quote in (
         f"On the grid, {tuned[grid]['mean']:.2f} is "
         f"{tuned[grid]['mean'] - paper[grid]['mean']:.1f} above `paper`",

@@ -113,7 +113,8 @@ def test_registered_kinds_run_as_suite_rows(restore, tmp_path):
 def test_a_row_option_the_suite_reads_is_checked(restore):
     register_planner("always", always, summary="one action at every stage")
     register_kind("always")
-    with pytest.raises(ConfigError, match=r"\[methods.always-open\] work_limit: expected an integer >= 1, got 0"):
+    with pytest.raises(ConfigError, match=r"\[methods.always-open\] work_limit: expected an "
+                                          r"integer >= 1, got 0"):
         parse_suite(SUITE.replace("work_limit = 10", "work_limit = 0"))
     with pytest.raises(ConfigError, match="not an option of kind 'always'"):
         parse_suite(SUITE.replace("action = 1", "size = 1"))
