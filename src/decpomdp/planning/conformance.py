@@ -144,6 +144,9 @@ def check_result(result: PlanResult, model: Any, method: str, horizon: int | Non
 
 def _scores(model: Any, result: PlanResult, episodes: int, seed: int,
             policy: Policy | None = None) -> np.ndarray:
+    if result.horizon is None:
+        raise AssertionError(f"{result.method}: the checks test runs of a finite horizon; "
+                             "plan with a horizon")
     return simulate.run_episodes(model, result.policy if policy is None else policy,
                                  test_steps=result.horizon, episodes=episodes,
                                  discount=result.discount, rng=resolve_rng(seed))
