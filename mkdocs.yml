@@ -66,12 +66,15 @@ nav:
       - IPPO, MAPPO, QMIX (BenchMARL): guide/marl.md
       - Sweeps, local and on Ray: guide/sweeps.md
       - The benchmark suite: guide/benchmarks.md
+      - "Extending: planners, suite kinds, problems": extending.md
   - Findings:
+      - "Results: Table 1, the presets, the suite": results.md
       - Suite benchmark (every problem, every method): benchmarks.md
       - The learner (Table 1): learner.md
       - Fidelity study: fidelity.md
       - "Departures, pre-registered": departures.md
       - Locality of interaction: locality.md
+      - "Window policies, centralized critic (ctde)": ctde.md
       - Planners: planners.md
       - RS-MAA*, side by side: peer.md
       - MBDP: mbdp.md
@@ -124,6 +127,12 @@ nav:
           - decpomdp.learning: api/decpomdp.learning.md
           - decpomdp.learning.arrays: api/decpomdp.learning.arrays.md
           - decpomdp.learning.config: api/decpomdp.learning.config.md
+          - decpomdp.learning.ctde:
+              - decpomdp.learning.ctde: api/decpomdp.learning.ctde.md
+              - decpomdp.learning.ctde.arrays: api/decpomdp.learning.ctde.arrays.md
+              - decpomdp.learning.ctde.config: api/decpomdp.learning.ctde.config.md
+              - decpomdp.learning.ctde.learner: api/decpomdp.learning.ctde.learner.md
+              - decpomdp.learning.ctde.reference: api/decpomdp.learning.ctde.reference.md
           - decpomdp.learning.engines: api/decpomdp.learning.engines.md
           - decpomdp.learning.factored:
               - decpomdp.learning.factored: api/decpomdp.learning.factored.md
@@ -159,6 +168,7 @@ nav:
               - decpomdp.planning.bayes.heuristics: api/decpomdp.planning.bayes.heuristics.md
               - decpomdp.planning.bayes.stages: api/decpomdp.planning.bayes.stages.md
               - decpomdp.planning.bayes.types: api/decpomdp.planning.bayes.types.md
+          - decpomdp.planning.conformance: api/decpomdp.planning.conformance.md
           - decpomdp.planning.controllers:
               - decpomdp.planning.controllers: api/decpomdp.planning.controllers.md
               - decpomdp.planning.controllers.planner: api/decpomdp.planning.controllers.planner.md

@@ -1,4 +1,4 @@
-"""Selection among candidate learners, every step counted (beyond the paper; issue 23).
+"""Selection among candidate learners, every step counted (beyond the paper).
 
 Both learners have the options ``candidates = K``, ``selection_runs = M`` and
 ``selection_steps = H_s`` (:func:`~decpomdp.learning.config.selection_field`). With
@@ -42,7 +42,7 @@ _SELECTION_SALT = 0x73656C
 
 
 def selection_seed(seed: int) -> int:
-    """The seed whose trials ``K i .. K i + K - 1`` are trial ``i``'s candidates (issue 23)."""
+    """The seed whose trials ``K i .. K i + K - 1`` are trial ``i``'s candidates."""
     return int(np.random.SeedSequence([int(seed), _SELECTION_SALT]).generate_state(
         1, dtype=np.uint32)[0])
 
