@@ -1,14 +1,16 @@
 """The ``ctde`` learner's pre-registered study (docs/ctde.md): the pick, then the headline.
 
 The candidates, seeds, rule and hypotheses are docs/ctde.md's pre-registration; this
-script only runs them. Stages (each resumable: a finished cell file is kept)::
+script only runs them. Two registrations, ``first`` and ``second``; stages (each
+resumable: a finished cell file is kept)::
 
-    python experiments/ctde_study.py pick     --out results/ctde
-    python experiments/ctde_study.py headline --out results/ctde
-    python experiments/ctde_study.py report   --out results/ctde --write docs/data/ctde.json
+    python experiments/ctde_study.py pick     --study first --out results/ctde
+    python experiments/ctde_study.py headline --study first --out results/ctde
+    python experiments/ctde_study.py report   --study first --out results/ctde \
+        --write docs/data/ctde/first.json
 
-A cell file ``OUT/<stage>/<problem>--<cell>.json`` holds every trial's test score, the
-summary, the normalised score and the seconds.
+A cell file ``OUT/<study>/<stage>/<problem>--<cell>.json`` holds every trial's test score,
+the summary, the normalised score and the seconds.
 """
 
 from __future__ import annotations
@@ -33,22 +35,33 @@ from decpomdp.statistics import Summary  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "docs" / "data" / "suite" / "records.json"
-DISCOUNT, TEST_STEPS, STEPS = 0.95, 50, 10_000
-PICK_SEED, PICK_TRIALS = 9400, 200
+DISCOUNT, TEST_STEPS = 0.95, 50
 HEADLINE_SEED, HEADLINE_TRIALS = 0, 2000
-WINDOWS, ALPHAS, BETAS = (1, 2, 3), (0.05, 0.2), (0.05, 0.2)
 TIE = 0.001
+#: Per registration: learning steps per trial, the pick's seed and trials.
+STUDIES = {"first": {"steps": 10_000, "pick_seed": 9400, "pick_trials": 200},
+           "second": {"steps": 100_000, "pick_seed": 9401, "pick_trials": 100}}
 
 
-def candidates() -> list[tuple[str, CtdeConfig]]:
-    """The twelve registered configurations, named ``K{window}-a{alpha}-b{beta}``."""
-    return [(f"K{k}-a{a}-b{b}", CtdeConfig(window=k, alpha=a, beta=b, discount=DISCOUNT))
-            for k, a, b in itertools.product(WINDOWS, ALPHAS, BETAS)]
+def candidates(study: str) -> list[tuple[str, CtdeConfig, tuple]]:
+    """The twelve registered configurations of ``study``: ``(name, config, order)``, the
+    order being the tie-break's (smaller first)."""
+    if study == "first":
+        return [(f"K{k}-a{a}-b{b}", CtdeConfig(window=k, alpha=a, beta=b, discount=DISCOUNT),
+                 (k, a, b))
+                for k, a, b in itertools.product((1, 2, 3), (0.05, 0.2), (0.05, 0.2))]
+    return [(f"K{k}-b{b}-{init}",
+             CtdeConfig(window=k, alpha=1.0, beta=b, discount=DISCOUNT, critic="counterfactual",
+                        reward_scale="range", critic_init=init),
+             (k, init != "zero", b))
+            for k, b, init in itertools.product((2, 3), (0.01, 0.03, 0.1), ("zero", "mmdp"))]
 
 
 def references() -> dict[str, dict[str, float | None]]:
     """Per problem at the paper's criterion, from the suite's committed records: uniform
-    random, the bound's upper end, and the best decentralized value found."""
+    random, the bound's upper end, and the best decentralized value found (a learner whose
+    beliefs condition on the reward, ``tuned``, is not decentralized:
+    docs/guide/benchmarks.md)."""
     data = json.loads(RECORDS.read_text())
     out: dict[str, dict[str, float | None]] = {}
     for r in data["records"]:
@@ -60,8 +73,9 @@ def references() -> dict[str, dict[str, float | None]]:
             row["random"] = r["value"]
         elif r["method"] == "bound":
             row["bound"] = r.get("upper", r["value"])
-        if r.get("decentralized") and r["method"] != "random" and r["value"] is not None \
-                and (row["best"] is None or r["value"] > row["best"]):
+        reward_beliefs = bool((r.get("learner") or {}).get("reward_beliefs"))
+        if r.get("decentralized") and not reward_beliefs and r["method"] != "random" \
+                and r["value"] is not None and (row["best"] is None or r["value"] > row["best"]):
             row["best"], row["best_method"] = r["value"], r["method"]
     return out
 
@@ -73,15 +87,15 @@ def normalised(value: float, ref: dict) -> float:
 
 
 def run_cell(path: Path, problem: str, name: str, config: CtdeConfig, seed: int,
-             trials: int, ref: dict) -> dict:
+             trials: int, steps: int, ref: dict) -> dict:
     if path.exists():
         return json.loads(path.read_text())
     model = decpomdp.load(problem)
-    result = learn_ctde(model, config, steps=STEPS, trials=trials, seed=seed,
+    result = learn_ctde(model, config, steps=steps, trials=trials, seed=seed,
                         test_steps=TEST_STEPS, keep_limit=0)
     s = Summary.of(result.scores)
     cell = {"problem": problem, "cell": name, "config": config.to_dict(), "seed": seed,
-            "trials": trials, "steps_per_trial": STEPS, "windows": result.windows.tolist(),
+            "trials": trials, "steps_per_trial": steps, "windows": result.windows.tolist(),
             "memories": result.memories.tolist(), "mean": s.mean, "stderr": s.stderr,
             "ci95": list(s.ci95), "normalised": normalised(s.mean, ref),
             "seconds": round(result.seconds, 2), "test_seconds": round(result.test_seconds, 2),
@@ -90,55 +104,62 @@ def run_cell(path: Path, problem: str, name: str, config: CtdeConfig, seed: int,
     return cell
 
 
-def pick(cells: list[dict]) -> str:
+def pick(cells: list[dict], study: str) -> str:
     """The registered rule: the highest mean normalised score over the problems; within
-    ``TIE``, the smaller window, then alpha, then beta."""
+    ``TIE``, the smallest tie-break order (:func:`candidates`)."""
     by: dict[str, list[float]] = {}
     for c in cells:
         by.setdefault(c["cell"], []).append(c["normalised"])
     scores = {name: float(np.mean(v)) for name, v in by.items()}
     best = max(scores.values())
     tied = [name for name in scores if scores[name] >= best - TIE]
-    order = {name: (cfg.window, cfg.alpha, cfg.beta) for name, cfg in candidates()}
+    order = {name: key for name, _, key in candidates(study)}
     return min(tied, key=lambda name: order[name])
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("stage", choices=("pick", "headline", "report"))
+    p.add_argument("--study", choices=tuple(STUDIES), required=True)
     p.add_argument("--out", default="results/ctde")
     p.add_argument("--problems", default=None, help="comma-separated subset (default: all 17)")
     p.add_argument("--write", default=None, help="report: write the summary JSON here")
     args = p.parse_args(argv)
-    out = Path(args.out)
+    out = Path(args.out) / args.study
+    study = STUDIES[args.study]
+    steps = study["steps"]
+    cands = candidates(args.study)
     refs = references()
     problems = sorted(refs) if args.problems is None else args.problems.split(",")
     if args.stage == "pick":
-        for problem, (name, config) in itertools.product(problems, candidates()):
+        for problem, (name, config, _) in itertools.product(problems, cands):
             c = run_cell(out / "pick" / f"{problem}--{name}.json", problem, name, config,
-                         PICK_SEED, PICK_TRIALS, refs[problem])
+                         study["pick_seed"], study["pick_trials"], steps, refs[problem])
             print(f"{problem:28s} {name:14s} {c['mean']:10.3f} ± {c['stderr']:.3f} "
                   f"norm {c['normalised']:.3f} ({c['seconds']:.1f} s)", flush=True)
         return 0
     pick_cells = [json.loads(f.read_text()) for f in sorted((out / "pick").glob("*.json"))]
     if len({c["problem"] for c in pick_cells}) < len(refs) or \
-            len(pick_cells) < len(refs) * len(candidates()):
+            len(pick_cells) < len(refs) * len(cands):
         print(f"the pick is not finished ({len(pick_cells)} of "
-              f"{len(refs) * len(candidates())} cells)", file=sys.stderr)
+              f"{len(refs) * len(cands)} cells)", file=sys.stderr)
         return 1
-    chosen = pick(pick_cells)
-    config = dict(candidates())[chosen]
+    chosen = pick(pick_cells, args.study)
+    config = {name: cfg for name, cfg, _ in cands}[chosen]
     if args.stage == "headline":
         for problem in problems:
             c = run_cell(out / "headline" / f"{problem}--{chosen}.json", problem, chosen,
-                         config, HEADLINE_SEED, HEADLINE_TRIALS, refs[problem])
+                         config, HEADLINE_SEED, HEADLINE_TRIALS, steps, refs[problem])
             print(f"{problem:28s} {chosen:14s} {c['mean']:10.3f} ± {c['stderr']:.3f} "
                   f"norm {c['normalised']:.3f} ({c['seconds']:.1f} s)", flush=True)
         return 0
     head = [json.loads(f.read_text()) for f in sorted((out / "headline").glob("*.json"))]
     strip = lambda c: {k: v for k, v in c.items() if k != "scores"}  # noqa: E731
-    report = {"provenance": provenance("python experiments/ctde_study.py report"),
-              "pick_seed": PICK_SEED, "headline_seed": HEADLINE_SEED, "chosen": chosen,
+    report = {"provenance": provenance(f"python experiments/ctde_study.py report --study "
+                                       f"{args.study}"),
+              "study": args.study, "steps_per_trial": steps, "pick_seed": study["pick_seed"],
+              "pick_trials": study["pick_trials"], "headline_seed": HEADLINE_SEED,
+              "headline_trials": HEADLINE_TRIALS, "chosen": chosen,
               "references": refs, "pick": [strip(c) for c in pick_cells],
               "headline": [strip(c) for c in head]}
     text = json.dumps(report, indent=1)

@@ -1,0 +1,152 @@
+"""The results tables of docs/ctde.md, made from the registrations' committed records.
+
+    .venv/bin/python scripts/ctde_page.py            # print the tables
+    .venv/bin/python scripts/ctde_page.py --write    # rewrite them between the page's markers
+
+For each registration with a record in ``docs/data/ctde/`` (``first.json``, ``second.json``,
+written by ``experiments/ctde_study.py report``): the pick's candidates by mean normalised
+score, and the headline configuration at seed 0 per problem beside uniform random, the
+paper's learner, the best decentralized value the suite found (its method) and the
+bound's upper end, all from the suite's records at the paper's criterion; and the
+hypotheses as the data judge them. tests/test_ctde_page.py checks the page against
+:func:`render`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = ROOT / "docs" / "ctde.md"
+DATA = ROOT / "docs" / "data" / "ctde"
+RECORDS = ROOT / "docs" / "data" / "suite" / "records.json"
+#: Dec-Tiger's margin-3 counting controllers (SPEC 7) and the grid's threshold policy.
+TARGETS = {"dectiger": 10.874, "paper-grid": 28.0}
+WITHIN = 0.05
+
+
+def markers(study: str) -> tuple[str, str]:
+    return f"<!-- ctde-{study}:start -->", f"<!-- ctde-{study}:end -->"
+
+
+def paper_rows() -> dict[str, float]:
+    """The paper's learner (the suite's ``paper`` row) per problem at the paper's criterion."""
+    data = json.loads(RECORDS.read_text())
+    return {r["problem"]: r["value"] for r in data["records"]
+            if r["criterion"] == "paper" and r["method"] == "paper" and r["status"] == "ok"}
+
+
+def _norm(value: float, ref: dict) -> float:
+    top = ref["bound"] if ref["bound"] is not None else ref["best"]
+    return (value - ref["random"]) / (top - ref["random"])
+
+
+def judge(report: dict, earlier: dict | None = None) -> dict[str, object]:
+    """The hypotheses on the seed-0 rows: H1, H2 (targets), H3 (within 5% normalised of the
+    best decentralized found on at least 10 problems), H4 (never below uniform random), H6
+    (above the earlier registration's headline on at least 12 problems)."""
+    refs = report["references"]
+    head = {c["problem"]: c for c in report["headline"]}
+    within = [p for p, c in head.items()
+              if _norm(refs[p]["best"], refs[p]) - c["normalised"] <= WITHIN]
+    below = [p for p, c in head.items() if c["mean"] < refs[p]["random"]]
+    out: dict[str, object] = {
+        "H1": head["dectiger"]["mean"] >= TARGETS["dectiger"],
+        "H2": head["paper-grid"]["mean"] >= TARGETS["paper-grid"],
+        "H3": len(within) >= 10, "within": sorted(within),
+        "H4": not below, "below_random": sorted(below)}
+    if earlier is not None:
+        old = {c["problem"]: c["mean"] for c in earlier["headline"]}
+        above = [p for p, c in head.items() if c["mean"] > old[p]]
+        out["H6"] = len(above) >= 12
+        out["above_earlier"] = sorted(above)
+    return out
+
+
+def render(study: str) -> str:
+    report = json.loads((DATA / f"{study}.json").read_text())
+    earlier = (json.loads((DATA / "first.json").read_text())
+               if study == "second" and (DATA / "first.json").exists() else None)
+    refs, paper = report["references"], paper_rows()
+    by: dict[str, list[float]] = {}
+    for c in report["pick"]:
+        by.setdefault(c["cell"], []).append(c["normalised"])
+    lines = [f"Pick (seed {report['pick_seed']}, {report['pick_trials']} trials per cell, "
+             f"{report['steps_per_trial']:,} learning steps per trial): mean normalised score "
+             f"over the {len(next(iter(by.values())))} problems.", "",
+             "| Candidate | Mean normalised score |", "|---|---:|"]
+    for name, values in sorted(by.items(), key=lambda kv: -np.mean(kv[1])):
+        mark = " (headline)" if name == report["chosen"] else ""
+        lines.append(f"| `{name}`{mark} | {np.mean(values):.3f} |")
+    lines += ["", f"Headline `{report['chosen']}` at seed {report['headline_seed']}, "
+              f"{report['headline_trials']:,} trials (one 50-step test run each, gamma 0.95), "
+              "beside the suite's records at the paper's criterion:", "",
+              "| Problem | ctde (± s.e.) | Normalised | Uniform random | Paper's learner "
+              "| Best decentralized found | Bound's upper end | Within 5% |",
+              "|---|---:|---:|---:|---:|---|---:|---|"]
+    verdict = judge(report, earlier)
+    for c in sorted(report["headline"], key=lambda c: c["problem"]):
+        p, ref = c["problem"], refs[c["problem"]]
+        bound = "—" if ref["bound"] is None else f"{ref['bound']:.3f}"
+        lines.append(
+            f"| `{p}` | {c['mean']:.3f} ± {c['stderr']:.3f} | {c['normalised']:.3f} | "
+            f"{ref['random']:.3f} | {paper[p]:.3f} | {ref['best']:.3f} ({ref['best_method']}) "
+            f"| {bound} | {'yes' if p in verdict['within'] else 'no'} |")
+    yes = lambda key: "holds" if verdict[key] else "fails"  # noqa: E731
+    head = {c["problem"]: c["mean"] for c in report["headline"]}
+    lines += ["", f"- H1 {yes('H1')}: Dec-Tiger {head['dectiger']:.3f} against "
+              f"{TARGETS['dectiger']}.",
+              f"- H2 {yes('H2')}: the grid {head['paper-grid']:.3f} against "
+              f"{TARGETS['paper-grid']}.",
+              f"- H3 {yes('H3')}: within 5% on {len(verdict['within'])} of "
+              f"{len(report['headline'])} problems.",
+              f"- H4 {yes('H4')}: below uniform random on "
+              f"{len(verdict['below_random'])} problems"
+              + (f" ({', '.join(verdict['below_random'])})." if verdict["below_random"] else ".")]
+    if study == "first":
+        rows = [c for c in report["pick"] if c["problem"] == "dectiger"]
+        one = max(c["mean"] for c in rows if c["config"]["window"] == 1)
+        more = max(c["mean"] for c in rows if c["config"]["window"] >= 2)
+        lines.append(f"- H5 {'holds' if one < more else 'fails'}: on Dec-Tiger's pick rows the "
+                     f"best `K = 1` candidate scores {one:.3f}, the best `K ≥ 2` one {more:.3f}.")
+    if "H6" in verdict:
+        lines.append(f"- H6 {yes('H6')}: above the first registration's headline on "
+                     f"{len(verdict['above_earlier'])} of {len(report['headline'])} problems.")
+    return "\n".join(lines)
+
+
+def quoted(page: str, study: str) -> str:
+    start, end = markers(study)
+    return page.split(start, 1)[1].split(end, 1)[0].strip("\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--write", action="store_true", help="rewrite docs/ctde.md's tables")
+    args = p.parse_args(argv)
+    page = PAGE.read_text()
+    for study in ("first", "second"):
+        if not (DATA / f"{study}.json").exists():
+            continue
+        table = render(study)
+        if not args.write:
+            print(table, end="\n\n")
+            continue
+        start, end = markers(study)
+        if start not in page:
+            print(f"docs/ctde.md has no {start} marker", file=sys.stderr)
+            return 1
+        before, rest = page.split(start, 1)
+        page = before + start + "\n" + table + "\n" + end + rest.split(end, 1)[1]
+    if args.write:
+        PAGE.write_text(page)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
