@@ -20,6 +20,7 @@ from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
 from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning import LearnerConfig, learn
+from decpomdp.learning.ctde import CtdeConfig
 from decpomdp.problems import load
 
 
@@ -49,9 +50,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_config_options(p, LearnerConfig)
     add_preset_option(p)
     group = p.add_argument_group("factored learner (SPEC 9)")
-    group.add_argument("--learner", choices=("joint", "factored"), default="joint",
+    group.add_argument("--learner", choices=("joint", "factored", "ctde"), default="joint",
                        help="joint: the learner of SPEC 4 (default); factored: local and "
-                       "pairwise terms on marginal beliefs, for robot-grid (SPEC 9)")
+                       "pairwise terms on marginal beliefs, for robot-grid (SPEC 9); ctde: "
+                       "window policies with a centralized critic (docs/ctde.md)")
     group.add_argument("--interactions", action=argparse.BooleanOptionalAction, default=None,
                        help="factored: pairwise interaction terms (--no-interactions: "
                        "independent learners) (default: True)")
@@ -63,6 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        help="factored: the shared team reward in each TD error (the paper), "
                        "the robot's own share, or its difference reward r - r_{-k} (beyond the "
                        "paper) (default: shared)")
+    add_config_options(p, CtdeConfig, exclude=("beta", "discount", "episode"))
+    p.add_argument("--episode-steps", dest="episode", type=positive_int, default=None,
+                   help="ctde: steps of each learning episode from b0 (default: 50)")
 
 
 #: LearnerConfig options the factored learner does not have.
@@ -86,6 +91,49 @@ def run_factored(args: argparse.Namespace, model) -> int:
                             first_trial=args.first_trial, engine=args.engine,
                             test_steps=args.test_steps)
     return report(args, model, config, result, result.scores, learner="factored")
+
+
+#: The ctde learner's default budget: the second registration's (docs/ctde.md).
+CTDE_STEPS = 100_000
+#: The ctde learner's own options (docs/ctde.md); --beta and --discount are shared.
+_CTDE_ONLY = ("window", "alpha", "episode", "critic", "critic_init", "entropy", "reward_scale")
+
+
+def run_ctde(args: argparse.Namespace, model) -> int:
+    """``--learner ctde``: learn with :func:`~decpomdp.learning.ctde.learn_ctde`."""
+    from decpomdp.learning.ctde import learn_ctde
+
+    joint = [f.name for f in __import__("dataclasses").fields(LearnerConfig)
+             if f.name not in ("beta", "discount") and getattr(args, f.name, None) is not None]
+    if joint:
+        raise ConfigError(f"--{joint[0].replace('_', '-')} applies to the joint learner only "
+                          "(the ctde learner has no such option)")
+    if args.greedy or args.episodes != 1 or args.save:
+        raise ConfigError("--greedy, --episodes and --save apply to the joint learner only; "
+                          "the ctde learner tests each trial once (SPEC 6)")
+    config = config_from_args(CtdeConfig, args)
+    result = learn_ctde(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
+                        first_trial=args.first_trial, engine=args.engine,
+                        test_steps=args.test_steps, progress=use_progress(args.quiet))
+    mean, stderr = summary(result.scores)
+    agent_steps = args.steps * args.trials * result.n_agents
+    rate = agent_steps / result.seconds if result.seconds > 0 else None
+    record = {"problem": model.name, "learner": "ctde", "steps": args.steps,
+              "trials": args.trials, "seed": args.seed, "first_trial": args.first_trial,
+              "engine": args.engine, "discount": result.discount,
+              "test_steps": args.test_steps, "returns": result.scores, "mean": mean,
+              "stderr": stderr, "seconds": result.seconds, "agent_steps_per_second": rate,
+              "config": config.to_dict(), "windows": result.windows,
+              "memories": result.memories}
+    if args.json:
+        print_json(record)
+        return 0
+    err = "" if stderr is None else f" ± {stderr:.3f} (s.e.)"
+    print(f"{model.name}: {args.trials} trial(s) × {args.steps} steps, ctde learner, "
+          f"{args.engine} engine, {result.seconds:.2f} s ({rate or 0:,.0f} agent-steps/s)\n"
+          f"  test score ({args.test_steps} steps, gamma {result.discount:g}): {mean:.3f}{err}\n"
+          f"  windows {result.windows.tolist()} ({result.memories.tolist()} memories)")
+    return 0
 
 
 def report(args: argparse.Namespace, model, config, result, returns: np.ndarray,
@@ -184,6 +232,12 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "learner", "joint") == "factored":
         args.steps = 10_000 if args.steps is None else args.steps
         return run_factored(args, model)
+    ctde = [k for k in _CTDE_ONLY if getattr(args, k, None) is not None]
+    if getattr(args, "learner", "joint") == "ctde":
+        args.steps = CTDE_STEPS if args.steps is None else args.steps
+        return run_ctde(args, model)
+    if ctde:
+        raise ConfigError(f"--{ctde[0].replace('_', '-')} applies to --learner ctde only")
     if any(getattr(args, k) is not None for k in ("interactions", "pair_init", "reward_signal")):
         raise ConfigError("--interactions, --pair-init and --reward-signal apply to "
                           "--learner factored only")

@@ -145,3 +145,34 @@ def test_no_policies_kept(tiger):
     with pytest.raises(ConfigError, match="kept no policies"):
         result.policy(0)
     assert isinstance(learn_ctde(tiger, CtdeConfig(), steps=10).policy(0), WindowPolicy)
+
+
+def test_cli_learns_what_learn_ctde_learns(capsys):
+    import json
+
+    from decpomdp.cli import main
+
+    argv = ["learn", "dectiger", "--learner", "ctde", "--steps", "300", "--trials", "3",
+            "--seed", "2", "--window", "3", "--critic", "counterfactual", "--alpha", "1",
+            "--beta", "0.1", "--reward-scale", "range", "--discount", "0.95",
+            "--episode-steps", "25", "--json", "--quiet"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    config = CtdeConfig(window=3, critic="counterfactual", alpha=1.0, beta=0.1,
+                        reward_scale="range", discount=0.95, episode=25)
+    direct = learn_ctde(decpomdp.load("dectiger"), config, steps=300, trials=3, seed=2)
+    assert out["returns"] == direct.scores.tolist()
+    assert out["learner"] == "ctde" and out["config"] == config.to_dict()
+    assert out["windows"] == [3, 3]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--learner", "ctde", "--tau", "2"], "--tau applies to the joint learner only"),
+    (["--window", "2"], "--window applies to --learner ctde only"),
+    (["--learner", "ctde", "--greedy"], "the ctde learner tests each trial once"),
+    (["--learner", "ctde", "--critic-init", "mmdp"], "needs critic='counterfactual'")])
+def test_cli_refuses_what_does_not_apply(capsys, argv, message):
+    from decpomdp.cli import main
+
+    assert main(["learn", "dectiger", "--steps", "10", "--quiet", *argv]) != 0
+    assert message in capsys.readouterr().err
