@@ -30,7 +30,7 @@ EXACT_TOLERANCE = 1e-7
 #: How many standard errors a sampled mean may lie above an upper bound.
 SAMPLED_SIGMAS = 4.0
 _HEURISTIC = ("mbdp", "jesp", "controllers")
-_LEARNERS = ("learner", "factored", "marl")
+_LEARNERS = ("learner", "factored", "ctde", "marl")
 
 
 def _slack(scale: float) -> float:

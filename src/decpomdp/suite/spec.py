@@ -71,6 +71,8 @@ KINDS: dict[str, dict[str, str]] = {
                 "config": "a table of LearnerConfig fields", **_TESTS},
     "factored": {"trials": "an integer >= 1", "steps": "an integer >= 0",
                  "config": "a table of FactoredConfig fields"},
+    "ctde": {"trials": "an integer >= 1", "steps": "an integer >= 0 (default 10^5)",
+             "config": "a table of CtdeConfig fields (docs/ctde.md)"},
     "marl": {"trials": "an integer >= 1 (test runs, split between the seeds' policies)",
              "algorithm": "ippo | mappo | qmix (default: the row's name)",
              "frames": "an integer >= 1 (environment steps per seed; default 10^6)",
@@ -107,7 +109,7 @@ KINDS: dict[str, dict[str, str]] = {
     "mmdp": {},
 }
 #: The kinds whose value is a mean of test runs (they take ``trials``).
-SAMPLED_KINDS = {"random", "init", "learner", "factored", "marl"}
+SAMPLED_KINDS = {"random", "init", "learner", "factored", "ctde", "marl"}
 #: The kinds :func:`decpomdp.suite.register_kind` added: the row options they check are
 #: ``work_limit``, ``max_horizon`` and ``min_horizon``; their own, the kind checks itself.
 REGISTERED_KINDS: set[str] = set()

@@ -37,7 +37,7 @@ __all__ = ["SuiteTask", "run_suite_cell", "run_method", "learned", "planned", "s
 #: The kinds whose policies agents that see only their own observations can run: the
 #: learners' and every planner's that the registry calls decentralized (and the
 #: registered kinds that say so, :func:`register_kind`).
-DECENTRALIZED = ({"random", "init", "learner", "factored", "marl"}
+DECENTRALIZED = ({"random", "init", "learner", "factored", "ctde", "marl"}
                  | {p.name for p in PLANNERS.values() if p.decentralized})
 #: The discount learners learn at where the criterion's is 1 (SPEC 3).
 LEARN_DISCOUNT = 0.95
@@ -327,6 +327,21 @@ def _factored(task: SuiteTask) -> dict[str, Any]:
     return _sampled(result.scores, steps_per_trial=steps, learner=config.to_dict())
 
 
+def _ctde(task: SuiteTask) -> dict[str, Any]:
+    """The ctde learner (docs/ctde.md): ``trials`` trials of ``steps`` steps (default 10^5,
+    the second registration's budget), each tested once for the criterion's horizon."""
+    from decpomdp.learning.ctde import CtdeConfig, learn_ctde
+
+    config = CtdeConfig().replace(**{**task.options.get("config", {}),
+                                     "discount": learn_discount(task.discount)})
+    steps = int(task.options.get("steps", 100_000))
+    chunk = 2**31 if task.memory_limit is None else min(2**31, int(task.memory_limit))
+    result = learn_ctde(_model_of(task), config, steps=steps, trials=task.trials,
+                        seed=task.seed, test_steps=task.horizon, memory_limit=chunk,
+                        keep_limit=0)
+    return _sampled(result.scores, steps_per_trial=steps, learner=config.to_dict())
+
+
 def _config_dict(config) -> dict[str, Any]:
     return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
 
@@ -368,7 +383,7 @@ def _marl(task: SuiteTask) -> dict[str, Any]:
 
 
 _SAMPLED = {"random": _random, "init": _init, "learner": _learner, "factored": _factored,
-            "marl": _marl}
+            "ctde": _ctde, "marl": _marl}
 
 #: Suite options that are the suite's, not the planner's.
 _ROW_OPTIONS = ("work_limit", "max_horizon", "min_horizon", "max_tree_nodes", "min_observations",

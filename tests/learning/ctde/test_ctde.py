@@ -176,3 +176,48 @@ def test_cli_refuses_what_does_not_apply(capsys, argv, message):
 
     assert main(["learn", "dectiger", "--steps", "10", "--quiet", *argv]) != 0
     assert message in capsys.readouterr().err
+
+
+SUITE = """
+[suite]
+name = "ctde-rows"
+trials = 12
+seed = 4
+time_limit = 120
+memory_limit = "16G"  # the budget counts the whole pytest process
+[criteria.paper]
+horizon = 50
+discount = 0.95
+[methods.random]
+[methods.mmdp]
+[methods.ctde]
+kind = "ctde"
+steps = 400
+config = { window = 2, critic = "counterfactual", alpha = 1.0, reward_scale = "range" }
+[problems.dectiger]
+"""
+
+
+def test_suite_rows_are_learn_ctde(tmp_path):
+    """A suite row of kind ctde scores what learn_ctde gives at the suite's seed, is
+    decentralized and held to the MMDP by the checks."""
+    from decpomdp.suite import parse_suite, run_suite
+
+    outcome = run_suite(parse_suite(SUITE), tmp_path / "out", workers=1)
+    row = next(r for r in outcome.records if r["method"] == "ctde")
+    assert row["status"] == "ok" and row["decentralized"] is True
+    config = CtdeConfig(window=2, critic="counterfactual", alpha=1.0, reward_scale="range",
+                        discount=0.95)
+    direct = learn_ctde(decpomdp.load("dectiger"), config, steps=400, trials=12, seed=4)
+    assert row["value"] == pytest.approx(direct.scores.mean(), abs=1e-12)
+    assert row["steps_per_trial"] == 400 and row["learner"] == config.to_dict()
+    assert any(c["method"] == "ctde" for c in outcome.checks) and not outcome.failed_checks
+
+
+def test_suite_refuses_unknown_ctde_fields(tmp_path):
+    from decpomdp.suite import parse_suite, run_suite
+
+    text = SUITE.replace('window = 2,', 'windw = 2,')
+    outcome = run_suite(parse_suite(text), tmp_path / "out", workers=1)
+    row = next(r for r in outcome.records if r["method"] == "ctde")
+    assert row["status"] == "error" and "windw" in row["reason"]
