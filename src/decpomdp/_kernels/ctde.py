@@ -22,6 +22,36 @@ from decpomdp._kernels.simulate import env_step, sample_row
 __all__ = ["learn_episodes", "learn_episodes_cf"]
 
 
+@njit(inline="always")
+def _start(b0, u):
+    """``s ~ b0`` (sample_index's rule)."""
+    S = b0.shape[0]
+    c = 0.0
+    for x in range(S):
+        c += b0[x]
+        if u < c:
+            return x
+    for x in range(S - 1, -1, -1):
+        if b0[x] > 0.0:
+            return x
+    return S - 1
+
+
+@njit(inline="always")
+def _softmax_row(theta, i, k, m, A, p):
+    """``p[k, :A] = softmax θ[i, k, m, :A]`` (the max subtracted)."""
+    top = theta[i, k, m, 0]
+    for c in range(1, A):
+        if theta[i, k, m, c] > top:
+            top = theta[i, k, m, c]
+    z_sum = 0.0
+    for c in range(A):
+        p[k, c] = math.exp(theta[i, k, m, c] - top)
+        z_sum += p[k, c]
+    for c in range(A):
+        p[k, c] = p[k, c] / z_sum
+
+
 @njit(nogil=True, cache=True)
 def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b0,
                    n_actions, n_obs, strides, obs_table, tokens, memories, gamma, alpha,
@@ -33,23 +63,10 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b
     mem = np.empty(n, dtype=np.int64)
     new = np.empty(n, dtype=np.int64)
     acts = np.empty(n, dtype=np.int64)
-    S = b0.shape[0]
     for i in range(lo, hi):
         for e in range(lengths.shape[0]):
             steps = lengths[e]
-            # s ~ b0 (sample_index's rule)
-            c = 0.0
-            s = -1
-            for x in range(S):
-                c += b0[x]
-                if U[i, e, 0] < c:
-                    s = x
-                    break
-            if s < 0:
-                for x in range(S - 1, -1, -1):
-                    if b0[x] > 0.0:
-                        s = x
-                        break
+            s = _start(b0, U[i, e, 0])
             for k in range(n):
                 mem[k] = 0
             total = 0.0
@@ -57,19 +74,8 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b
                 base = 1 + t * (n + 2)
                 a = 0
                 for k in range(n):
-                    A = n_actions[k]
-                    m = mem[k]
-                    top = theta[i, k, m, 0]
-                    for cc in range(1, A):
-                        if theta[i, k, m, cc] > top:
-                            top = theta[i, k, m, cc]
-                    z_sum = 0.0
-                    for cc in range(A):
-                        p[k, cc] = math.exp(theta[i, k, m, cc] - top)
-                        z_sum += p[k, cc]
-                    for cc in range(A):
-                        p[k, cc] = p[k, cc] / z_sum
-                    acts[k] = sample_row(p, k, A, U[i, e, base + k])
+                    _softmax_row(theta, i, k, mem[k], n_actions[k], p)
+                    acts[k] = sample_row(p, k, n_actions[k], U[i, e, base + k])
                     a += acts[k] * strides[k]
                 y, z, r = env_step(T, O, reward, s, a, U[i, e, base + n], U[i, e, base + n + 1])
                 total += r
@@ -104,36 +110,6 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b
                 for k in range(n):
                     mem[k] = new[k]
             returns[i, e] = total
-
-
-@njit(inline="always")
-def _start(b0, u):
-    """``s ~ b0`` (sample_index's rule)."""
-    S = b0.shape[0]
-    c = 0.0
-    for x in range(S):
-        c += b0[x]
-        if u < c:
-            return x
-    for x in range(S - 1, -1, -1):
-        if b0[x] > 0.0:
-            return x
-    return S - 1
-
-
-@njit(inline="always")
-def _softmax_row(theta, i, k, m, A, p):
-    """``p[k, :A] = softmax θ[i, k, m, :A]`` (the max subtracted)."""
-    top = theta[i, k, m, 0]
-    for c in range(1, A):
-        if theta[i, k, m, c] > top:
-            top = theta[i, k, m, c]
-    z_sum = 0.0
-    for c in range(A):
-        p[k, c] = math.exp(theta[i, k, m, c] - top)
-        z_sum += p[k, c]
-    for c in range(A):
-        p[k, c] = p[k, c] / z_sum
 
 
 @njit(nogil=True, cache=True)

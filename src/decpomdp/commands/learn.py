@@ -75,17 +75,23 @@ _JOINT_ONLY = ("actor", "schedule", "schedule_scale", "schedule_power", "value_f
                "tracking", "reward_beliefs", "hat_knots", "entropy_bonus")
 
 
+def _refuse_joint_only(args: argparse.Namespace, names, learner: str) -> None:
+    """A ConfigError for the first of the joint learner's options ``names`` given to
+    ``learner``, or for its test options."""
+    given = [name for name in names if getattr(args, name, None) is not None]
+    if given:
+        raise ConfigError(f"--{given[0].replace('_', '-')} applies to the joint learner only "
+                          f"(the {learner} learner has no such option)")
+    if args.greedy or args.episodes != 1 or args.save:
+        raise ConfigError("--greedy, --episodes and --save apply to the joint learner only; "
+                          f"the {learner} learner tests each trial once (SPEC 6)")
+
+
 def run_factored(args: argparse.Namespace, model) -> int:
     """``--learner factored``: learn with :func:`~decpomdp.learning.factored.learn_factored`."""
     from decpomdp.learning.factored import FactoredConfig, learn_factored
 
-    given = [name for name in _JOINT_ONLY if getattr(args, name, None) is not None]
-    if given:
-        raise ConfigError(f"--{given[0].replace('_', '-')} applies to the joint learner only "
-                          "(the factored learner has no such option)")
-    if args.greedy or args.episodes != 1 or args.save:
-        raise ConfigError("--greedy, --episodes and --save apply to the joint learner only; "
-                          "the factored learner tests each trial once (SPEC 6)")
+    _refuse_joint_only(args, _JOINT_ONLY, "factored")
     config = config_from_args(FactoredConfig, args)
     result = learn_factored(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
                             first_trial=args.first_trial, engine=args.engine,
@@ -101,16 +107,12 @@ _CTDE_ONLY = ("window", "alpha", "episode", "critic", "critic_init", "entropy", 
 
 def run_ctde(args: argparse.Namespace, model) -> int:
     """``--learner ctde``: learn with :func:`~decpomdp.learning.ctde.learn_ctde`."""
+    import dataclasses
+
     from decpomdp.learning.ctde import learn_ctde
 
-    joint = [f.name for f in __import__("dataclasses").fields(LearnerConfig)
-             if f.name not in ("beta", "discount") and getattr(args, f.name, None) is not None]
-    if joint:
-        raise ConfigError(f"--{joint[0].replace('_', '-')} applies to the joint learner only "
-                          "(the ctde learner has no such option)")
-    if args.greedy or args.episodes != 1 or args.save:
-        raise ConfigError("--greedy, --episodes and --save apply to the joint learner only; "
-                          "the ctde learner tests each trial once (SPEC 6)")
+    _refuse_joint_only(args, [f.name for f in dataclasses.fields(LearnerConfig)
+                              if f.name not in ("beta", "discount")], "ctde")
     config = config_from_args(CtdeConfig, args)
     result = learn_ctde(model, config, steps=args.steps, trials=args.trials, seed=args.seed,
                         first_trial=args.first_trial, engine=args.engine,

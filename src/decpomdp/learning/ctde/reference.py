@@ -50,6 +50,21 @@ def next_memory(arr: CtdeArrays, k: int, m: int, a: int, z: int) -> int:
     return (m * int(arr.tokens[k]) + token) % int(arr.memories[k])
 
 
+def _act(arr: CtdeArrays, trial: Trial, s: int, mem: list[int], row: np.ndarray):
+    """One step's actions and outcome from ``row`` (each agent's uniform, then the next
+    state's and the joint observation's): ``(probs, acts, a, y, r, new memories)``."""
+    n = arr.n_agents
+    probs, acts = [], []
+    for k in range(n):
+        p = policy_row(trial.theta[k, mem[k], : arr.n_actions[k]])
+        probs.append(p)
+        acts.append(sample_index(p, row[k]))
+    a = int(sum(acts[k] * arr.strides[k] for k in range(n)))
+    y, z, r = step(arr.T, arr.O, arr.reward, s, a, row[n], row[n + 1])
+    new = [next_memory(arr, k, mem[k], acts[k], int(arr.obs_table[z, k])) for k in range(n)]
+    return probs, acts, a, y, r, new
+
+
 def episode(arr: CtdeArrays, trial: Trial, u: np.ndarray, steps: int) -> float:
     """``steps`` learning steps from ``s ~ b0`` and memories 0; returns the reward's sum.
 
@@ -65,18 +80,9 @@ def episode(arr: CtdeArrays, trial: Trial, u: np.ndarray, steps: int) -> float:
     total = 0.0
     share = arr.beta / (n + 1)
     for t in range(steps):
-        row = u[1 + t * (n + 2): 1 + (t + 1) * (n + 2)]
-        # 1. each agent samples its own action from its window
-        probs, acts = [], []
-        for k in range(n):
-            p = policy_row(trial.theta[k, mem[k], : arr.n_actions[k]])
-            probs.append(p)
-            acts.append(sample_index(p, row[k]))
-        a = int(sum(acts[k] * arr.strides[k] for k in range(n)))
-        # 2. the environment: next state, joint observation, shared reward
-        y, z, r = step(arr.T, arr.O, arr.reward, s, a, row[n], row[n + 1])
+        # 1-2. each agent samples its own action from its window; the environment moves
+        probs, acts, a, y, r, new = _act(arr, trial, s, mem, u[1 + t * (n + 2):])
         total += r
-        new = [next_memory(arr, k, mem[k], acts[k], int(arr.obs_table[z, k])) for k in range(n)]
         # 3. the centralized critic's TD error, V(s, m) = v0[s] + Σ_k v_k[s, m_k]
         value = trial.v0[s] + sum(trial.v[k, s, mem[k]] for k in range(n))
         last = t == steps - 1
@@ -118,16 +124,8 @@ def _episode_counterfactual(arr: CtdeArrays, trial: Trial, u: np.ndarray, steps:
     share = arr.beta / (n + 1)
     q0, q = trial.v0, trial.v
     for t in range(steps):
-        row = u[1 + t * (n + 2): 1 + (t + 1) * (n + 2)]
-        probs, acts = [], []
-        for k in range(n):
-            p = policy_row(trial.theta[k, mem[k], : arr.n_actions[k]])
-            probs.append(p)
-            acts.append(sample_index(p, row[k]))
-        a = int(sum(acts[k] * arr.strides[k] for k in range(n)))
-        y, z, r = step(arr.T, arr.O, arr.reward, s, a, row[n], row[n + 1])
+        probs, acts, a, y, r, new = _act(arr, trial, s, mem, u[1 + t * (n + 2):])
         total += r
-        new = [next_memory(arr, k, mem[k], acts[k], int(arr.obs_table[z, k])) for k in range(n)]
         # the actors: each agent's counterfactual advantages, the others' actions held
         for k in range(n):
             A = arr.n_actions[k]
