@@ -17,9 +17,27 @@ import math
 import numpy as np
 from numba import njit
 
-from decpomdp._kernels.simulate import env_step, sample_row
+from decpomdp._kernels.simulate import sample_at, sample_row
 
 __all__ = ["learn_episodes", "learn_episodes_cf"]
+
+
+@njit(inline="always")
+def _step(T_index, T_value, T_count, O, reward, s, a, u_y, u_z):
+    """``y ~ T[a, s, .]`` over the row's positive entries (the same draw as over the whole
+    row: :func:`decpomdp.learning.ctde.arrays.support_of`), ``z ~ O[a, y, .]`` and the
+    realized reward: :func:`decpomdp.simulate.step`'s outcome."""
+    n = T_count[a, s]
+    y = T_index[a, s, n - 1] if n > 0 else T_index.shape[1] - 1
+    c = 0.0
+    for j in range(n):
+        c += T_value[a, s, j]
+        if u_y < c:
+            y = T_index[a, s, j]
+            break
+    z = sample_at(O, a, y, O.shape[2], u_z)
+    r = reward[a, s, y, z if reward.shape[3] > 1 else 0]
+    return y, z, r
 
 
 @njit(inline="always")
@@ -53,7 +71,8 @@ def _softmax_row(theta, i, k, m, A, p):
 
 
 @njit(nogil=True, cache=True)
-def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b0,
+def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T_index, T_value, T_count,
+                   O, reward, b0,
                    n_actions, n_obs, strides, obs_table, tokens, memories, gamma, alpha,
                    beta, scale):
     n = n_actions.shape[0]
@@ -77,7 +96,8 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b
                     _softmax_row(theta, i, k, mem[k], n_actions[k], p)
                     acts[k] = sample_row(p, k, n_actions[k], U[i, e, base + k])
                     a += acts[k] * strides[k]
-                y, z, r = env_step(T, O, reward, s, a, U[i, e, base + n], U[i, e, base + n + 1])
+                y, z, r = _step(T_index, T_value, T_count, O, reward, s, a, U[i, e, base + n],
+                                U[i, e, base + n + 1])
                 total += r
                 for k in range(n):
                     token = 1 + acts[k] * n_obs[k] + obs_table[z, k]
@@ -113,7 +133,8 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T, O, reward, b
 
 
 @njit(nogil=True, cache=True)
-def learn_episodes_cf(lo, hi, U, lengths, theta, q0, q, returns, T, O, reward, b0,
+def learn_episodes_cf(lo, hi, U, lengths, theta, q0, q, returns, T_index, T_value, T_count,
+                      O, reward, b0,
                       n_actions, n_obs, strides, obs_table, tokens, memories, act_table,
                       gamma, alpha, beta, scale, entropy):
     n = n_actions.shape[0]
@@ -140,7 +161,8 @@ def learn_episodes_cf(lo, hi, U, lengths, theta, q0, q, returns, T, O, reward, b
                     _softmax_row(theta, i, k, mem[k], n_actions[k], p)
                     acts[k] = sample_row(p, k, n_actions[k], U[i, e, base + k])
                     a += acts[k] * strides[k]
-                y, z, r = env_step(T, O, reward, s, a, U[i, e, base + n], U[i, e, base + n + 1])
+                y, z, r = _step(T_index, T_value, T_count, O, reward, s, a, U[i, e, base + n],
+                                U[i, e, base + n + 1])
                 total += r
                 for k in range(n):
                     token = 1 + acts[k] * n_obs[k] + obs_table[z, k]

@@ -221,3 +221,26 @@ def test_suite_refuses_unknown_ctde_fields(tmp_path):
     outcome = run_suite(parse_suite(text), tmp_path / "out", workers=1)
     row = next(r for r in outcome.records if r["method"] == "ctde")
     assert row["status"] == "error" and "windw" in row["reason"]
+
+
+def test_the_sparse_draw_is_the_dense_draw():
+    """support_of's rows give simulate.sample_index's draw for every uniform, zeros and the
+    rounding fallback included."""
+    from decpomdp.learning.ctde.arrays import support_of
+    from decpomdp.simulate import sample_index
+
+    rng = np.random.default_rng(5)
+    T = rng.random((3, 6, 6)) * (rng.random((3, 6, 6)) < 0.4)
+    T[:, :, 2] += 1e-3  # every row has an entry
+    T /= T.sum(axis=2, keepdims=True)
+    index, value, count = support_of(T)
+    for a in range(3):
+        for s in range(6):
+            for u in np.concatenate([rng.random(50), [0.0, 1.0 - 1e-17]]):
+                c, y = 0.0, index[a, s, count[a, s] - 1]
+                for j in range(count[a, s]):
+                    c += value[a, s, j]
+                    if u < c:
+                        y = index[a, s, j]
+                        break
+                assert y == sample_index(T[a, s], u)

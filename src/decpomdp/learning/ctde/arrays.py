@@ -14,6 +14,24 @@ from decpomdp.simulate import realized_reward_table
 __all__ = ["CtdeArrays", "prepare_ctde", "window_of"]
 
 
+def support_of(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``T``'s positive entries row by row, in state order: ``(index, value, count)``,
+    ``(A, S, W)``, ``(A, S, W)``, ``(A, S)`` with ``W`` the most in a row. An inverse-CDF draw
+    over a row's positive entries is the draw over the whole row (adding a zero leaves the
+    running sum as it is), so the kernels draw the next state from these in ``O(W)``."""
+    positive = T > 0.0
+    count = positive.sum(axis=2)
+    width = max(1, int(count.max()))
+    index = np.zeros((*T.shape[:2], width), dtype=np.int64)
+    value = np.zeros((*T.shape[:2], width))
+    a, s, y = np.nonzero(positive)  # row-major: y ascending within each (a, s)
+    slot = np.arange(len(y)) - np.repeat(np.cumsum(count.ravel()) - count.ravel(),
+                                         count.ravel())
+    index[a, s, slot] = y
+    value[a, s, slot] = T[a, s, y]
+    return index, value, count.astype(np.int64)
+
+
 def window_of(n_states: int, tokens: int, window: int, per: int = 1) -> int:
     """``K_k``: the largest ``k <= window`` with ``n_states · tokens^k · per <= 2^22``, at
     least 1 (``per``: 1, or the agent's actions for the counterfactual critic)."""
@@ -37,6 +55,7 @@ class CtdeArrays:
     windows : ``(n,)`` ``K_k``, the window after the cap.
     memories : ``(n,)`` ``M_k = B_k^{K_k}``.
     act_table : ``(A, n)`` each agent's component of a joint action.
+    T_support : the kernels' sparse ``T``, :func:`support_of`.
     gamma, alpha, beta : scalars; episode : steps per learning episode.
     scale : the learner's rewards are ``r / scale`` (1, or the model's reward range).
     counterfactual : the critic is ``Q(s, m, a)`` (``config.critic``).
@@ -64,6 +83,7 @@ class CtdeArrays:
     counterfactual: bool
     q0_start: np.ndarray | None = None
     entropy: float = 0.0
+    T_support: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def n_agents(self) -> int:
@@ -139,4 +159,5 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
         counterfactual=counterfactual,
         q0_start=q0_start,
         entropy=float(config.entropy),
+        T_support=support_of(np.asarray(flat.T, dtype=np.float64)),
     )

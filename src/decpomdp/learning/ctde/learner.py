@@ -161,7 +161,7 @@ def _learn_chunk(arr: CtdeArrays, gens: list, steps: int, engine: str, bar) -> t
         for i, g in enumerate(gens):
             g.random(out=U[i])
         block = np.zeros((K, e1 - e0))
-        model = (arr.T, arr.O, arr.reward, arr.b0, arr.n_actions, arr.n_observations,
+        model = (*arr.T_support, arr.O, arr.reward, arr.b0, arr.n_actions, arr.n_observations,
                  arr.strides, arr.obs_table, arr.tokens, arr.memories)
         if arr.counterfactual:
             run_chunks(learn_episodes_cf, K, U, lengths[e0:e1], theta, *critic, block, *model,
