@@ -75,6 +75,7 @@ nav:
       - "Departures, pre-registered": departures.md
       - Locality of interaction: locality.md
       - "Window policies, centralized critic (ctde)": ctde.md
+      - "IPPO, MAPPO, QMIX beside the planners": marl.md
       - Planners: planners.md
       - RS-MAA*, side by side: peer.md
       - MBDP: mbdp.md
