@@ -1,0 +1,146 @@
+"""docs/marl.md's tables are scripts/marl_page.py's rendering of the committed MARL records.
+
+These tests read JSON only: they run without the [marl] extra.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def script(load_script):
+    return load_script("scripts/marl_page.py")
+
+
+@pytest.fixture(scope="module")
+def quick(script):
+    return json.loads(script.QUICK.read_text())
+
+
+def test_the_page_is_the_rendering_of_the_records(script):
+    page = script.PAGE.read_text()
+    parts = script.render()
+    for part in script.PARTS:
+        assert script.quoted(page, part) == parts[part], (
+            f"docs/marl.md's {part} is stale: run scripts/marl_page.py --write")
+
+
+def test_the_page_says_which_records_it_shows(script):
+    """Until the full suite's records are committed, the page says that its data are the
+    quick suite's machinery check, and it shows the figure the script draws."""
+    page = " ".join(script.PAGE.read_text().split())
+    assert "figures/marl.png" in page and script.FIGURE.is_file()
+    if script.default_records() == script.QUICK:
+        assert "These are the quick suite's records, a check of the machinery" in page
+        assert "3,000 environment steps (frames) per seed" in page
+
+
+def test_the_quick_records_are_benchmarls_rows_with_provenance(script, quick):
+    assert quick["suite"] == "marl-quick"
+    rows = {(r["problem"], r["method"]): r for r in quick["records"] if r["kind"] == "marl"}
+    assert set(rows) == {(p, m) for p in ("dectiger", "paper-grid")
+                         for m in ("ippo", "mappo", "qmix")}
+    for (_, method), r in rows.items():
+        assert r["status"] == "ok" and r["criterion"] == "paper" and r["horizon"] == 50
+        assert r["algorithm"] == method and r["decentralized"] is True
+        assert r["frames_trained"] == [3000] and r["seeds"] == 1 and r["n"] == 100
+        assert len(r["per_seed"]) == 1 and r["ci95"][0] <= r["value"] <= r["ci95"][1]
+        assert r["library"]["name"] == "BenchMARL"
+        assert set(r["library"]["versions"]) == {"benchmarl", "torchrl", "tensordict", "torch"}
+        assert all(r["library"]["versions"].values())
+        assert set(r["marl_settings"]) == {"experiment", "algorithm", "model"}
+        assert r["marl_settings"]["experiment"]["max_n_frames"] == 3000
+        assert r["version"]
+    runs = json.loads(script.runs_path(script.QUICK).read_text())["runs"]
+    assert len(runs) == 1 and runs[0]["ran"] == len(quick["records"])
+    provenance = runs[0]["provenance"]
+    assert "--marl --quick" in provenance["command"]
+    assert len(provenance["commit"].split("+")[0]) == 40 and provenance["machine"]["cores"]
+
+
+def _synthetic(tmp_path):
+    """A default suite of one problem (random 0, bound's upper end 10, paper 5, a planner at
+    8, a reward-conditioned learner at 9.5) and MARL records: a trained row of three seeds
+    at 4, a refused row, a row that failed a check."""
+    def row(method, kind, value, **extra):
+        return {"problem": "toy", "criterion": "paper", "horizon": 50, "discount": 0.95,
+                "method": method, "kind": kind, "status": "ok", "value": value,
+                "decentralized": kind not in ("bound", "mmdp"), "options": {}, **extra}
+
+    suite = {"records": [
+        row("random", "random", 0.0, stderr=0.5, sampled=True),
+        row("paper", "learner", 5.0, stderr=0.1, steps_per_trial=10_000, n=200, sampled=True,
+            learner={"reward_beliefs": False}),
+        row("tuned", "learner", 9.5, stderr=0.1, steps_per_trial=100_000, n=200,
+            sampled=True, learner={"reward_beliefs": True}),
+        row("mbdp-k5", "mbdp", 8.0),
+        row("bound", "bound", 9.0, upper=10.0),
+        row("mmdp", "mmdp", 12.0, upper=12.0)], "checks": []}
+    marl = {"suite": "marl-test", "records": [
+        row("ippo", "marl", 4.0, stderr=0.2, options={"frames": 1000, "seeds": 3}, seeds=3,
+            per_seed=[3.0, 4.0, 5.0], frames_trained=[1000, 1000, 1000], algorithm="ippo",
+            library={"name": "BenchMARL", "versions": {"benchmarl": "9"}}),
+        {**row("mappo", "marl", None, options={"frames": 1000, "seeds": 3}),
+         "status": "skipped", "reason": "too many states"},
+        row("qmix", "marl", -1.0, stderr=0.2, options={"frames": 1000, "seeds": 1}, seeds=1,
+            per_seed=[-1.0], frames_trained=[1000], algorithm="qmix")],
+        "checks": [{"problem": "toy", "criterion": "paper", "check": "learner > random",
+                    "method": "qmix vs random", "passed": False, "detail": "-1 vs 0"},
+                   {"problem": "toy", "criterion": "paper", "check": "learner > random",
+                    "method": "ippo vs random", "passed": True, "detail": "4 vs 0"}]}
+    (tmp_path / "suite.json").write_text(json.dumps(suite))
+    (tmp_path / "records.json").write_text(json.dumps(marl))
+    return tmp_path / "records.json", tmp_path / "suite.json"
+
+
+def test_a_synthetic_rendering_has_the_expected_scores_and_reasons(script, tmp_path):
+    records, suite = _synthetic(tmp_path)
+    table = script.render(records, suite)["table"].splitlines()
+    lines = {cells[1]: cells[2:] for cells in
+             ([c.strip() for c in line.strip("|").split("|")] for line in table[2:])}
+    assert lines["ippo"] == ["4.000 ± 0.200", "0.40", "1,000", "3",
+                             "3.000 to 5.000 (s.d. 1.000)", ""]
+    assert lines["mappo"] == ["–", "–", "1,000", "3", "–", "skipped: too many states"]
+    assert lines["qmix"] == ["-1.000 ± 0.200", "-0.10", "1,000", "1", "one seed",
+                             "failed: learner > random"]
+    assert lines["paper's learner (`paper`)"][:4] == ["5.000 ± 0.100", "0.50", "10,000", "200"]
+    # tuned (9.5) conditions its beliefs on the reward: the best decentralized is MBDP's 8
+    assert lines["best decentralized found (`mbdp-k5`)"][:2] == ["8.000", "0.80"]
+    assert lines["centralized bound's upper end"][:2] == ["10.000", "1.00"]
+    assert table[2].startswith("| `toy` | ippo |") and table[3].startswith("|  | mappo |")
+    scores = script.scores(json.loads(records.read_text()), json.loads(suite.read_text()))
+    assert scores == {"toy": {"ippo": pytest.approx(0.4), "mappo": None,
+                              "qmix": pytest.approx(-0.1), "paper": pytest.approx(0.5),
+                              "best decentralized": pytest.approx(0.8)}}
+
+
+def test_a_row_the_checks_put_above_a_bound_is_not_the_best(script, tmp_path):
+    records, suite_path = _synthetic(tmp_path)
+    suite = json.loads(suite_path.read_text())
+    over = copy.deepcopy(suite)
+    over["records"][3]["value"] = 11.0
+    over["checks"] = [{"problem": "toy", "criterion": "paper", "method": "mbdp-k5",
+                       "check": "decentralized <= upper bounds", "passed": False}]
+    suite_path.write_text(json.dumps(over))
+    table = script.render(records, suite_path)["table"]
+    assert "best decentralized found (`paper`) | 5.000 ± 0.100 | 0.50" in table
+
+
+def test_a_criterion_other_than_the_suites_is_refused(script, tmp_path):
+    records, suite = _synthetic(tmp_path)
+    data = json.loads(records.read_text())
+    for r in data["records"]:
+        r["discount"] = 1.0
+    records.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="not the default suite's"):
+        script.render(records, suite)
+
+
+def test_the_figure_is_drawn(script, tmp_path):
+    records, suite = _synthetic(tmp_path)
+    script.write_figure(records, tmp_path / "marl.png", suite)
+    assert (tmp_path / "marl.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
