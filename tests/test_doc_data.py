@@ -57,7 +57,7 @@ def _cell(mean, se, low, high) -> str:
 
 def _learner() -> list[tuple[str, str]]:
     d = NUMBERS[LEARNER]
-    now, rewrite = d["bench_learner_this_release"], d["bench_learner_rewrite_run"]
+    now = d["bench_learner_this_release"]
     size = now["size"]
     rate = size["trials"] * size["steps"] * size["agents"] / now["wall_seconds"]
     target = d["targets"]["two_million"]["agent_steps_per_s"]
