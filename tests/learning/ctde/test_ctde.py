@@ -98,7 +98,8 @@ def test_critic_learns_a_fixed_policys_value():
     """With alpha = 0 (a fixed uniform policy) and one-step episodes on a one-state model,
     the critic's value at the start, v0 + Σ_k v_k, converges to the expected reward."""
     model = decpomdp.load("prisoners")  # one state
-    config = CtdeConfig(window=1, alpha=0.0, beta=0.01, episode=1, discount=0.9)
+    config = CtdeConfig(window=1, alpha=0.0, beta=0.01, episode=1, discount=0.9,
+                        critic="state", reward_scale="none")
     arr = prepare_ctde(model, config)
     trial = ref.new_trial(arr)
     gen = np.random.default_rng(0)
@@ -170,7 +171,8 @@ def test_cli_learns_what_learn_ctde_learns(capsys):
     (["--learner", "ctde", "--tau", "2"], "--tau applies to the joint learner only"),
     (["--window", "2"], "--window applies to --learner ctde only"),
     (["--learner", "ctde", "--greedy"], "the ctde learner tests each trial once"),
-    (["--learner", "ctde", "--critic-init", "mmdp"], "needs critic='counterfactual'")])
+    (["--learner", "ctde", "--critic", "state", "--critic-init", "mmdp"],
+     "needs critic='counterfactual'")])
 def test_cli_refuses_what_does_not_apply(capsys, argv, message):
     from decpomdp.cli import main
 

@@ -16,18 +16,26 @@ MAX_CRITIC_ENTRIES = 2**22
 
 @dataclass(frozen=True)
 class CtdeConfig:
-    """Options of the window actor-critic with a centralized critic (docs/ctde.md)."""
+    """Options of the window actor-critic with a centralized critic (docs/ctde.md).
+
+    The defaults are the second registration's headline configuration (``K2-b0.03-zero``:
+    the counterfactual critic from 0, rewards over the model's range, ``alpha = 1``,
+    ``beta = 0.03``, windows of 2); the first registration's is ``CtdeConfig(window=1,
+    alpha=0.05, beta=0.05, critic="state", reward_scale="none")``.
+    """
 
     window: int = field(default=2, metadata={"doc": "K: own (action, observation) pairs "
                                              "each agent remembers (capped per agent)"})
-    alpha: float = field(default=0.05, metadata={"doc": "actor step: theta[m] += alpha w[m]"})
-    beta: float = field(default=0.05, metadata={"doc": "critic step size beta"})
+    alpha: float = field(default=1.0, metadata={"doc": "actor step (theta[m] += alpha times "
+                                                 "the advantage, or w[m])"})
+    beta: float = field(default=0.03, metadata={"doc": "critic step size beta"})
     episode: int = field(default=50, metadata={"doc": "steps of each learning episode from b0 "
                                                "(the test runs' length)"})
     critic: Literal["state", "counterfactual"] = field(
-        default="state", metadata={"doc": "state: V(s, m) and the TD error as every agent's "
-                                   "advantage; counterfactual: Q(s, m, a) and each agent's "
-                                   "advantage of each own action, the others' held fixed"})
+        default="counterfactual",
+        metadata={"doc": "state: V(s, m) and the TD error as every agent's advantage; "
+                  "counterfactual: Q(s, m, a) and each agent's advantage of each own "
+                  "action, the others' held fixed"})
     critic_init: Literal["zero", "mmdp"] = field(
         default="zero", metadata={"doc": "the counterfactual critic's start: 0, or q0 = the "
                                   "MMDP's Q* (at the learner's discount, over the reward "
@@ -37,7 +45,7 @@ class CtdeConfig:
                                "lambda (theta[m, c] - mean_c theta[m])), the natural gradient "
                                "of the advantage plus lambda times the policy's entropy"})
     reward_scale: Literal["none", "range"] = field(
-        default="none", metadata={"doc": "the learner's rewards divided by the model's reward "
+        default="range", metadata={"doc": "the learner's rewards divided by the model's reward "
                                   "range (max - min), or as they are"})
     discount: float | None = field(
         default=None, metadata={"doc": "discount gamma in (0, 1] (default: the model's)"})
