@@ -1,8 +1,9 @@
 """Cost per agent-step of the ctde learner beside the paper's learner, measured side by side.
 
-For each problem, the paper's learner (``decpomdp.learning.learn``, its defaults) and two
-ctde configurations (the first registration's headline, state critic, ``K = 1``; the
-second's kind, counterfactual critic, ``K = 3``) learn the same number of trials and steps
+For each problem, the paper's learner (``decpomdp.learning.learn``, its defaults) and the
+two registrations' headline configurations of ctde (docs/ctde.md: the state critic with
+windows of 1, and the default, the counterfactual critic with windows of 2) learn the same
+number of trials and steps
 on the compiled engine, one thread, interleaved run by run; the table gives the median
 nanoseconds per agent-step of ``repeats`` runs and each one's ratio to the paper's
 learner. Compilation is excluded (one warm-up run each).
@@ -30,10 +31,10 @@ from decpomdp.learning.ctde import CtdeConfig, learn_ctde
 
 ROWS = {
     "paper": None,
-    "ctde, state critic, K = 1": CtdeConfig(window=1, alpha=0.05, beta=0.05, discount=0.95),
-    "ctde, counterfactual, K = 3": CtdeConfig(window=3, alpha=1.0, beta=0.03, discount=0.95,
-                                               critic="counterfactual",
-                                               reward_scale="range"),
+    "ctde, first registration's headline": CtdeConfig(window=1, alpha=0.05, beta=0.05,
+                                                      discount=0.95, critic="state",
+                                                      reward_scale="none"),
+    "ctde, second registration's headline (the default)": CtdeConfig(discount=0.95),
 }
 
 

@@ -30,6 +30,10 @@ TARGETS = {"dectiger": 10.874, "paper-grid": 28.0}
 WITHIN = 0.05
 
 
+def _count(n: int) -> str:
+    return f"{n} problem" + ("" if n == 1 else "s")
+
+
 def markers(study: str) -> tuple[str, str]:
     return f"<!-- ctde-{study}:start -->", f"<!-- ctde-{study}:end -->"
 
@@ -106,8 +110,10 @@ def render(study: str) -> str:
               f"- H3 {yes('H3')}: within 5% on {len(verdict['within'])} of "
               f"{len(report['headline'])} problems.",
               f"- H4 {yes('H4')}: below uniform random on "
-              f"{len(verdict['below_random'])} problems"
+              f"{_count(len(verdict['below_random']))}"
               + (f" ({', '.join(verdict['below_random'])})." if verdict["below_random"] else ".")]
+    better = sorted(p for p, v in head.items() if v > paper[p])
+    lines.append(f"- Above the paper's learner on {_count(len(better))}: {', '.join(better)}.")
     if study == "first":
         rows = [c for c in report["pick"] if c["problem"] == "dectiger"]
         one = max(c["mean"] for c in rows if c["config"]["window"] == 1)
@@ -117,6 +123,21 @@ def render(study: str) -> str:
     if "H6" in verdict:
         lines.append(f"- H6 {yes('H6')}: above the first registration's headline on "
                      f"{len(verdict['above_earlier'])} of {len(report['headline'])} problems.")
+    return "\n".join(lines)
+
+
+def render_bench() -> str:
+    """``benchmarks/bench_ctde.py --json docs/data/ctde/bench.json``'s table."""
+    data = json.loads((DATA / "bench.json").read_text())
+    prov = data["provenance"]
+    lines = [f"`{prov['command']}` ({data['trials']} trials × {data['steps']:,} steps, one "
+             f"thread, median of {data['repeats']}; commit `{prov['commit']}`, "
+             f"{prov['machine']['cpu']}, {prov['machine']['cores']} cores, {prov['date']}):",
+             "", "| Problem | Learner | ns per agent-step | Against the paper's learner |",
+             "|---|---|---:|---:|"]
+    for r in data["rows"]:
+        lines.append(f"| `{r['problem']}` | {r['learner']} | {r['ns_per_agent_step']:.0f} | "
+                     f"{r['vs_paper']:.2f} |")
     return "\n".join(lines)
 
 
@@ -130,10 +151,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", action="store_true", help="rewrite docs/ctde.md's tables")
     args = p.parse_args(argv)
     page = PAGE.read_text()
-    for study in ("first", "second"):
+    for study in ("first", "second", "bench"):
         if not (DATA / f"{study}.json").exists():
             continue
-        table = render(study)
+        table = render_bench() if study == "bench" else render(study)
         if not args.write:
             print(table, end="\n\n")
             continue

@@ -29,6 +29,10 @@ def test_the_tables_are_the_rendering_of_the_records(script):
     for study in _studies(script):
         assert script.quoted(page, study) == script.render(study), (
             f"docs/ctde.md's {study} tables are stale: run scripts/ctde_page.py --write")
+    assert script.quoted(page, "bench") == script.render_bench()
+    bench = json.loads((script.DATA / "bench.json").read_text())
+    assert {r["learner"] for r in bench["rows"]} >= {"paper"}
+    assert all(r["vs_paper"] == 1.0 for r in bench["rows"] if r["learner"] == "paper")
 
 
 def test_the_first_registrations_prose_matches_its_data(script):
@@ -73,3 +77,28 @@ def test_judge_counts_what_it_says(script):
     assert verdict["H1"] and not verdict["H2"]
     assert verdict["within"] == ["a", "dectiger"]  # 0.80 - 0.76 <= 0.05; paper-grid is not
     assert verdict["below_random"] == ["paper-grid"] and not verdict["H4"]
+
+
+def test_the_second_registrations_prose_matches_its_data(script):
+    path = script.DATA / "second.json"
+    if not path.exists():
+        pytest.skip("the second registration has no record yet")
+    report = json.loads(path.read_text())
+    verdict = script.judge(report, json.loads((script.DATA / "first.json").read_text()))
+    head = {c["problem"]: c for c in report["headline"]}
+    paper = script.paper_rows()
+    page = " ".join(script.PAGE.read_text().split())
+    assert "score above the paper's learner on 11 of the 17 problems" in page
+    assert sum(c["mean"] > paper[p] for p, c in head.items()) == 11
+    assert head["dectiger"]["mean"] > -36.92 > paper["dectiger"]
+    assert "within 5% (normalised) of the best decentralized value found on 5" in page
+    assert len(verdict["within"]) == 5
+    assert not verdict["H1"] and not verdict["H2"]
+    assert head["paper-grid"]["mean"] < paper["paper-grid"]
+    corridors = head["twoCorridors_2"]
+    random = report["references"]["twoCorridors_2"]["random"]
+    assert 0 < random - corridors["mean"] < corridors["stderr"]  # "by less than one s.e."
+    by = {}
+    for c in report["pick"]:
+        by.setdefault(c["config"]["critic_init"], []).append(c["normalised"])
+    assert sum(by["mmdp"]) / len(by["mmdp"]) < sum(by["zero"]) / len(by["zero"])
