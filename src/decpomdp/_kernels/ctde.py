@@ -70,6 +70,26 @@ def _softmax_row(theta, i, k, m, A, p):
         p[k, c] = p[k, c] / z_sum
 
 
+@njit(inline="always")
+def _act(theta, i, e, base, U, s, mem, new, acts, p, strides, n_actions, n_obs, obs_table,
+         tokens, memories, T_index, T_value, T_count, O, reward):
+    """One step of trial ``i``: each agent's action from its window (``acts``, ``p`` its
+    policy rows), the outcome, the next windows (``new``); returns ``(a, y, r)``
+    (twin of :func:`decpomdp.learning.ctde.reference._act`)."""
+    n = n_actions.shape[0]
+    a = 0
+    for k in range(n):
+        _softmax_row(theta, i, k, mem[k], n_actions[k], p)
+        acts[k] = sample_row(p, k, n_actions[k], U[i, e, base + k])
+        a += acts[k] * strides[k]
+    y, z, r = _step(T_index, T_value, T_count, O, reward, s, a, U[i, e, base + n],
+                    U[i, e, base + n + 1])
+    for k in range(n):
+        token = 1 + acts[k] * n_obs[k] + obs_table[z, k]
+        new[k] = (mem[k] * tokens[k] + token) % memories[k]
+    return a, y, r
+
+
 @njit(nogil=True, cache=True)
 def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T_index, T_value, T_count,
                    O, reward, b0,
@@ -90,18 +110,10 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T_index, T_valu
                 mem[k] = 0
             total = 0.0
             for t in range(steps):
-                base = 1 + t * (n + 2)
-                a = 0
-                for k in range(n):
-                    _softmax_row(theta, i, k, mem[k], n_actions[k], p)
-                    acts[k] = sample_row(p, k, n_actions[k], U[i, e, base + k])
-                    a += acts[k] * strides[k]
-                y, z, r = _step(T_index, T_value, T_count, O, reward, s, a, U[i, e, base + n],
-                                U[i, e, base + n + 1])
+                a, y, r = _act(theta, i, e, 1 + t * (n + 2), U, s, mem, new, acts, p, strides,
+                               n_actions, n_obs, obs_table, tokens, memories, T_index, T_value,
+                               T_count, O, reward)
                 total += r
-                for k in range(n):
-                    token = 1 + acts[k] * n_obs[k] + obs_table[z, k]
-                    new[k] = (mem[k] * tokens[k] + token) % memories[k]
                 value = v0[i, s]
                 for k in range(n):
                     value += v[i, k, s, mem[k]]
@@ -155,18 +167,10 @@ def learn_episodes_cf(lo, hi, U, lengths, theta, q0, q, returns, T_index, T_valu
                 mem[k] = 0
             total = 0.0
             for t in range(steps):
-                base = 1 + t * (n + 2)
-                a = 0
-                for k in range(n):
-                    _softmax_row(theta, i, k, mem[k], n_actions[k], p)
-                    acts[k] = sample_row(p, k, n_actions[k], U[i, e, base + k])
-                    a += acts[k] * strides[k]
-                y, z, r = _step(T_index, T_value, T_count, O, reward, s, a, U[i, e, base + n],
-                                U[i, e, base + n + 1])
+                a, y, r = _act(theta, i, e, 1 + t * (n + 2), U, s, mem, new, acts, p, strides,
+                               n_actions, n_obs, obs_table, tokens, memories, T_index, T_value,
+                               T_count, O, reward)
                 total += r
-                for k in range(n):
-                    token = 1 + acts[k] * n_obs[k] + obs_table[z, k]
-                    new[k] = (mem[k] * tokens[k] + token) % memories[k]
                 for k in range(n):
                     A = n_actions[k]
                     m = mem[k]
