@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_config_options(p, LearnerConfig)
     add_preset_option(p)
-    group = p.add_argument_group("factored learner (SPEC 9)")
+    group = p.add_argument_group("the other learners: factored (SPEC 9), ctde (docs/ctde.md)")
     group.add_argument("--learner", choices=("joint", "factored", "ctde"), default="joint",
                        help="joint: the learner of SPEC 4 (default); factored: local and "
                        "pairwise terms on marginal beliefs, for robot-grid (SPEC 9); ctde: "
