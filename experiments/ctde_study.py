@@ -8,6 +8,11 @@ resumable: a finished cell file is kept)::
     python experiments/ctde_study.py headline --study first --out results/ctde
     python experiments/ctde_study.py report   --study first --out results/ctde \
         --write docs/data/ctde/first.json
+    python experiments/ctde_study.py explore  --study second \
+        --write docs/data/ctde/exploration.json
+
+``explore`` reruns the exploratory runs that the second registration discloses (seed 777,
+``dectiger`` and ``paper-grid`` only; :data:`EXPLORATION`).
 
 A cell file ``OUT/<study>/<stage>/<problem>--<cell>.json`` holds every trial's test score,
 the summary, the normalised score and the seconds.
@@ -32,6 +37,11 @@ from decpomdp._atomic import atomic_write_text  # noqa: E402
 from decpomdp._provenance import provenance  # noqa: E402
 from decpomdp.learning.ctde import CtdeConfig, learn_ctde  # noqa: E402
 from decpomdp.statistics import Summary  # noqa: E402
+from decpomdp.suite.report import (  # noqa: E402
+    best_decentralized,
+    decentralized_rows,
+    group_rows,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "docs" / "data" / "suite" / "records.json"
@@ -41,6 +51,50 @@ TIE = 0.001
 #: Per registration: learning steps per trial, the pick's seed and trials.
 STUDIES = {"first": {"steps": 10_000, "pick_seed": 9400, "pick_trials": 200},
            "second": {"steps": 100_000, "pick_seed": 9401, "pick_trials": 100}}
+
+
+EXPLORE_SEED = 777
+#: The exploratory runs before the second registration, as they were run: ``(group,
+#: problem, steps, trials, grid of CtdeConfig fields)``, every combination of a grid at
+#: gamma 0.95.
+_CF = {"critic": ["counterfactual"], "reward_scale": ["range"]}
+_STATE = {"window": [1, 2, 3], "alpha": [0.001, 0.005, 0.02], "beta": [0.02, 0.1],
+          "critic": ["state"], "reward_scale": ["none"]}
+_FIRST = {"window": [1, 2, 3], "alpha": [0.1, 1.0, 5.0], "beta": [0.05, 0.2], **_CF}
+_SECOND = {"window": [1, 2, 3], "alpha": [0.3, 1.0, 2.0], "beta": [0.01, 0.03, 0.1],
+           "critic_init": ["zero", "mmdp"], **_CF}
+_ENTROPY = {"window": [2, 3], "alpha": [0.5, 2.0], "beta": [0.03, 0.1],
+            "entropy": [0.02, 0.1, 0.3], **_CF}
+_LONG = {"critic_init": ["zero", "mmdp"], "window": [2, 3], "alpha": [0.3, 1.0],
+         "beta": [0.01, 0.03, 0.1], **_CF}
+EXPLORATION = [
+    ("state critic, 10^4", "dectiger", 10_000, 200, _STATE),
+    ("counterfactual, 10^4", "dectiger", 10_000, 200, _FIRST),
+    ("counterfactual, 10^4", "dectiger", 10_000, 200, _SECOND),
+    ("counterfactual, 10^4", "paper-grid", 10_000, 200, {**_SECOND, "window": [1, 2]}),
+    ("counterfactual with entropy, 10^4", "dectiger", 10_000, 200,
+     {**_ENTROPY, "critic_init": ["zero"]}),
+    ("counterfactual with entropy, 10^4", "paper-grid", 10_000, 200,
+     {**_ENTROPY, "critic_init": ["mmdp"]}),
+    ("counterfactual, 10^5", "dectiger", 100_000, 100, _LONG),
+    ("counterfactual, 10^5", "paper-grid", 100_000, 100, _LONG),
+]
+
+
+def explore() -> list[dict]:
+    """Every exploratory run: its group, problem, config, mean and standard error."""
+    out = []
+    for group, problem, steps, trials, grid in EXPLORATION:
+        model = decpomdp.load(problem)
+        for values in itertools.product(*grid.values()):
+            config = CtdeConfig(discount=DISCOUNT, **dict(zip(grid, values)))
+            s = Summary.of(learn_ctde(model, config, steps=steps, trials=trials,
+                                      seed=EXPLORE_SEED, keep_limit=0).scores)
+            out.append({"group": group, "problem": problem, "steps_per_trial": steps,
+                        "trials": trials, "config": config.to_dict(), "mean": s.mean,
+                        "stderr": s.stderr})
+            print(f"{group:36s} {problem:10s} {values} {s.mean:9.3f}", flush=True)
+    return out
 
 
 def candidates(study: str) -> list[tuple[str, CtdeConfig, tuple]]:
@@ -59,24 +113,22 @@ def candidates(study: str) -> list[tuple[str, CtdeConfig, tuple]]:
 
 def references() -> dict[str, dict[str, float | None]]:
     """Per problem at the paper's criterion, from the suite's committed records: uniform
-    random, the bound's upper end, and the best decentralized value found (a learner whose
-    beliefs condition on the reward, ``tuned``, is not decentralized:
-    docs/guide/benchmarks.md)."""
+    random, the bound's upper end, and the best decentralized value found
+    (:func:`decpomdp.suite.report.best_decentralized` of
+    :func:`~decpomdp.suite.report.decentralized_rows`: a learner whose beliefs condition on
+    the reward, ``tuned``, is not decentralized)."""
     data = json.loads(RECORDS.read_text())
     out: dict[str, dict[str, float | None]] = {}
-    for r in data["records"]:
-        if r["criterion"] != "paper" or r["status"] != "ok":
+    for (problem, criterion), rows in group_rows(data["records"]).items():
+        if criterion != "paper":
             continue
-        row = out.setdefault(r["problem"], {"random": None, "bound": None, "best": None,
-                                            "best_method": None})
-        if r["method"] == "random":
-            row["random"] = r["value"]
-        elif r["method"] == "bound":
-            row["bound"] = r.get("upper", r["value"])
-        reward_beliefs = bool((r.get("learner") or {}).get("reward_beliefs"))
-        if r.get("decentralized") and not reward_beliefs and r["method"] != "random" \
-                and r["value"] is not None and (row["best"] is None or r["value"] > row["best"]):
-            row["best"], row["best_method"] = r["value"], r["method"]
+        ok = {m: r for m, r in rows.items() if r["status"] == "ok"}
+        best = best_decentralized(decentralized_rows(ok), data.get("checks"))
+        out[problem] = {
+            "random": ok["random"]["value"] if "random" in ok else None,
+            "bound": ok["bound"].get("upper", ok["bound"]["value"]) if "bound" in ok else None,
+            "best": None if best is None else best["value"],
+            "best_method": None if best is None else best["method"]}
     return out
 
 
@@ -119,7 +171,7 @@ def pick(cells: list[dict], study: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("stage", choices=("pick", "headline", "report"))
+    p.add_argument("stage", choices=("pick", "headline", "report", "explore"))
     p.add_argument("--study", choices=tuple(STUDIES), required=True)
     p.add_argument("--out", default="results/ctde")
     p.add_argument("--problems", default=None, help="comma-separated subset (default: all 17)")
@@ -129,6 +181,16 @@ def main(argv: list[str] | None = None) -> int:
     study = STUDIES[args.study]
     steps = study["steps"]
     cands = candidates(args.study)
+    if args.stage == "explore":
+        record = {"provenance": provenance("python experiments/ctde_study.py explore --study "
+                                           f"{args.study}"),
+                  "seed": EXPLORE_SEED, "runs": explore()}
+        text = json.dumps(record, indent=1)
+        if args.write:
+            atomic_write_text(args.write, text + "\n")
+        else:
+            print(text)
+        return 0
     refs = references()
     problems = sorted(refs) if args.problems is None else args.problems.split(",")
     if args.stage == "pick":

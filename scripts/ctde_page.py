@@ -15,6 +15,7 @@ hypotheses as the data judge them. tests/test_ctde_page.py checks the page again
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -45,9 +46,16 @@ def paper_rows() -> dict[str, float]:
             if r["criterion"] == "paper" and r["method"] == "paper" and r["status"] == "ok"}
 
 
-def _norm(value: float, ref: dict) -> float:
-    top = ref["bound"] if ref["bound"] is not None else ref["best"]
-    return (value - ref["random"]) / (top - ref["random"])
+def _study():
+    """experiments/ctde_study.py, whose ``normalised`` is the registrations' score."""
+    spec = importlib.util.spec_from_file_location("ctde_study",
+                                                  ROOT / "experiments" / "ctde_study.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_norm = _study().normalised
 
 
 def judge(report: dict, earlier: dict | None = None) -> dict[str, object]:

@@ -28,7 +28,14 @@ import sys
 import tomllib
 from pathlib import Path
 
-from decpomdp.suite.report import best_decentralized, fmt, fmt_score, group_rows, normalised
+from decpomdp.suite.report import (
+    best_decentralized,
+    decentralized_rows,
+    fmt,
+    fmt_score,
+    group_rows,
+    normalised,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "marl.md"
@@ -67,12 +74,6 @@ def _rel(path: Path) -> str:
 
 def _int(n: int) -> str:
     return f"{n:,}"
-
-
-def decentralized_rows(rows: dict[str, dict]) -> dict[str, dict]:
-    """``rows`` without the learners whose beliefs condition on the reward (``tuned``)."""
-    return {m: r for m, r in rows.items()
-            if not (r.get("learner") or {}).get("reward_beliefs")}
 
 
 def references(suite: dict) -> dict[str, dict]:

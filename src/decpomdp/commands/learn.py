@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from decpomdp.evaluation import evaluate
 from decpomdp.evaluation.statistics import Summary
 from decpomdp.learning import LearnerConfig, learn
 from decpomdp.learning.ctde import CtdeConfig
+from decpomdp.learning.ctde.config import DEFAULT_STEPS
 from decpomdp.problems import load
 
 
@@ -99,16 +101,13 @@ def run_factored(args: argparse.Namespace, model) -> int:
     return report(args, model, config, result, result.scores, learner="factored")
 
 
-#: The ctde learner's default budget: the second registration's (docs/ctde.md).
-CTDE_STEPS = 100_000
 #: The ctde learner's own options (docs/ctde.md); --beta and --discount are shared.
-_CTDE_ONLY = ("window", "alpha", "episode", "critic", "critic_init", "entropy", "reward_scale")
+_CTDE_ONLY = tuple(f.name for f in dataclasses.fields(CtdeConfig)
+                   if f.name not in ("beta", "discount"))
 
 
 def run_ctde(args: argparse.Namespace, model) -> int:
     """``--learner ctde``: learn with :func:`~decpomdp.learning.ctde.learn_ctde`."""
-    import dataclasses
-
     from decpomdp.learning.ctde import learn_ctde
 
     _refuse_joint_only(args, [f.name for f in dataclasses.fields(LearnerConfig)
@@ -212,8 +211,6 @@ def add_preset_option(parser: argparse.ArgumentParser) -> None:
 
 def preset_config(args: argparse.Namespace) -> tuple[LearnerConfig, int]:
     """The config and learning steps of ``args``: the preset's, overridden by explicit options."""
-    import dataclasses
-
     from decpomdp.learning.config import get_preset
 
     name = getattr(args, "preset", None)
@@ -236,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
         return run_factored(args, model)
     ctde = [k for k in _CTDE_ONLY if getattr(args, k, None) is not None]
     if getattr(args, "learner", "joint") == "ctde":
-        args.steps = CTDE_STEPS if args.steps is None else args.steps
+        args.steps = DEFAULT_STEPS if args.steps is None else args.steps
         return run_ctde(args, model)
     if ctde:
         raise ConfigError(f"--{ctde[0].replace('_', '-')} applies to --learner ctde only")

@@ -87,6 +87,14 @@ def best_decentralized(rows: dict[str, dict], checks: list[dict] | None = None) 
     return max(found, key=lambda r: float(r["value"])) if found else None
 
 
+def decentralized_rows(rows: dict[str, dict]) -> dict[str, dict]:
+    """``rows`` without the learners whose beliefs condition on the reward (``tuned``): their
+    records say ``decentralized: true`` (by kind), but their test runs read the team reward,
+    which no Dec-POMDP policy observes (docs/guide/benchmarks.md)."""
+    return {m: r for m, r in rows.items()
+            if not (r.get("learner") or {}).get("reward_beliefs")}
+
+
 def _family(rows: dict[str, dict], kind: str) -> dict | None:
     found = [r for r in rows.values() if r["kind"] == kind and _ok(r)]
     return max(found, key=lambda r: float(r["value"])) if found else None

@@ -328,13 +328,14 @@ def _factored(task: SuiteTask) -> dict[str, Any]:
 
 
 def _ctde(task: SuiteTask) -> dict[str, Any]:
-    """The ctde learner (docs/ctde.md): ``trials`` trials of ``steps`` steps (default 10^5,
-    the second registration's budget), each tested once for the criterion's horizon."""
+    """The ctde learner (docs/ctde.md): ``trials`` trials of ``steps`` steps (default
+    ``DEFAULT_STEPS``), each tested once for the criterion's horizon."""
     from decpomdp.learning.ctde import CtdeConfig, learn_ctde
+    from decpomdp.learning.ctde.config import DEFAULT_STEPS
 
     config = CtdeConfig().replace(**{**task.options.get("config", {}),
                                      "discount": learn_discount(task.discount)})
-    steps = int(task.options.get("steps", 100_000))
+    steps = int(task.options.get("steps", DEFAULT_STEPS))
     chunk = 2**31 if task.memory_limit is None else min(2**31, int(task.memory_limit))
     result = learn_ctde(_model_of(task), config, steps=steps, trials=task.trials,
                         seed=task.seed, test_steps=task.horizon, memory_limit=chunk,

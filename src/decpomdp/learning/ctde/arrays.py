@@ -99,12 +99,13 @@ class CtdeArrays:
         return 1 + self.episode * (self.n_agents + 2)
 
     def bytes_per_trial(self) -> int:
-        """``θ``, ``w`` ``(n, M, A)`` and the critic, float64: ``(S,) + (n, S, M)``, or
-        ``(S, A_joint) + (n, S, M, A)`` for the counterfactual critic."""
+        """float64 ``θ`` ``(n, M, A)`` and the critic: ``w`` ``(n, M, A)``, ``(S,)`` and ``(n, S,
+        M)`` for the state critic, ``(S, A_joint)`` and ``(n, S, M, A)`` for the
+        counterfactual one (which has no ``w``)."""
         n, M, A, S = self.n_agents, int(self.memories.max()), int(self.n_actions.max()), \
             self.n_states
         if self.counterfactual:
-            return 8 * (2 * n * M * A + S * len(self.act_table) + n * S * M * A)
+            return 8 * (n * M * A + S * len(self.act_table) + n * S * M * A)
         return 8 * (2 * n * M * A + S + n * S * M)
 
 

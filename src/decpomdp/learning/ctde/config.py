@@ -8,10 +8,13 @@ from typing import Any, Literal
 
 from decpomdp.errors import ConfigError
 
-__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES"]
+__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES", "DEFAULT_STEPS"]
 
 #: The cap on ``|S| · B_k^K`` that limits each agent's window (docs/ctde.md, "Memory").
 MAX_CRITIC_ENTRIES = 2**22
+#: Learning steps per trial of the CLI and of a suite row that name none: the second
+#: registration's budget (docs/ctde.md), that of the ``tuned`` and ``robust`` presets.
+DEFAULT_STEPS = 100_000
 
 
 @dataclass(frozen=True)

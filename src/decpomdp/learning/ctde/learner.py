@@ -154,6 +154,8 @@ def _learn_chunk(arr: CtdeArrays, gens: list, steps: int, engine: str, bar) -> t
         critic = (q0, np.zeros((K, n, S, M, A)))
     else:
         critic = (np.zeros((K, n, M, A)), np.zeros((K, S)), np.zeros((K, n, S, M)))
+    model = (*arr.T_support, arr.O, arr.reward, arr.b0, arr.n_actions, arr.n_observations,
+             arr.strides, arr.obs_table, arr.tokens, arr.memories)
     Eb = int(max(1, min(E, _BLOCK_DRAWS // max(1, K * L))))
     for e0 in range(0, E, Eb):
         e1 = min(E, e0 + Eb)
@@ -161,8 +163,6 @@ def _learn_chunk(arr: CtdeArrays, gens: list, steps: int, engine: str, bar) -> t
         for i, g in enumerate(gens):
             g.random(out=U[i])
         block = np.zeros((K, e1 - e0))
-        model = (*arr.T_support, arr.O, arr.reward, arr.b0, arr.n_actions, arr.n_observations,
-                 arr.strides, arr.obs_table, arr.tokens, arr.memories)
         if arr.counterfactual:
             run_chunks(learn_episodes_cf, K, U, lengths[e0:e1], theta, *critic, block, *model,
                        arr.act_table, arr.gamma, arr.alpha, arr.beta, arr.scale, arr.entropy)

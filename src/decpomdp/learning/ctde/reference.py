@@ -22,7 +22,7 @@ __all__ = ["Trial", "new_trial", "episode", "policy_row", "next_memory"]
 @dataclass
 class Trial:
     theta: np.ndarray
-    w: np.ndarray
+    w: np.ndarray | None  # the state critic's compatible weights (None: counterfactual)
     v0: np.ndarray
     v: np.ndarray
 
@@ -32,8 +32,7 @@ def new_trial(arr: CtdeArrays) -> Trial:
     n, M, A, S = arr.n_agents, int(arr.memories.max()), int(arr.n_actions.max()), arr.n_states
     if arr.counterfactual:
         q0 = np.zeros((S, len(arr.act_table))) if arr.q0_start is None else arr.q0_start.copy()
-        return Trial(theta=np.zeros((n, M, A)), w=np.zeros((n, M, A)), v0=q0,
-                     v=np.zeros((n, S, M, A)))
+        return Trial(theta=np.zeros((n, M, A)), w=None, v0=q0, v=np.zeros((n, S, M, A)))
     return Trial(theta=np.zeros((n, M, A)), w=np.zeros((n, M, A)), v0=np.zeros(S),
                  v=np.zeros((n, S, M)))
 
