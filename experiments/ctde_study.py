@@ -82,17 +82,22 @@ EXPLORATION = [
 
 
 def explore() -> list[dict]:
-    """Every exploratory run: its group, problem, config, mean and standard error."""
+    """Every exploratory run: its group, problem, config, mean and standard error, and its
+    learning curve, the undiscounted episode returns averaged over trials and over each
+    tenth of the episodes."""
     out = []
     for group, problem, steps, trials, grid in EXPLORATION:
         model = decpomdp.load(problem)
         for values in itertools.product(*grid.values()):
             config = CtdeConfig(discount=DISCOUNT, **dict(zip(grid, values)))
-            s = Summary.of(learn_ctde(model, config, steps=steps, trials=trials,
-                                      seed=EXPLORE_SEED, keep_limit=0).scores)
+            result = learn_ctde(model, config, steps=steps, trials=trials,
+                                seed=EXPLORE_SEED, keep_limit=0)
+            s = Summary.of(result.scores)
+            tenths = np.array_split(result.returns.mean(axis=0), 10)
             out.append({"group": group, "problem": problem, "steps_per_trial": steps,
                         "trials": trials, "config": config.to_dict(), "mean": s.mean,
-                        "stderr": s.stderr})
+                        "stderr": s.stderr,
+                        "returns_by_tenth": [float(t.mean()) for t in tenths]})
             print(f"{group:36s} {problem:10s} {values} {s.mean:9.3f}", flush=True)
     return out
 
