@@ -131,6 +131,10 @@ def render(study: str) -> str:
     if "H6" in verdict:
         lines.append(f"- H6 {yes('H6')}: above the first registration's headline on "
                      f"{len(verdict['above_earlier'])} of {len(report['headline'])} problems.")
+    learn = lambda cells: sum(c["seconds"] for c in cells) / 60  # noqa: E731
+    lines.append(f"\nThe cells' learning took {learn(report['pick']):.0f} minutes (pick) and "
+                 f"{learn(report['headline']):.0f} minutes (seed 0): the wall time of learning "
+                 "summed over the cells (their `seconds`), on this project's 2-core machine.")
     return "\n".join(lines)
 
 
