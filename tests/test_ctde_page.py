@@ -102,3 +102,57 @@ def test_the_second_registrations_prose_matches_its_data(script):
     for c in report["pick"]:
         by.setdefault(c["config"]["critic_init"], []).append(c["normalised"])
     assert sum(by["mmdp"]) / len(by["mmdp"]) < sum(by["zero"]) / len(by["zero"])
+
+
+def test_the_disclosed_exploration_is_its_record(script):
+    """The second registration's account of the exploratory runs (seed 777) against their
+    record, `python experiments/ctde_study.py explore --study second`."""
+    data = json.loads((script.DATA / "exploration.json").read_text())
+    assert data["seed"] == 777 and {r["problem"] for r in data["runs"]} == {"dectiger",
+                                                                              "paper-grid"}
+
+    def best(group, problem, **fields):
+        means = [r["mean"] for r in data["runs"] if r["group"] == group
+                 and r["problem"] == problem
+                 and all(r["config"][k] == v for k, v in fields.items())]
+        assert means, (group, problem, fields)
+        return max(means)
+
+    page = " ".join(script.PAGE.read_text().split())
+    short, long, entropy = ("counterfactual, 10^4", "counterfactual, 10^5",
+                            "counterfactual with entropy, 10^4")
+    # "with 10^4 steps no step size brought Dec-Tiger above always-listen (-36.92)"
+    assert "no step size brought Dec-Tiger above always-listen (-36.92)" in page
+    assert best("state critic, 10^4", "dectiger") < -36.92
+    # "at 10^4 steps Dec-Tiger about -18 and the grid about 24 (with q0 at the MMDP's Q*)"
+    assert "at 10^4 steps Dec-Tiger about -18 and the grid about 24" in page
+    assert round(best(short, "dectiger")) == -18
+    assert round(best(short, "paper-grid", critic_init="mmdp")) == 24
+    # "at 10^5 steps ..., Dec-Tiger about -3 with K = 3 and the grid about 24"
+    assert "Dec-Tiger about -3 with `K = 3` and the grid about 24" in page
+    assert round(best(long, "dectiger", window=3)) == -3
+    assert round(best(long, "paper-grid")) == 24
+    # "starting q0 at the MMDP's Q* helped the grid and hurt Dec-Tiger"
+    assert best(short, "paper-grid", critic_init="mmdp") > best(short, "paper-grid",
+                                                                 critic_init="zero")
+    assert best(short, "dectiger", critic_init="mmdp") < best(short, "dectiger",
+                                                              critic_init="zero")
+    # "an entropy weight did not help either problem" (each beside its own start of q0)
+    assert best(entropy, "dectiger") < best(short, "dectiger", critic_init="zero")
+    assert best(entropy, "paper-grid") < best(short, "paper-grid", critic_init="mmdp")
+
+
+def test_the_learning_curves_the_page_quotes(script):
+    data = json.loads((script.DATA / "exploration.json").read_text())
+    page = " ".join(script.PAGE.read_text().split())
+
+    def best_curve(problem, init):
+        runs = [r for r in data["runs"] if r["group"] == "counterfactual, 10^4"
+                and r["problem"] == problem and r["config"]["critic_init"] == init]
+        return max(runs, key=lambda r: r["mean"])["returns_by_tenth"]
+
+    tiger, grid = best_curve("dectiger", "zero"), best_curve("paper-grid", "mmdp")
+    assert tiger[-1] > tiger[-2] and grid[-1] < grid[-2]
+    assert (f"Dec-Tiger's was still rising at the end of its budget ({tiger[-2]:.1f}, then "
+            f"{tiger[-1]:.1f} over the last two tenths)") in page
+    assert f"the grid's was not ({grid[-3]:.1f}, {grid[-2]:.1f}, {grid[-1]:.1f}" in page
