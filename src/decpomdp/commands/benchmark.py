@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the shipped MARL suite: BenchMARL's IPPO, MAPPO, QMIX on every bundled "
                    "problem (hours; needs decpomdp[marl]); with --quick: Dec-Tiger and the "
                    "grid at a few thousand steps")
+    p.add_argument("--problems", default=None, metavar="NAMES",
+                   help="run only these of the suite's problems (comma-separated names; "
+                   "their cells are the full suite's, so a later full run resumes from them)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="results folder (default: [suite] out, else results/benchmark/NAME)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -65,7 +68,25 @@ def _spec(args: argparse.Namespace):
         path = marl_suite_path(quick=args.quick)
     else:
         path = quick_suite_path() if args.quick else Path(args.file or default_suite_path())
-    return load_suite(path)
+    return only_problems(load_suite(path), args.problems)
+
+
+def only_problems(spec, names: str | None):
+    """``spec`` restricted to the comma-separated problem ``names`` (all when ``None``)."""
+    import dataclasses
+
+    from decpomdp.errors import ConfigError
+
+    if names is None:
+        return spec
+    wanted = [n.strip() for n in names.split(",") if n.strip()]
+    known = [p.name for p in spec.problems]
+    unknown = [n for n in wanted if n not in known]
+    if not wanted or unknown:
+        raise ConfigError(f"--problems: {', '.join(unknown) or repr(names)} not among the "
+                          f"problems of {spec.path} ({', '.join(known)})")
+    return dataclasses.replace(spec, problems=tuple(p for p in spec.problems
+                                                    if p.name in wanted))
 
 
 def run(args: argparse.Namespace) -> int:
