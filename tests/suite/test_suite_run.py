@@ -184,6 +184,21 @@ def test_dry_run_lists_cells_without_running(tmp_path):
     assert both.returncode == 2 and "not both" in both.stderr
 
 
+def test_problems_option_keeps_the_full_suites_cells(tmp_path):
+    """--problems runs a subset whose cells are the full suite's (same keys and files)."""
+    full = json.loads(_cli("--quick", "--dry-run", "--json", "--out", str(tmp_path)).stdout)
+    some = _cli("--quick", "--dry-run", "--json", "--out", str(tmp_path),
+                "--problems", "dectiger, recycling")
+    assert some.returncode == 0, some.stderr
+    cells = json.loads(some.stdout)["cells"]
+    assert {c["problem"] for c in cells} == {"dectiger", "recycling"}
+    expected = [(c["problem"], c["criterion"], c["method"], c["file"]) for c in full["cells"]
+                if c["problem"] in ("dectiger", "recycling")]
+    assert [(c["problem"], c["criterion"], c["method"], c["file"]) for c in cells] == expected
+    bad = _cli("--quick", "--dry-run", "--problems", "dectiger,nowhere")
+    assert bad.returncode == 2 and "nowhere" in bad.stderr and "--problems" in bad.stderr
+
+
 def test_killed_quick_suite_resumes_to_the_same_data(tmp_path, kill_when_written):
     """kill -9 the command mid-run; the resumed run's records.json equals an uninterrupted one."""
     reference = tmp_path / "reference"
