@@ -43,16 +43,6 @@ def _day(date: str) -> str:
     return f"{day.day} {day:%B}"
 
 
-def _pm(cell) -> str:
-    """The mean ± s.e. of a score cell."""
-    return f"{cell[0]:.1f} ± {cell[1]:.1f}"
-
-
-def _cell(mean, se, low, high) -> str:
-    """A score cell of docs/locality.md: mean ± s.e. [95% CI]."""
-    return f"{mean:.1f} ± {se:.1f} [{low:.1f}, {high:.1f}]"
-
-
 # --- the joint learner's speed (docs/learner.md; docs/results.md's row and paragraph) ---
 
 def _learner() -> list[tuple[str, str]]:
@@ -155,90 +145,14 @@ def _learner_scores() -> list[tuple[str, str]]:
     return quotes
 
 
-# --- the factored learner (docs/locality.md; docs/results.md's row and paragraph) ---
+# --- the factored learner (docs/locality.md) ---
 
 def _locality() -> list[tuple[str, str]]:
-    d = NUMBERS[LOCALITY]
-    speed = d["speed"]
-    rows = [dict(zip(speed["columns"], row)) for row in speed["rows"]]
-    fac = {row["n"]: row for row in rows if row["learner"] == "factored"}
-    quotes = [(LOCALITY, f"| {r['learner']} | {r['n']} | {r['parameters']:,} | "
-                         f"{r['agent_steps_per_s']:,} | {r['us']:.2f} | {r['x_n2']:.2f} | "
-                         f"{r['cpu_us']:.2f} | {r['cpu_x_n2']:.2f} | {r['peak_mb']} MB |")
-              for r in rows]
-    two, eight, sixteen, big = fac[2], fac[8], fac[16], fac[32]
-    flat = f"{eight['cpu_us']:.1f}"
-    assert flat == f"{sixteen['cpu_us']:.1f}", "the cost is flat from 8 to 16 robots"
-    grows = f"{eight['cpu_x_n2']:.1f}"
-    assert grows == f"{sixteen['cpu_x_n2']:.1f}"
-    quotes += [
-        (RESULTS, f"({flat} µs at 8 and at 16 robots, {grows}x the 2-robot cost; "
-                  "[the locality page](locality.md))"),
-        (RESULTS, f"| {two['cpu_us']:.1f} µs CPU per agent-step at n = 2, {flat} at n = 8 and at "
-                 f"n = 16 ({grows}×), {sixteen['peak_mb']} MB peak at n = 16 "
-                 "(`docs/locality.md`) |"),
-        (LOCALITY, f"The CPU time is {flat} µs at n = 8 and {flat} µs at n = 16; at n = 32 it "
-                   f"is {big['cpu_us']:.1f} µs"),
-        (LOCALITY, f"From n = 2 to n = 8 the work grows {grows}×."),
-        (LOCALITY, f"On CPU time that target is **missed: {sixteen['cpu_x_n2']:.1f}×**. On wall "
-                   f"time it is met in this run ({sixteen['x_n2']:.1f}×) and in a second one "
-                   f"({speed['earlier_wall_ratio_n16']}×)"),
-        (LOCALITY, f"CPU time is {two['cpu_us'] / two['us']:.1f}× the wall time at n = 2, "
-                   f"against {sixteen['cpu_us'] / sixteen['us']:.1f}× at n = 16"),
-        (LOCALITY, f"at a load average of {_range(speed['load_average'])} from other work"),
-        (LOCALITY, f"About {speed['pairwise_share_percent']}% of the time"),
-        (LOCALITY, f"take {_range(speed['n16_32x5000_seconds']['with_pairwise'])} s with them "
-                   f"and {speed['n16_32x5000_seconds']['independent']} s for independent"),
-        (LOCALITY, f"{sixteen['peak_mb']} MB at n = 16, and "
-                   f"{speed['peak_mb_64_trials']['mb']} MB with 64 trials "
-                   f"(`{speed['peak_mb_64_trials']['command']}`)"),
-        (LOCALITY, f"from {speed['before_kernel_changes']['wall_us_n16']} µs (load average "
-                   f"{speed['before_kernel_changes']['load_average']}) to "
-                   f"{_range(speed['before_kernel_changes']['after_wall_us_n16'])} µs"),
-    ]
-    scores = d["scores_all_n"]
-    quotes.append((LOCALITY, f"({scores['seconds']} s in all, load average "
-                             f"{scores['load_average']})"))
-    for label, cells in scores["rows"].items():
-        quotes.append((LOCALITY, f"| {label} | " + " | ".join(_cell(*c) for c in cells) + " |"))
-    quotes.append((LOCALITY, "| upper bound: Σ single-agent optima | " +
-                   " | ".join(f"{x:.1f}" for x in scores["upper_bound"]) + " |"))
-    issue = d["scores_issue_size"]
-    quotes.append((LOCALITY, f"({issue['seconds']} s for the five rows, load average "
-                             f"{issue['load_average']:.1f}; the learner itself took "
-                             f"{issue['learner_seconds']['shared']} s with the shared reward "
-                             f"and {issue['learner_seconds']['own']} s with its own share)"))
-    for label, cell in issue["rows"].items():
-        quotes.append((LOCALITY, f"| {label} | {_cell(*cell)} |"))
-    quotes.append((LOCALITY, f"| upper bound: Σ single-agent optima | {issue['upper_bound']} |"))
-    small = {label: cells[0] for label, cells in scores["rows"].items()}
-    big_rows, own16 = issue["rows"], scores["rows"]
-    joint = d["joint_on_robot_grid_2"]
-    quotes += [
-        (LOCALITY, f"the joint learner scores {_pm(joint['learned'])} after "
-                   f"{joint['steps']:,} steps and {_pm(joint['untrained'])} untrained"),
-        (LOCALITY, f"The factored learner scores {_pm(small['factored, shared reward (paper)'])} "
-                   f"with the shared reward and {_pm(small['factored, own reward share'])} with "
-                   f"its own share, and {_pm(small['untrained initialisation'])} untrained"),
-        (LOCALITY, f"(n = 8: {big_rows['factored, shared reward (paper)'][0]} against "
-                   f"{big_rows['untrained initialisation'][0]})"),
-        (LOCALITY, f"At n = 8 and the larger size, {_pm(big_rows['factored, own reward share'])} "
-                   f"against {_pm(big_rows['untrained initialisation'])}."),
-        (LOCALITY, f"{big_rows['factored, own reward share'][0]} against "
-                   f"{big_rows['independent, own reward share'][0]} at n = 8 and 20,000 steps, "
-                   f"and {own16['factored, own reward share'][3][0]} against "
-                   f"{own16['independent, own reward share'][3][0]} at n = 16"),
-    ]
-    sweep = d["step_sweep_n8"]
-    quotes.append((LOCALITY, f"with the initialisation at {sweep['initialisation']}"))
-    quotes += [(LOCALITY, f"| {beta} | {alpha} | {score} |") for beta, alpha, score in
-               sweep["rows"]]
-    minutes = d["reproduce_minutes"]
-    quotes += [(LOCALITY, f"{command} # ~{minutes[key]} min") for key, command in [
-        ("speed", ".venv/bin/python benchmarks/bench_locality.py"),
-        ("scores_all_n", "--steps 5000"),
-        ("scores_issue_size", '--figure "" --skip "independent, shared"')]]
-    return quotes
+    """The kernel comparison that has no record; the page's other measurements are
+    scripts/locality_page.py's rendering of docs/data/locality/ (tests/test_locality_page.py)."""
+    k = NUMBERS[LOCALITY]["kernel_changes"]
+    return [(LOCALITY, f"from {k['wall_us_n16']} µs (load average {k['load_average']}) to "
+                       f"{_range(k['after_wall_us_n16'])} µs")]
 
 
 # --- MBDP (docs/mbdp.md; docs/results.md's row) ---
