@@ -244,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     command = shlex.join([".venv/bin/python", "benchmarks/bench_learner.py",
                           *(sys.argv[1:] if argv is None else argv)])
+    prov = provenance(command)  # the checkout as the run starts
     began, load_before = time.perf_counter(), os.getloadavg()
     model = decpomdp.load(args.problem, discount=0.95)
     n = model.n_agents
@@ -310,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
             "what": "the learner's speed on paper-grid, compiled against reference, and the "
                     "arithmetic floor of an agent-step (benchmarks/bench_learner.py)",
             "command": command,
-            "provenance": provenance(command),
+            "provenance": prov,
             "cpu": cpu_detail(),
             "problem": args.problem, "agents": n, "cores": cores, "threads": threads,
             "repeats": args.repeats,

@@ -141,6 +141,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     command = shlex.join(["python", "benchmarks/bench_sweeps.py",
                           *(sys.argv[1:] if argv is None else argv)])
+    prov = provenance(command)  # the checkout as the run starts
     began, load_before = time.perf_counter(), os.getloadavg()
 
     cpus = os.cpu_count() or 1
@@ -180,7 +181,7 @@ def main(argv: list[str] | None = None) -> None:
             "what": "cells per second of a sweep, local and Ray, 1 and 2 workers "
                     "(benchmarks/bench_sweeps.py)",
             "command": command,
-            "provenance": provenance(command),
+            "provenance": prov,
             "sweep": {"problems": ["paper-grid", "dectiger"], "discount": 0.95,
                       "cells": n_cells, "trials": args.trials, "steps": args.steps,
                       "test_steps": 50, "seed": args.seed},
