@@ -23,24 +23,12 @@ NUMBERS = json.loads((DATA / "docs_numbers.json").read_text())
 TABLE1 = {row["problem"]: row for row in json.loads((DATA / "table1.json").read_text())["rows"]}
 
 RESULTS, LEARNER, LOCALITY = "docs/results.md", "docs/learner.md", "docs/locality.md"
-MBDP, PLANNERS, SWEEPS = "docs/mbdp.md", "docs/planners.md", "docs/sweeps.md"
+MBDP, PLANNERS = "docs/mbdp.md", "docs/planners.md"
 
 
 def _range(pair) -> str:
     """``[a, b]`` as the pages write a range: ``a-b``."""
     return "-".join(str(x) for x in pair)
-
-
-def _date(date: str) -> str:
-    """``2026-12-17`` as the pages write a date: ``17 December 2026``."""
-    day = datetime.date.fromisoformat(date)
-    return f"{day.day} {day:%B} {day.year}"
-
-
-def _day(date: str) -> str:
-    """``2026-12-17`` as the pages name a session: ``17 December``."""
-    day = datetime.date.fromisoformat(date)
-    return f"{day.day} {day:%B}"
 
 
 def _pm(cell) -> str:
@@ -53,85 +41,36 @@ def _cell(mean, se, low, high) -> str:
     return f"{mean:.1f} ± {se:.1f} [{low:.1f}, {high:.1f}]"
 
 
-# --- the joint learner's speed (docs/learner.md; docs/results.md's row and paragraph) ---
+# --- the joint learner (docs/learner.md): the Zen 1 machine's profile, the sweep, the grid run ---
+# (this machine's speed, floor and compile time are docs/data/bench/learner.json's,
+# rendered by scripts/bench_pages.py and checked by tests/test_bench_pages.py)
 
 def _learner() -> list[tuple[str, str]]:
     d = NUMBERS[LEARNER]
-    now = d["bench_learner_this_release"]
-    size = now["size"]
-    rate = size["trials"] * size["steps"] * size["agents"] / now["wall_seconds"]
-    target = d["targets"]["two_million"]["agent_steps_per_s"]
-    floor, cpu = d["arithmetic_floor"], d["cpu_per_agent_step_this_release"]
-    speed = f"{now['wall_seconds']:.1f} s, {rate / 1e3:.0f}k agent-steps/s"
-    missed = f"{target / rate:.1f}×"
-    pairs = ", ".join(f"{a} / {b} s" for a, b in
-                      now["alternated_with_previous_release"]["pairs_seconds"])
-    above = f"{cpu['us'][1] / floor['us']:.1f}× above"
-    kernel = f"{_range(cpu['us'])} µs of CPU per agent-step"
-    m = target / 1e6
-    comp = d["compile_seconds"]
-    compile_readme = (f"{comp['learn_trials']} s + {_range(comp['evaluate_runs'])} s of CPU, "
-                      f"against {comp['with_prange']['learn_trials']} s + "
-                      f"{comp['with_prange']['evaluate_runs']} s with `prange`")
+    perf = d["perf_profile_zen1"]["perf_percent"]
+    rp = d["row_pass_zen1"]["row_pass_cycles"]
+    rows = d["row_pass_zen1"]["support_rows"]
+    comp = d["compile_zen1"]
     fm, rev = d["fastmath"], d["tried_and_reverted"]
-    rp = floor["row_pass_cycles"]
     sweep = d["step_size_sweep"]
     return [
-        # this release's run: docs/results.md's row and docs/learner.md quote the one entry
-        (RESULTS, f"| {speed} (median of {now['median_of']}) on this release's machine "
-                  f"({_day(now['date'])}, commit `{now['commit']}`)"),
-        (RESULTS, f"level ({pairs};"),
-        (RESULTS, f"about {now['vs_reference']}× the reference engine; the {m:.0f} M "
-                 f"agent-steps/s target, the arithmetic floor of `docs/learner.md`, is missed "
-                 f"by {missed} here"),
-        (LEARNER, f"**This release's run**: {_date(now['date'])}, commit `{now['commit']}`, on "
-                  f"this release's machine, an AMD EPYC Zen 1 (2 cores, shared): {speed} (median "
-                  f"of {now['median_of']}), about {now['vs_reference']}× the reference engine."),
-        (LEARNER, f"It misses the {m:.0f} M agent-steps/s target, which is [the arithmetic "
-                  f"floor](#the-arithmetic-floor) itself, by {missed}."),
-        (LEARNER, f"(with two: this release's run above, {now['wall_seconds']:.1f} s wall, "
-                  f"{rate / 1e3:.0f}k agent-steps/s)"),
-        (LEARNER, f"this release's run misses the target by {missed}"),
-        # the one floor, derived in docs/learner.md, referred to by docs/results.md
-        (LEARNER, f"({floor['support_rows']} support rows on average, about {floor['flops']:,} "
-                  f"flops, {floor['exp']} `exp`, about {floor['divisions']} divisions at 4 "
-                  f"cycles each) costs at least about {floor['cycles']:,} cycles, "
-                  f"{floor['us']:.1f} µs: with both cores busy and nothing else, at most "
-                  f"about {m:.0f} M agent-steps per second"),
-        (LEARNER, f"runs here at about {floor['ghz']} GHz (a chain of dependent adds, 3 cycles "
-                  f"each, takes {_range(floor['add_chain_ns'])} ns)"),
-        (LEARNER, f"the kernel runs at {kernel}, {above} it"),
-        (LEARNER, f"the same kernel costs {cpu['us'][0]} µs of CPU per agent-step, "
-                  "single-threaded or with two threads"),
-        (LEARNER, f"perf attributes about {cpu['perf_percent']['row pass']}% to the row pass, "
-                  f"{cpu['perf_percent']['w update']}% to the `w` update and "
-                  f"{cpu['perf_percent']['exp']}% to `exp`"),
-        (LEARNER, f"need at least {rp['store_bound']:,} cycles, and perf puts it at about "
-                  f"{rp['perf']:,}"),
+        (LEARNER, f"perf attributed about {perf['row pass']}% of an agent-step to the row "
+                  f"pass, {perf['w update']}% to the `w` update and {perf['exp']}% to `exp`"),
+        (LEARNER, f"so its {rows} × 8 pairs needed at least {rp['store_bound']:,} cycles, and "
+                  f"perf put it at about {rp['perf']:,}"),
         (LEARNER, f"arithmetic bound ({rp['arithmetic_bound']} cycles), about "
-                  f"{rp['saving_percent']}% of an agent-step"),
-        (RESULTS, f"has a floor of about {floor['us']:.1f} µs (about {floor['cycles']:,} "
-                  f"cycles), so at most about {m:.0f} M agent-steps/s with both cores busy: the "
-                  f"{m:.0f} M target is that floor, derived once, in "
-                  f"[the learner's page](learner.md#the-arithmetic-floor)"),
-        (RESULTS, f"The compiled kernel runs at {kernel} there, single-threaded or with two "
-                 f"threads, {above} the floor."),
-        (LEARNER, f"(the {d['targets']['issue_3']['wall_seconds']} s target that "
-                  f"`bench_learner.py` prints for this size is "
-                  f"{d['targets']['issue_3']['agent_steps_per_s']})"),
-        # other measurements of the page
+                  f"{rp['saving_percent']}% of an agent-step there"),
         (LEARNER, f"about {fm['faster_percent']}% faster (400 × 10,000, two pairs alternated: "
                   f"{fm['fastmath_seconds'][0]} and {fm['fastmath_seconds'][1]} s against "
                   f"{fm['default_seconds'][0]} and {fm['default_seconds'][1]} s)"),
         (LEARNER, f"within the noise, {rev['two_rows_per_loop_percent']}%"),
         (LEARNER, f"{rev['sum_while_writing_slower_percent']}% slower"),
-        (LEARNER, f"`_learn_trials` in about {comp['learn_trials']} s and `_evaluate_runs` in "
-                  f"{_range(comp['evaluate_runs'])} s of CPU on this release's machine"),
-        (LEARNER, f"against {comp['with_prange']['learn_trials']} s and "
-                  f"{comp['with_prange']['evaluate_runs']} s when they were"),
-        (LEARNER, f"puts {comp['inlining_percent']}% of what remains in Numba's inlining"),
+        (LEARNER, f"On the Zen 1 machine the two took about {comp['learn_trials']} s and "
+                  f"{_range(comp['evaluate_runs'])} s, against "
+                  f"{comp['with_prange']['learn_trials']} s and "
+                  f"{comp['with_prange']['evaluate_runs']} s when the kernels were"),
+        (LEARNER, f"put {comp['inlining_percent']}% of what remains in Numba's inlining"),
         (LEARNER, f"LLVM (about {comp['llvm_seconds']} s)"),
-        (RESULTS, f"The kernels' cold compilation takes {compile_readme} (`docs/learner.md`)"),
         (LEARNER, sweep["output"]),
         (LEARNER, f"{sweep['seconds']} s, 2 cores"),
         (LEARNER, "chosen (now the `LearnerConfig` defaults): " +
@@ -335,24 +274,13 @@ def _planners() -> list[tuple[str, str]]:
     return quotes
 
 
-# --- sweeps (docs/sweeps.md; docs/results.md's row) and the rows without a findings page ---
+# --- the rows of docs/results.md's benchmarks table without a findings page ---
+# (bench_sweeps' row is docs/data/bench/sweeps.json's, tests/test_bench_pages.py)
 
-def _sweeps_and_readme() -> list[tuple[str, str]]:
-    t = NUMBERS[SWEEPS]["throughput"]
-    rates = [row[4] for row in t["rows"]]
-    quotes = [(SWEEPS, f"| {b} | {w} | {th} | {s:.1f} | {r:.2f} |") for b, w, th, s, r in t["rows"]]
-    quotes += [
-        (SWEEPS, f"(load average about {t['load_average']}), default sizes ({t['cells']} cells × "
-                 f"{t['trials']} trials × {t['steps']:,} steps)"),
-        (SWEEPS, f"({_range(t['local_1']['one_thread'])} against "
-                 f"{_range(t['local_1']['two_threads'])} cells/s for local-1"),
-        (SWEEPS, f"Ray costs about {t['ray_start_seconds']} s to start"),
-        (RESULTS, f"| about {min(rates):.1f}-{max(rates):.1f} cells/s ({t['cells']} small cells; "
-                 "`docs/sweeps.md`) |"),
-    ]
+def _readme() -> list[tuple[str, str]]:
     r = NUMBERS[RESULTS]
     rep, read = r["bench_reproduce"], r["bench_read"]
-    quotes += [
+    return [
         (RESULTS, f"cold Numba cache {rep['cold']['seconds']:.1f} s (learning "
                  f"{rep['cold']['learning']} s with `learn_block`'s compilation, testing "
                  f"{rep['cold']['testing']} s), warm {rep['warm_seconds'][0]:.1f} and "
@@ -363,12 +291,11 @@ def _sweeps_and_readme() -> list[tuple[str, str]]:
         (RESULTS, f"| all < {read['all_below_seconds']} s except fireFighting_2_4_3 "
                  f"({_range(read['fireFighting_2_4_3_cpu_seconds'])} s CPU) |"),
     ]
-    return quotes
 
 
 def _quotes() -> list[tuple[str, str]]:
     return (_learner() + _learner_scores() + _locality() + _mbdp() + _planners()
-            + _sweeps_and_readme())
+            + _readme())
 
 
 def _normalised(text: str) -> str:
@@ -396,12 +323,3 @@ def test_every_measurement_says_where_it_comes_from():
             datetime.date.fromisoformat(entry["date"])
             for quoted in entry.get("quoted_in", []):
                 assert (ROOT / quoted).is_file(), (page, name, quoted)
-
-
-def test_the_floor_is_its_own_arithmetic():
-    """The floor's cycles at the stated clock give its µs, and two cores its agent-steps/s."""
-    d = NUMBERS[LEARNER]
-    floor = d["arithmetic_floor"]
-    assert floor["cycles"] / floor["ghz"] / 1e3 == pytest.approx(floor["us"], rel=0.05)
-    ceiling = floor["cores"] / (floor["us"] * 1e-6)
-    assert ceiling == pytest.approx(d["targets"]["two_million"]["agent_steps_per_s"])
