@@ -28,9 +28,21 @@ BUG_REPORT = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand found in ``decpomdp.commands``."""
+def command_names() -> list[str]:
+    """The subcommands: the public modules of ``decpomdp.commands``, sorted."""
     import decpomdp.commands as commands
+
+    return sorted(m.name for m in pkgutil.iter_modules(commands.__path__)
+                  if not m.name.startswith("_"))
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every subcommand found in ``decpomdp.commands``.
+
+    ``only``: register that subcommand alone (``main`` does so when the command line names
+    one, so that a command imports its own dependencies and no other's: ``decpomdp plan``
+    does not load the learners); its parser and help are the same as in the full one.
+    """
 
     parser = argparse.ArgumentParser(
         prog="decpomdp",
@@ -38,15 +50,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"decpomdp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if not info.name.startswith("_"):
-            importlib.import_module(f"decpomdp.commands.{info.name}").register(sub)
+    for name in command_names():
+        if only is None or name == only:
+            importlib.import_module(f"decpomdp.commands.{name}").register(sub)
     return parser
+
+
+def _named_command(argv: list[str]) -> str | None:
+    """The subcommand ``argv`` names (its first argument), when it is one."""
+    first = argv[0] if argv else None
+    return first if first in command_names() else None
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(only=_named_command(argv))
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -107,3 +107,30 @@ def test_add_command_runs_its_function_and_refills_its_description():
         of prose.""")
     assert mine.description == "Two lines of prose." and mine.get_default("func") is len
     assert top.parse_args(["demo"]).func is len
+
+
+def test_a_named_command_loads_only_its_own_modules():
+    """``decpomdp plan`` registers plan alone (the same parser and help as the full one) and
+    imports no learner; ``decpomdp --help`` and an unknown command still see every command."""
+    import subprocess
+    import sys
+
+    from decpomdp.cli import build_parser, command_names
+
+    probe = ("import sys; from decpomdp.cli import main; "
+             "code = main(['plan', 'dectiger', '--horizon', '2', '--json']); "
+             "print(code, 'decpomdp.learning' in sys.modules, 'decpomdp.commands.learn' in "
+             "sys.modules, file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=300)
+    assert done.stderr.split()[-3:] == ["0", "False", "False"], done.stderr
+    full = next(a for a in build_parser()._actions if a.dest == "command")
+    assert sorted(full.choices) == command_names() and "learn" in full.choices
+    for name in ("plan", "learn"):
+        one = next(a for a in build_parser(only=name)._actions if a.dest == "command")
+        assert list(one.choices) == [name]
+        assert one.choices[name].format_help() == full.choices[name].format_help()
+    unknown = subprocess.run([sys.executable, "-m", "decpomdp", "nosuch"], capture_output=True,
+                             text=True, timeout=120)
+    assert unknown.returncode == 2 and "invalid choice" in unknown.stderr
+    assert all(name in unknown.stderr for name in command_names())
