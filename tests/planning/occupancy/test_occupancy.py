@@ -32,7 +32,12 @@ from decpomdp.planning import (
 from decpomdp.planning.bayes.game import BGEnumerator
 from decpomdp.planning.bayes.stages import initial_state, joint_actions
 from decpomdp.planning.occupancy import _search as occupancy_module
-from decpomdp.planning.occupancy._bound import Payoffs, choose_payoffs, choose_recursion
+from decpomdp.planning.occupancy._bound import (
+    Payoffs,
+    choose_payoffs,
+    choose_recursion,
+    successors,
+)
 from decpomdp.planning.occupancy._kernels import best_policy
 from decpomdp.planning.occupancy._states import canonical_order, state_key, successor
 from decpomdp.planning.occupancy._terminal import TwoStageGame
@@ -497,6 +502,15 @@ def test_compiled_tables_equal_the_numpy_transposes_bit_for_bit(seed, sizes, swa
                                                   ("GridSmall", 6, "bound")])
 def test_auto_memoises_while_the_beliefs_are_few(problem, horizon, kind):
     assert choose_payoffs(decpomdp.load(problem).flatten(), horizon) == kind
+
+
+@pytest.mark.parametrize("problem", ["dectiger", "Mars", "recycling"])
+def test_successors_equal_the_three_operand_einsum(problem):
+    m = decpomdp.load(problem).flatten()
+    rng = np.random.default_rng(3)
+    B = rng.dirichlet(np.ones(m.n_states), size=5)
+    expected = np.einsum("bs,asy,ayz->bazy", B, m.T, m.O)
+    np.testing.assert_allclose(successors(B, m.T, m.O), expected, rtol=1e-12, atol=1e-15)
 
 
 def test_a_gridsmall_h7_policy_is_worth_more_than_the_published_optimum():
