@@ -226,6 +226,14 @@ def render_provenance(records: dict, records_path: Path) -> str:
             "learning, so its value says that the adapter trains, extracts and tests a "
             "policy, not how well IPPO, MAPPO or QMIX do on the problem. The full suite "
             "(below) has not been run yet.")
+    if records["suite"] == "marl":
+        planned = list(tomllib.loads((SUITES / "marl.toml").read_text())["problems"])
+        missing = [name for name in planned if name not in problems]
+        if missing:
+            lines.append(
+                f"- **Coverage**: {len(problems)} of the MARL suite's {len(planned)} problems "
+                f"so far (run with `--problems`); not yet run: {', '.join(missing)}. Each "
+                "cell is the full suite's, so `decpomdp benchmark --marl` goes on from them.")
     for run in _runs(records_path):
         p = run["provenance"]
         m = p.get("machine") or {}

@@ -144,3 +144,19 @@ def test_the_figure_is_drawn(script, tmp_path):
     records, suite = _synthetic(tmp_path)
     script.write_figure(records, tmp_path / "marl.png", suite)
     assert (tmp_path / "marl.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_partial_full_suite_says_which_problems_are_missing(script, tmp_path):
+    """Records of the full MARL suite that cover some of its problems say so, naming the
+    others; the quick suite's and a complete run's say nothing of the kind."""
+    records, suite = _synthetic(tmp_path)
+    data = json.loads(records.read_text())
+    data["suite"] = "marl"
+    for r in data["records"]:
+        r["problem"] = "dectiger"
+    records.write_text(json.dumps(data))
+    text = script.render_provenance(data, records)
+    assert "- **Coverage**: 1 of the MARL suite's 17 problems so far" in text
+    assert "not yet run: 2generals, Grid3x3corners," in text and "dectiger," not in text
+    data["suite"] = "marl-test"
+    assert "Coverage" not in script.render_provenance(data, records)
