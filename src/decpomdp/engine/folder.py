@@ -18,6 +18,7 @@ from typing import Any
 
 from decpomdp._atomic import atomic_write_text
 from decpomdp._json import to_jsonable
+from decpomdp._provenance import git_commit
 from decpomdp.engine.backends import Backend, make_backend
 from decpomdp.errors import ConfigError, DecPOMDPError, SweepCellError
 
@@ -49,7 +50,12 @@ def results_folder(
     out: Path, backend: str | Backend, workers: int | None, address: str | None
 ) -> Iterator[tuple[Path, Backend]]:
     """``(OUT/cells, backend)`` for one run writing ``out``: the folder locked, the temp
-    files of a run killed mid-write removed, a backend given by name made and closed."""
+    files of a run killed mid-write removed, a backend given by name made and closed.
+
+    The checkout's commit is read here, as the run starts, and kept for the process
+    (:func:`~decpomdp._provenance.git_commit` is cached): its records name the code that
+    ran, not a commit made while it ran."""
+    git_commit()
     cells_dir = out / "cells"
     cells_dir.mkdir(parents=True, exist_ok=True)
     with locked(out):
