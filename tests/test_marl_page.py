@@ -160,3 +160,24 @@ def test_a_partial_full_suite_says_which_problems_are_missing(script, tmp_path):
     assert "not yet run: 2generals, Grid3x3corners," in text and "dectiger," not in text
     data["suite"] = "marl-test"
     assert "Coverage" not in script.render_provenance(data, records)
+
+
+def test_the_full_records_train_each_row_a_million_frames_on_three_seeds(script):
+    """The committed records of the full MARL suite: on Dec-Tiger and the paper's grid each
+    of ippo, mappo and qmix trained 3 seeds of at least 10^6 frames, was tested on the
+    suite's trials split between its seeds, and carries BenchMARL's provenance."""
+    if not script.FULL.exists():
+        pytest.skip("the full MARL suite's records are not committed")
+    data = json.loads(script.FULL.read_text())
+    assert data["suite"] == "marl"
+    rows = {(r["problem"], r["method"]): r for r in data["records"] if r["kind"] == "marl"}
+    for problem in ("dectiger", "paper-grid"):
+        for method in ("ippo", "mappo", "qmix"):
+            r = rows[(problem, method)]
+            assert r["status"] == "ok" and r["algorithm"] == method, (problem, method)
+            assert r["seeds"] == 3 and len(r["per_seed"]) == 3
+            assert len(r["frames_trained"]) == 3 and min(r["frames_trained"]) >= 10**6
+            assert r["n"] == r["trials"] and r["ci95"][0] <= r["value"] <= r["ci95"][1]
+            assert r["library"]["name"] == "BenchMARL" and r["marl_settings"]
+    runs = json.loads(script.runs_path(script.FULL).read_text())["runs"]
+    assert runs and all("+dirty" not in run["provenance"]["commit"] for run in runs)
