@@ -144,3 +144,40 @@ def test_the_figure_is_drawn(script, tmp_path):
     records, suite = _synthetic(tmp_path)
     script.write_figure(records, tmp_path / "marl.png", suite)
     assert (tmp_path / "marl.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_partial_full_suite_says_which_problems_are_missing(script, tmp_path):
+    """Records of the full MARL suite that cover some of its problems say so, naming the
+    others; the quick suite's and a complete run's say nothing of the kind."""
+    records, suite = _synthetic(tmp_path)
+    data = json.loads(records.read_text())
+    data["suite"] = "marl"
+    for r in data["records"]:
+        r["problem"] = "dectiger"
+    records.write_text(json.dumps(data))
+    text = script.render_provenance(data, records)
+    assert "- **Coverage**: 1 of the MARL suite's 17 problems so far" in text
+    assert "not yet run: 2generals, Grid3x3corners," in text and "dectiger," not in text
+    data["suite"] = "marl-test"
+    assert "Coverage" not in script.render_provenance(data, records)
+
+
+def test_the_full_records_train_each_row_a_million_frames_on_three_seeds(script):
+    """The committed records of the full MARL suite: on Dec-Tiger and the paper's grid each
+    of ippo, mappo and qmix trained 3 seeds of at least 10^6 frames, was tested on the
+    suite's trials split between its seeds, and carries BenchMARL's provenance."""
+    if not script.FULL.exists():
+        pytest.skip("the full MARL suite's records are not committed")
+    data = json.loads(script.FULL.read_text())
+    assert data["suite"] == "marl"
+    rows = {(r["problem"], r["method"]): r for r in data["records"] if r["kind"] == "marl"}
+    for problem in ("dectiger", "paper-grid"):
+        for method in ("ippo", "mappo", "qmix"):
+            r = rows[(problem, method)]
+            assert r["status"] == "ok" and r["algorithm"] == method, (problem, method)
+            assert r["seeds"] == 3 and len(r["per_seed"]) == 3
+            assert len(r["frames_trained"]) == 3 and min(r["frames_trained"]) >= 10**6
+            assert r["n"] == r["trials"] and r["ci95"][0] <= r["value"] <= r["ci95"][1]
+            assert r["library"]["name"] == "BenchMARL" and r["marl_settings"]
+    runs = json.loads(script.runs_path(script.FULL).read_text())["runs"]
+    assert runs and all("+dirty" not in run["provenance"]["commit"] for run in runs)
