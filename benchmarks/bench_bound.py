@@ -1,7 +1,8 @@
 """The centralized POMDP bound on the paper's criterion: bracket, gap, time and points per problem.
 
 Run: ``.venv/bin/python benchmarks/bench_bound.py [--problems paper-grid dectiger]
-[--horizon 50] [--discount 0.95] [--gap 0.01] [--work-limit N] [--time-limit 300] [--seed 0]``.
+[--horizon 50] [--discount 0.95] [--gap 0.01] [--work-limit N] [--time-limit 300] [--seed 0]
+[--json PATH]``.
 Prints one row per problem: the lower bound (the exact value of a centralized
 policy), the upper bound (on every policy, decentralized ones included), the gap
 ``(upper - lower) / |upper|`` in percent, the wall time, the work spent (point
@@ -10,6 +11,11 @@ machine), the number of upper-bound belief points, and whether the gap target wa
 reached (or which budget stopped the run); then the finite-horizon MMDP value beside
 it (the fully observable bound the POMDP bound tightens) and the machine's load
 average, since the machine may be shared and wall times are noisy.
+
+``--json PATH`` writes the record: the rows, the command, the provenance
+(``decpomdp._provenance``, taken as the run starts), the load average before and after and
+the seconds of the whole run, the warm-up included (docs/data/bench/bound.json is such a
+record; scripts/bench_pages.py renders docs/results.md's Dec-Tiger figure from it).
 """
 
 from __future__ import annotations
@@ -20,9 +26,14 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
+import shlex  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
 import decpomdp  # noqa: E402
+from decpomdp._atomic import atomic_write_text  # noqa: E402
+from decpomdp._provenance import provenance  # noqa: E402
 from decpomdp.planning import solve_mmdp_finite  # noqa: E402
 from decpomdp.planning.relaxations.pomdp import pomdp_bound  # noqa: E402
 
@@ -45,7 +56,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=300.0,
                         help="seconds, a safety stop (0: none)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", default=None, metavar="PATH",
+                        help="write the record (rows, command, provenance) here")
     args = parser.parse_args(argv)
+    command = shlex.join([".venv/bin/python", "benchmarks/bench_bound.py",
+                          *(sys.argv[1:] if argv is None else argv)])
+    prov = provenance(command)  # the checkout as the run starts
+    began, load_before = time.perf_counter(), os.getloadavg()
     # warm the compiled sawtooth kernel so that its first compile is not timed
     pomdp_bound(decpomdp.load("dectiger"), 2, discount=1.0, gap=0.0)
     print(f"load average before: {_load()}")
@@ -55,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(header)
     print("-" * len(header))
+    rows = []
     for name in args.problems:
         model = decpomdp.load(name).flatten()
         start = time.perf_counter()
@@ -71,7 +89,28 @@ def main(argv: list[str] | None = None) -> int:
             f"{'met' if result.extra.converged else (result.budget or 'no'):>6} {mmdp:>9.3f}",
             flush=True,
         )
+        rows.append({"problem": name, "horizon": args.horizon, "discount": args.discount,
+                     "lower": result.value, "upper": result.upper, "gap": result.gap,
+                     "seconds": round(seconds, 3), "work": int(result.work),
+                     "points": int(result.extra.n_points),
+                     "converged": bool(result.extra.converged), "budget": result.budget,
+                     "mmdp": float(mmdp)})
     print(f"load average after: {_load()}")
+    if args.json:
+        record = {
+            "what": "the centralized POMDP bound per problem: bracket, gap, time, points "
+                    "(benchmarks/bench_bound.py)",
+            "command": command,
+            "provenance": prov,
+            "options": {"gap": args.gap, "work_limit": args.work_limit,
+                        "time_limit": args.time_limit, "seed": args.seed},
+            "load_average_before": [round(x, 2) for x in load_before],
+            "load_average_after": [round(x, 2) for x in os.getloadavg()],
+            "seconds": round(time.perf_counter() - began, 1),
+            "rows": rows,
+        }
+        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
+        print(f"wrote {args.json}")
     return 0
 
 

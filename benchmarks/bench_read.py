@@ -1,21 +1,31 @@
 """Read time of every bundled model file: median of 3 reads, printed as a table.
 
-Usage: ``python benchmarks/bench_read.py [--repeat N] [NAME ...]``. A read is
+Usage: ``python benchmarks/bench_read.py [--repeat N] [--json PATH] [NAME ...]``. A read is
 :func:`decpomdp.io.read_model` with validation on (off for the syntax-only
 ``example``), so the time includes building and validating the model (for
 fireFighting_2_4_3 that is most of it: copying and checking its 0.5 GB ``T``
 and ``R_next``). ``.toi-dpomdp`` sets are read factored, not flattened.
+
+``--json PATH`` writes the record: the rows, the command, the provenance
+(``decpomdp._provenance``, taken as the run starts), the load average before and after and
+the seconds of the whole run (docs/data/bench/read.json is that record; scripts/bench_pages.py
+renders docs/results.md's row from it).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shlex
 import statistics
+import sys
 import time
 import warnings
 from pathlib import Path
 
+from decpomdp._atomic import atomic_write_text
+from decpomdp._provenance import provenance
 from decpomdp.io import ParseWarning, read_model
 from decpomdp.problems import SYNTAX_ONLY, _bundled
 
@@ -44,23 +54,49 @@ def file_size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.parent.glob(path.name + ".*"))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="bundled names (default: all)")
     parser.add_argument("--repeat", type=int, default=3, help="reads per file (default 3)")
-    args = parser.parse_args()
+    parser.add_argument("--json", default=None, metavar="PATH",
+                        help="write the record (rows, command, provenance) here")
+    args = parser.parse_args(argv)
+    command = shlex.join([".venv/bin/python", "benchmarks/bench_read.py",
+                          *(sys.argv[1:] if argv is None else argv)])
+    prov = provenance(command)  # the checkout as the run starts
+    began, load_before = time.perf_counter(), os.getloadavg()
     files = _bundled()
     names = args.names or sorted(files)
     heads = ("file MB", "states", "joint a", "wall s", "cpu s")
     print(f"{'problem':34s} " + " ".join(f"{h:>8s}" for h in heads))
+    rows = []
     for name in names:
         path = files[name]
         wall, cpu, model = bench(path, name not in SYNTAX_ONLY, args.repeat)
         print(
             f"{name:34s} {file_size(path) / 1e6:8.2f} {model.n_states:8d} "
-            f"{model.n_joint_actions:8d} {wall:8.3f} {cpu:8.3f}"
+            f"{model.n_joint_actions:8d} {wall:8.3f} {cpu:8.3f}", flush=True
         )
+        rows.append({"problem": name, "file_mb": round(file_size(path) / 1e6, 3),
+                     "states": int(model.n_states), "joint_actions": int(model.n_joint_actions),
+                     "validated": name not in SYNTAX_ONLY, "wall_s": round(wall, 4),
+                     "cpu_s": round(cpu, 4)})
+    if args.json:
+        record = {
+            "what": "the read time of every bundled model file, median of --repeat reads "
+                    "(benchmarks/bench_read.py)",
+            "command": command,
+            "provenance": prov,
+            "repeat": args.repeat,
+            "load_average_before": [round(x, 2) for x in load_before],
+            "load_average_after": [round(x, 2) for x in os.getloadavg()],
+            "seconds": round(time.perf_counter() - began, 1),
+            "rows": rows,
+        }
+        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
