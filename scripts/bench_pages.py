@@ -1,5 +1,5 @@
-"""The benchmark numbers of docs/sweeps.md, docs/learner.md and docs/results.md, made from
-the committed records of the benchmark scripts.
+"""The benchmark numbers of docs/sweeps.md, docs/learner.md, docs/mbdp.md and docs/results.md,
+made from the committed records of the benchmark scripts.
 
     .venv/bin/python scripts/bench_pages.py            # print the blocks and rows
     .venv/bin/python scripts/bench_pages.py --write    # rewrite them in the pages
@@ -8,7 +8,13 @@ The records, each written by its script's ``--json`` (the command is in the reco
 
 - ``docs/data/bench/sweeps.json``: ``python benchmarks/bench_sweeps.py --json ...``;
 - ``docs/data/bench/learner.json``: ``.venv/bin/python benchmarks/bench_learner.py
-  --cold-compile --json ...``.
+  --cold-compile --json ...``;
+- ``docs/data/bench/mbdp_targets.json``, ``mbdp_suite.json``, ``mbdp_monte_carlo.json`` and
+  ``mbdp_plain.json``: ``.venv/bin/python benchmarks/bench_mbdp.py ... --json ...``;
+- ``docs/data/bench/read.json``: ``.venv/bin/python benchmarks/bench_read.py --json ...``;
+- ``docs/data/bench/bound.json``: ``.venv/bin/python benchmarks/bench_bound.py --problems
+  dectiger --json ...`` (the grid's bracket and time in docs/results.md's row are Table 1's
+  and ``docs/data/measurements.json``'s).
 
 A block is the text between a page's ``<!-- NAME:start -->`` and ``<!-- NAME:end -->``
 (:data:`BLOCKS`); a row of docs/results.md's benchmark scripts table is the line that
@@ -29,26 +35,47 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data" / "bench"
-SWEEPS, LEARNER, RESULTS = (ROOT / "docs" / name for name in ("sweeps.md", "learner.md",
-                                                               "results.md"))
+SWEEPS, LEARNER, MBDP, RESULTS = (ROOT / "docs" / name for name in (
+    "sweeps.md", "learner.md", "mbdp.md", "results.md"))
 #: Each block's page.
 BLOCKS = {"bench-sweeps": SWEEPS, "bench-learner": LEARNER, "bench-floor": LEARNER,
-          "bench-compile": LEARNER, "bench-learner-floor": RESULTS}
+          "bench-compile": LEARNER, "bench-learner-floor": RESULTS,
+          "bench-mbdp-monte-carlo": MBDP, "bench-mbdp-plain": MBDP, "bench-mbdp-times": MBDP}
 #: docs/results.md's rows, by the script they start with.
 ROWS = {"bench-learner": "| `benchmarks/bench_learner.py` |",
-        "bench-sweeps": "| `benchmarks/bench_sweeps.py` |"}
+        "bench-sweeps": "| `benchmarks/bench_sweeps.py` |",
+        "bench-read": "| `benchmarks/bench_read.py` |",
+        "bench-mbdp": "| `benchmarks/bench_mbdp.py` |",
+        "bench-bound": "| `benchmarks/bench_bound.py` |"}
+#: bench_mbdp.py's records, by what they hold.
+MBDP_RECORDS = ("mbdp_targets", "mbdp_suite", "mbdp_monte_carlo", "mbdp_plain")
+
+
+#: How a Markdown list, heading, table or quote line starts.
+BLOCK_START = re.compile(r"[-*+#|>]|\d+\. ")
 
 
 def wrap(text: str) -> str:
-    """A paragraph as the pages' source has it: lines of at most 92 characters (none of them
-    starting the way a Markdown list, heading or table line does)."""
-    out = textwrap.fill(text, width=92, break_long_words=False, break_on_hyphens=False)
-    assert not any(re.match(r"[-*+#|>]|\d+\. ", line) for line in out.splitlines()), out
+    """A paragraph as the pages' source has it: lines of at most 92 characters, none of them
+    starting the way a Markdown list, heading or table line does (a line that would, such as
+    a command's ``--option`` or a negative number, takes the word before it along)."""
+    lines = textwrap.wrap(text, width=92, break_long_words=False, break_on_hyphens=False)
+    for i in range(1, len(lines)):
+        while BLOCK_START.match(lines[i]) and " " in lines[i - 1]:
+            head, word = lines[i - 1].rsplit(" ", 1)
+            lines[i - 1], lines[i] = head, f"{word} {lines[i]}"
+    out = "\n".join(lines)
+    assert not any(BLOCK_START.match(line) for line in lines), out
     return out
 
 
 def load(name: str) -> dict:
     return json.loads((DATA / f"{name}.json").read_text())
+
+
+def load_data(name: str) -> dict:
+    """A file of docs/data/ (``table1.json``, ``measurements.json``)."""
+    return json.loads((ROOT / "docs" / "data" / name).read_text())
 
 
 def _date(record: dict) -> str:
@@ -76,6 +103,23 @@ def _machine(record: dict) -> str:
         detail += f"; Numba's target `{cpu['compiler_target']}`)" if cpu.get(
             "compiler_target") else ")"
     return f"{m['cpu']}{detail}, {m['cores']} cores"
+
+
+def _source(name: str, record: dict) -> str:
+    """Where a record comes from: its file, commit, date, machine, load and duration."""
+    return (f"`docs/data/bench/{name}.json`: commit {_commit(record)}, {_date(record)}, "
+            f"{_machine(record)}, shared with other work: {_load(record)}; "
+            f"{_seconds(record['seconds'])} s in all")
+
+
+def _seconds(x: float) -> str:
+    return f"{x:.1f}" if x < 10 else f"{x:.0f}"
+
+
+def _span(values: list[float]) -> str:
+    """Seconds as the pages give a spread: ``1.4-2.3``, or one value."""
+    low, high = f"{min(values):.1f}", f"{max(values):.1f}"
+    return low if low == high else f"{low}-{high}"
 
 
 def _about(x: float) -> str:
@@ -257,10 +301,149 @@ def row_learner() -> str:
             f"{cc['learn_cpu']:.0f} s + {cc['evaluate_cpu']:.0f} s of CPU |")
 
 
+# --- docs/mbdp.md, docs/results.md's rows of bench_mbdp, bench_read, bench_bound ---
+
+def always_listen(horizon: int, discount: float) -> float:
+    """Dec-Tiger's always-listen value: -2 per step (docs/spec.md's landmark)."""
+    return -2.0 * sum(discount ** t for t in range(horizon))
+
+
+def mbdp_cases(name: str) -> dict[tuple[str, int, float, int], dict]:
+    """``(problem, horizon, discount, max_trees)`` -> the row of bench_mbdp's record ``name``."""
+    return {(r["problem"], r["horizon"], r["discount"], r["max_trees"]): r
+            for r in load(name)["rows"]}
+
+
+def mbdp_runs(problem: str) -> list[tuple[str, dict]]:
+    """Every timed run at the defaults of ``problem`` at H = 50, gamma 0.95, K = 5:
+    (record, row), from the records other than the paper's MBDP."""
+    return [(name, r) for name in MBDP_RECORDS if name != "mbdp_plain"
+            for key, r in mbdp_cases(name).items() if key == (problem, 50, 0.95, 5)]
+
+
+def plain_split(record: dict) -> tuple[list[int], list[int], float]:
+    """The plain record's K at always-listen, the other K, and always-listen's value."""
+    rows = sorted(record["rows"], key=lambda r: r["max_trees"])
+    always = always_listen(rows[0]["horizon"], rows[0]["discount"])
+    stall = [r["max_trees"] for r in rows if abs(r["value"] - always) < 1e-6]
+    return stall, [r["max_trees"] for r in rows if r["max_trees"] not in stall], always
+
+
+def render_mbdp_monte_carlo() -> str:
+    d = load("mbdp_monte_carlo")
+    (r,) = d["rows"]
+    mc = r["monte_carlo"]
+    within = "within" if abs(mc["mean"] - r["value"]) <= mc["stderr"] else "more than"
+    return wrap(f"With {mc['episodes']:,} runs instead of 2,000 (the same seed, "
+                f"{mc['seed']}) the Monte Carlo estimate is {mc['mean']:.3f} ± "
+                f"{mc['stderr']:.3f}, {within} one standard error of the exact "
+                f"{r['value']:.4f}; the planning run took {r['seconds']:.1f} s. Measured by "
+                f"`{d['command']}` ({_source('mbdp_monte_carlo', d)}).")
+
+
+def render_mbdp_plain() -> str:
+    d = load("mbdp_plain")
+    stall, other, always = plain_split(d)
+    rows = {r["max_trees"]: r for r in d["rows"]}
+    r0 = rows[stall[0]]
+    best = max((rows[k] for k in other), key=lambda r: r["value"])
+    default = load("mbdp_monte_carlo")["rows"][0]
+    seconds = [r["seconds"] for r in d["rows"]]
+    return wrap(f"`{d['command']}` ({_source('mbdp_plain', d)}): at gamma {r0['discount']:g} "
+                f"and H = {r0['horizon']}, plain MBDP returns always-listen's {always:.4f} for "
+                f"K = {stall[0]} to {stall[-1]}. From K = {other[0]} to {other[-1]} it keeps "
+                f"other trees too, but its best value, {best['value']:.4f} at K = "
+                f"{best['max_trees']}, stays far below the counting controllers' "
+                f"{r0['target']:g} and the {default['value']:.4f} that the defaults reach "
+                f"with K = {default['max_trees']}. Each run took {_span(seconds)} s.")
+
+
+def _mbdp_table(rows: list[dict], with_k: bool) -> list[str]:
+    head = "| problem | H | γ | " + ("K | " if with_k else "") + \
+        "BR | value | target | belief backups | seconds |"
+    align = "|---|---:|---:|" + ("---:|" if with_k else "") + "---:|---:|---:|---:|---:|"
+    lines = [head, align]
+    for r in rows:
+        target = "–" if r["target"] is None else f"{r['target']:g}"
+        lines.append(f"| {r['problem']} | {r['horizon']} | {r['discount']:g} | "
+                     + (f"{r['max_trees']} | " if with_k else "")
+                     + f"{r['improve_rounds']} | {r['value']:.4f} | {target} | "
+                     f"{r['work']:,} | {r['seconds']:.2f} |")
+    return lines
+
+
+def render_mbdp_times() -> str:
+    targets, suite = load("mbdp_targets"), load("mbdp_suite")
+    ks = sorted({r["max_trees"] for r in suite["rows"]})
+    kt = [str(k) for k in sorted({r["max_trees"] for r in targets["rows"]})]
+    return "\n".join([
+        wrap("Two runs of `bench_mbdp.py`, each case once, at the defaults otherwise (seed 0, "
+             "three passes, at most four best-response rounds; BR is the rounds run). The "
+             f"targets, with K = {', '.join(kt[:-1])} and {kt[-1]}:"), "",
+        wrap(f"`{targets['command']}` ({_source('mbdp_targets', targets)})."), "",
+        *_mbdp_table(targets["rows"], with_k=True), "",
+        wrap(f"Five problems at two horizons and both discounts, K = "
+             f"{', '.join(map(str, ks))}: `{suite['command']}` "
+             f"({_source('mbdp_suite', suite)})."), "",
+        *_mbdp_table(suite["rows"], with_k=False), "",
+        wrap("No case was cut short by its time limit, and where the suite's records hold the "
+             "same case (the same seed, under a work budget that it did not reach) they hold "
+             "the same value."),
+    ])
+
+
+def row_mbdp() -> str:
+    parts, loads, records = [], [], set()
+    for problem, label in (("dectiger", "Dec-Tiger h = 50, K = 5"), ("paper-grid", "paper-grid")):
+        runs = mbdp_runs(problem)
+        values = {f"{r['value']:.2f}" for _, r in runs}
+        assert len(values) == 1, (problem, values)
+        parts.append(f"{label}: {values.pop()} in {_span([r['seconds'] for _, r in runs])} s")
+        records |= {name for name, _ in runs}
+    for name in records:
+        loads += load(name)["load_average_before"][:1] + load(name)["load_average_after"][:1]
+    d = load("mbdp_targets")
+    return (f"{ROWS['bench-mbdp']} MBDP value and time per problem, horizon and `max_trees` | "
+            f"{'; '.join(parts)} (the runs of `docs/mbdp.md`, load average "
+            f"{min(loads):.1f}-{max(loads):.1f}, {_date(d)}, commit {_commit(d)}) |")
+
+
+def row_read() -> str:
+    d = load("read")
+    rows = {r["problem"]: r for r in d["rows"]}
+    big = rows.pop("fireFighting_2_4_3")
+    slowest = max(rows.values(), key=lambda r: r["wall_s"])
+    return (f"{ROWS['bench-read']} read time of every bundled file | fireFighting_2_4_3 "
+            f"{big['wall_s']:.1f} s ({big['cpu_s']:.1f} s CPU), every other file at most "
+            f"{slowest['wall_s']:.2f} s ({slowest['problem']}); median of {d['repeat']} reads "
+            f"at load average {d['load_average_before'][0]:.1f} ({_date(d)}, commit "
+            f"{_commit(d)}; `docs/data/bench/read.json`) |")
+
+
+def row_bound() -> str:
+    d = load("bound")
+    (tiger,) = [r for r in d["rows"] if r["problem"] == "dectiger"]
+    grid = next(r for r in load_data("table1.json")["rows"] if r["problem"] == "paper-grid")
+    alone = next(r for r in load_data("measurements.json")["bench_load"]["rows"]
+                 if r["command"].startswith("decpomdp bound paper-grid"))["seconds_alone"]
+    backups = f"{grid['pomdp_detail']['work'] / 1e6:.2f} million point backups"
+    return (f"{ROWS['bench-bound']} the centralized POMDP bound: bracket, gap and time | "
+            f"paper-grid h = 50: [{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}] "
+            f"(converged to 1%, {backups}) in {alone:.0f} s (`benchmarks/bench_load.py`, alone, "
+            f"on the Zen 1 machine of `docs/data/measurements.json`); Dec-Tiger: "
+            f"{tiger['gap'] * 100:.1f}% in {tiger['seconds']:.1f} s "
+            f"(`bench_bound.py --problems dectiger` at load average "
+            f"{d['load_average_before'][0]:.1f}, {_date(d)}, commit {_commit(d)}; "
+            "`docs/bound.md`) |")
+
+
 RENDER = {"bench-sweeps": render_sweeps, "bench-learner": render_learner,
           "bench-floor": render_floor, "bench-compile": render_compile,
-          "bench-learner-floor": render_learner_floor}
-ROW = {"bench-learner": row_learner, "bench-sweeps": row_sweeps}
+          "bench-learner-floor": render_learner_floor,
+          "bench-mbdp-monte-carlo": render_mbdp_monte_carlo, "bench-mbdp-plain": render_mbdp_plain,
+          "bench-mbdp-times": render_mbdp_times}
+ROW = {"bench-learner": row_learner, "bench-sweeps": row_sweeps, "bench-read": row_read,
+       "bench-mbdp": row_mbdp, "bench-bound": row_bound}
 
 
 def render(name: str) -> str:

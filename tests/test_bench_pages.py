@@ -1,5 +1,5 @@
-"""The benchmark numbers of docs/sweeps.md, docs/learner.md and docs/results.md are
-scripts/bench_pages.py's rendering of the committed records in docs/data/bench/, and what
+"""The benchmark numbers of docs/sweeps.md, docs/learner.md, docs/mbdp.md and docs/results.md
+are scripts/bench_pages.py's rendering of the committed records in docs/data/bench/, and what
 the pages say about them holds in the records."""
 
 from __future__ import annotations
@@ -38,23 +38,36 @@ def learner(pages):
 
 
 @pytest.mark.parametrize("name", ["bench-sweeps", "bench-learner", "bench-floor",
-                                  "bench-compile", "bench-learner-floor"])
+                                  "bench-compile", "bench-learner-floor",
+                                  "bench-mbdp-monte-carlo", "bench-mbdp-plain",
+                                  "bench-mbdp-times"])
 def test_the_blocks_are_the_rendering_of_the_records(pages, name):
     page = pages.BLOCKS[name].read_text()
     assert pages.quoted(page, name) == pages.render(name), (
         f"{pages.BLOCKS[name].name}'s {name} is stale: run scripts/bench_pages.py --write")
 
 
-@pytest.mark.parametrize("name", ["bench-learner", "bench-sweeps"])
+@pytest.mark.parametrize("name", ["bench-learner", "bench-sweeps", "bench-read", "bench-mbdp",
+                                  "bench-bound"])
 def test_the_results_rows_are_the_rendering_of_the_records(pages, name):
     assert pages.quoted_row(pages.RESULTS.read_text(), name) == pages.row(name)
 
 
-@pytest.mark.parametrize("name", ["sweeps", "learner"])
+#: Each record of docs/data/bench/, by the benchmark script that wrote it.
+SCRIPTS = {"sweeps": "sweeps", "learner": "learner", "read": "read", "bound": "bound",
+           "mbdp_targets": "mbdp", "mbdp_suite": "mbdp", "mbdp_monte_carlo": "mbdp",
+           "mbdp_plain": "mbdp"}
+
+
+def test_every_record_is_listed():
+    assert {p.stem for p in (ROOT / "docs" / "data" / "bench").glob("*.json")} == set(SCRIPTS)
+
+
+@pytest.mark.parametrize("name", sorted(SCRIPTS))
 def test_each_record_names_its_command_and_provenance(pages, name):
     record = pages.load(name)
     argv = shlex.split(record["command"])
-    assert argv[1] == f"benchmarks/bench_{name}.py"
+    assert argv[1] == f"benchmarks/bench_{SCRIPTS[name]}.py"
     assert argv[argv.index("--json") + 1] == f"docs/data/bench/{name}.json"
     prov = record["provenance"]
     assert prov["command"] == record["command"]
@@ -165,3 +178,137 @@ def test_the_replaced_numbers_are_gone_from_docs_numbers():
     assert not {"bench_learner_this_release", "bench_learner_rewrite_run",
                 "cpu_per_agent_step_this_release", "arithmetic_floor", "targets",
                 "compile_seconds"} & set(numbers["docs/learner.md"])
+    assert "docs/mbdp.md" not in numbers
+    assert not {"bench_read", "bench_mbdp_dectiger_seconds", "bench_bound_dectiger"} & set(
+        numbers["docs/results.md"])
+
+
+# --- docs/mbdp.md, docs/results.md's rows of bench_mbdp, bench_read and bench_bound ---
+
+def _options(record: dict) -> dict:
+    """The cases a bench_mbdp.py command asks for (its defaults where it names none)."""
+    argv = shlex.split(record["command"])[2:]
+    out = {"--problems": ["dectiger", "paper-grid"], "--horizons": ["50"],
+           "--discounts": ["0.95"], "--max-trees": ["3", "5", "8"]}
+    key = None
+    for arg in argv:
+        if arg.startswith("--"):
+            key = arg
+            out[key] = []
+        elif key is not None:
+            out[key].append(arg)
+    return out
+
+
+@pytest.mark.parametrize("name", ["mbdp_targets", "mbdp_suite", "mbdp_monte_carlo",
+                                  "mbdp_plain"])
+def test_each_mbdp_record_holds_every_case_of_its_command(pages, name):
+    record, opts = pages.load(name), _options(pages.load(name))
+    cases = [(p, int(h), float(g), int(k)) for p in opts["--problems"]
+             for g in opts["--discounts"] for h in opts["--horizons"] for k in opts["--max-trees"]]
+    assert list(pages.mbdp_cases(name)) == cases
+    assert all(r["budget"] is None for r in record["rows"]), "no case was cut short"
+    assert record["options"]["seed"] == 0 and "--seed" not in opts
+    if not record["options"]["plain"]:  # "three passes, at most four best-response rounds"
+        assert all(r["passes"] == 3 and r["improve_rounds"] <= 4 for r in record["rows"])
+
+
+def pages_text(name: str) -> str:
+    return (ROOT / "docs" / name).read_text()
+
+
+def _example() -> str:
+    """docs/mbdp.md's first example, on one line."""
+    return " ".join(pages_text("mbdp.md").split("```python", 1)[1].split("```", 1)[0].split())
+
+
+def test_the_monte_carlo_record_is_the_pages_example(pages):
+    record = pages.load("mbdp_monte_carlo")
+    (r,) = record["rows"]
+    mc = r["monte_carlo"]
+    example = _example()
+    # the example: mbdp(tiger, 50, discount=0.95, max_trees=5, seed=0), then 2,000 runs
+    assert (f"mbdp(tiger, {r['horizon']}, discount={r['discount']}, max_trees={r['max_trees']}, "
+            f"seed={record['options']['seed']})") in example
+    assert (f"evaluate(tiger, r.policy, test_steps={r['horizon']}, episodes=2000, "
+            f"discount={r['discount']}, seed={mc['seed']})") in example
+    assert f">>> round(r.value, 4) # exact, by forward propagation {r['value']:.4f}" in example
+    assert not record["options"]["plain"] and mc["episodes"] == 20_000
+    # "within one standard error of the exact" value
+    assert abs(mc["mean"] - r["value"]) <= mc["stderr"]
+
+
+def test_the_paper_mbdp_claims_hold(pages):
+    record = pages.load("mbdp_plain")
+    assert record["options"]["plain"] and record["options"]["work_limit"] is None
+    bench = _module(ROOT / "benchmarks" / "bench_mbdp.py")
+    assert {k: record["options"][k] for k in bench.PLAIN} == bench.PLAIN
+    # the page's definition of plain MBDP is bench_mbdp.py --plain's
+    page = " ".join(pages_text("mbdp.md").split())
+    assert ("Plain MBDP (`" + ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                       for k, v in bench.PLAIN.items()) + "`;") in page
+    rows = sorted(record["rows"], key=lambda r: r["max_trees"])
+    assert [r["max_trees"] for r in rows] == list(range(3, 41))
+    assert all((r["problem"], r["horizon"], r["discount"]) == ("dectiger", 50, 0.95)
+               and (r["passes"], r["improve_rounds"]) == (1, 0) for r in rows)
+    stall, other, always = pages.plain_split(record)
+    assert f"{always:.2f}" == "-36.92"  # docs/spec.md's always-listen landmark
+    # "stalls ... unless K is large": always-listen for K from 3 up to some K, none after it
+    assert stall == list(range(3, stall[-1] + 1)) and len(stall) >= 2
+    values = {r["max_trees"]: r["value"] for r in rows}
+    assert all(values[k] > always + 1e-6 for k in other)
+    # "not to reach the counting controllers' value"; the defaults (K = 5) do
+    default = pages.load("mbdp_monte_carlo")["rows"][0]
+    assert max(values.values()) < rows[0]["target"] < default["value"]
+
+
+def test_the_mbdp_timings_are_the_suites_values(pages):
+    """Where the suite's records hold a case that bench_mbdp.py ran, they hold its value."""
+    records = json.loads((ROOT / "docs" / "data" / "suite" / "records.json").read_text())
+    suite = {(r["problem"], r["horizon"], r["discount"], r["method"]): r["value"]
+             for r in records["records"] if r["method"].startswith("mbdp-k")}
+    matched = 0
+    for name in ("mbdp_targets", "mbdp_suite", "mbdp_monte_carlo"):
+        for (problem, h, g, k), r in pages.mbdp_cases(name).items():
+            value = suite.get((problem, h, g, f"mbdp-k{k}"))
+            if value is not None:
+                matched += 1
+                assert r["value"] == pytest.approx(value, abs=1e-9), (name, problem, h, g, k)
+    assert matched >= 10
+    # docs/results.md's row: the value at K = 5 is Table 1's planner column, in every run
+    table1 = {r["problem"]: r for r in json.loads(
+        (ROOT / "docs" / "data" / "table1.json").read_text())["rows"]}
+    for problem in ("dectiger", "paper-grid"):
+        runs = pages.mbdp_runs(problem)
+        assert len(runs) >= 2
+        assert all(r["value"] == pytest.approx(table1[problem]["planner"], abs=1e-9)
+                   for _, r in runs)
+
+
+def test_the_read_record_reads_every_bundled_file(pages):
+    from decpomdp.problems import _bundled
+
+    record = pages.load("read")
+    assert [r["problem"] for r in record["rows"]] == sorted(_bundled())
+    assert record["repeat"] == 3 and "--repeat" not in record["command"]
+    rows = {r["problem"]: r for r in record["rows"]}
+    # the row names fireFighting_2_4_3 apart: it is the slowest, by far
+    slowest = max(rows.values(), key=lambda r: r["wall_s"])
+    assert slowest["problem"] == "fireFighting_2_4_3"
+    assert all(r["wall_s"] < slowest["wall_s"] / 10 for r in rows.values() if r is not slowest)
+
+
+def test_the_bound_record_is_table1s_bracket(pages):
+    """Dec-Tiger's bracket from bench_bound.py is Table 1's (both converge before any budget),
+    and the grid's figure in the row is the earlier machine's, as the row says."""
+    record = pages.load("bound")
+    (tiger,) = record["rows"]
+    row = next(r for r in json.loads((ROOT / "docs" / "data" / "table1.json").read_text())[
+        "rows"] if r["problem"] == "dectiger")
+    assert (tiger["problem"], tiger["horizon"], tiger["discount"]) == ("dectiger", 50, 0.95)
+    assert tiger["converged"] and tiger["budget"] is None
+    assert tiger["lower"] == pytest.approx(row["pomdp_lower"], abs=1e-6)
+    assert tiger["upper"] == pytest.approx(row["pomdp_upper"], abs=1e-6)
+    assert f"{tiger['gap'] * 100:.1f}" == f"{row['pomdp_detail']['gap'] * 100:.1f}"
+    measurements = json.loads((ROOT / "docs" / "data" / "measurements.json").read_text())
+    assert "Zen 1" in measurements["about"]

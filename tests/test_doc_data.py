@@ -94,36 +94,24 @@ def _locality() -> list[tuple[str, str]]:
                        f"{_range(k['after_wall_us_n16'])} µs")]
 
 
-# --- MBDP (docs/mbdp.md; docs/results.md's row) ---
+# --- MBDP (docs/mbdp.md): Table 1's numbers in its prose ---
+# (its Monte Carlo estimate, the paper's MBDP on Dec-Tiger, the time per case and
+# docs/results.md's bench_mbdp row are docs/data/bench/mbdp_*.json's, rendered by
+# scripts/bench_pages.py and checked by tests/test_bench_pages.py; the suite's table is
+# tests/test_docs_tables.py's)
 
 def _mbdp() -> list[tuple[str, str]]:
-    """docs/mbdp.md's prose numbers that are not the suite's table (tests/test_docs_tables.py
-    checks that one); README's MBDP row, whose seconds range covers the recorded runs."""
-    d = NUMBERS[MBDP]
-    mc, run = d["dectiger_monte_carlo"], d["targets_run"]
     grid, tiger = TABLE1["paper-grid"], TABLE1["dectiger"]
-    low, high = NUMBERS[RESULTS]["bench_mbdp_dectiger_seconds"]["range"]
-    runs = [float(line.split()[-1]) for block in (run["output"], d["suite_run"]["output"])
-            for line in block.splitlines() if line.split()[:4] == ["dectiger", "50", "0.95", "5"]]
-    runs.append(run["earlier_seconds"][1])  # the same case, six minutes earlier
-    assert len(runs) == 3 and all(low <= s <= high for s in runs), runs
     return [
-        (MBDP, f"With {mc['runs']:,} runs instead of 2,000 the Monte Carlo estimate is "
-               f"{mc['mean']:.3f} ± {mc['stderr']:.3f}"),
-        (MBDP, f"Monte Carlo {mc['mean']:.3f} ± {mc['stderr']:.3f} over {mc['runs']:,} runs"),
-        (MBDP, f"a run takes about {_range(mc['run_seconds'])} s here"),
-        (MBDP, f"({d['plain_mbdp_stall']['value']} at gamma 0.95, H = 50, for K = "
-               f"{d['plain_mbdp_stall']['max_trees'][0]} to "
-               f"{d['plain_mbdp_stall']['max_trees'][1]})"),
         (MBDP, f"Dec-Tiger {tiger['planner']:.3f} >= 10.874"),
         (MBDP, f"paper-grid {grid['planner']:.3f} >= 28"),
         (MBDP, f"Dec-Tiger [{tiger['pomdp_lower']:.3f}, {tiger['pomdp_upper']:.3f}], paper-grid "
                f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"),
-        (RESULTS, f"| Dec-Tiger h = 50: {tiger['planner']:.2f} in {low}-{high} s;"),
     ]
 
 
-# --- the planners (docs/planners.md; docs/results.md's rows: bench_planners, bench_bound) ---
+# --- the planners (docs/planners.md; docs/results.md's row of bench_planners) ---
+# (docs/results.md's bench_bound row is scripts/bench_pages.py's, tests/test_bench_pages.py)
 
 def _planners() -> list[tuple[str, str]]:
     d = NUMBERS[PLANNERS]
@@ -142,9 +130,10 @@ def _planners() -> list[tuple[str, str]]:
         (RESULTS, f"| broadcastChannel h = 100 proven in "
                  f"{rows[('broadcastChannel', 100)][6]:.0f} s; see `docs/planners.md` |"),
     ]
-    mbdp_suite = NUMBERS[MBDP]["suite_run"]["output"]
-    channel = [line for line in mbdp_suite.splitlines()
-               if line.startswith("broadcastChannel") and line.split()[1:3] == ["50", "1"]]
+    # broadcastChannel's MBDP value is bench_mbdp.py's five-problem run (docs/mbdp.md)
+    mbdp_suite = json.loads((DATA / "bench" / "mbdp_suite.json").read_text())["rows"]
+    channel = [r for r in mbdp_suite if (r["problem"], r["horizon"], r["discount"],
+                                         r["max_trees"]) == ("broadcastChannel", 50, 1.0, 5)]
     assert len(channel) == 1
     for problem in ("dectiger", "paper-grid"):
         row = TABLE1[problem]
@@ -152,7 +141,7 @@ def _planners() -> list[tuple[str, str]]:
         quotes.append((PLANNERS, f"| {problem} | 50 | {row['planner']:.4f} | "
                                  f"[{row['pomdp_lower']:.4f}, {row['pomdp_upper']:.4f}]"
                                  f"{converged} | {row['mmdp_bound']:.3f} | unknown |"))
-    quotes.append((PLANNERS, f"| broadcastChannel | 50 (undiscounted) | {channel[0].split()[7]}"
+    quotes.append((PLANNERS, f"| broadcastChannel | 50 (undiscounted) | {channel[0]['value']:.4f}"
                              " | — | — | 45.501604 |"))
     refs = d["references_suite"]["output"]
     tiger50 = [line for line in refs.splitlines() if line.startswith("| dectiger | 50 | 0.95 |")]
@@ -179,21 +168,15 @@ def _planners() -> list[tuple[str, str]]:
                    f"{d['brute_force_dectiger_h3_seconds']['seconds']} s)"),
         (PLANNERS, f"made a 324x324 solve {d['openblas_threads']['slower_times']} times slower"),
     ]
-    # docs/results.md's bench_bound row for Dec-Tiger: the gap is Table 1's, the seconds bound.md's
-    tiger = TABLE1["dectiger"]["pomdp_detail"]
-    seconds = NUMBERS[RESULTS]["bench_bound_dectiger"]["seconds"]
-    quotes += [
-        (RESULTS, f"Dec-Tiger: {tiger['gap'] * 100:.1f}% in {seconds} s (`docs/bound.md`) |"),
-    ]
     return quotes
 
 
 # --- the rows of docs/results.md's benchmarks table without a findings page ---
-# (bench_sweeps' row is docs/data/bench/sweeps.json's, tests/test_bench_pages.py)
+# (the rows of bench_sweeps, bench_read, bench_mbdp and bench_bound are docs/data/bench/'s,
+# tests/test_bench_pages.py)
 
 def _readme() -> list[tuple[str, str]]:
-    r = NUMBERS[RESULTS]
-    rep, read = r["bench_reproduce"], r["bench_read"]
+    rep = NUMBERS[RESULTS]["bench_reproduce"]
     return [
         (RESULTS, f"cold Numba cache {rep['cold']['seconds']:.1f} s (learning "
                  f"{rep['cold']['learning']} s with `learn_block`'s compilation, testing "
@@ -202,8 +185,6 @@ def _readme() -> list[tuple[str, str]]:
         (RESULTS, f"the previous release on the same day: cold "
                  f"{rep['previous_release']['cold']:.1f} s, warm "
                  f"{rep['previous_release']['warm']:.1f} s."),
-        (RESULTS, f"| all < {read['all_below_seconds']} s except fireFighting_2_4_3 "
-                 f"({_range(read['fireFighting_2_4_3_cpu_seconds'])} s CPU) |"),
     ]
 
 

@@ -42,7 +42,6 @@ def _quotes() -> list[tuple[str, str]]:
     wall = _load("table1.provenance.json")["wall_seconds"]
     m = _load("measurements.json")
     load = {row["command"].split(" --")[0]: row for row in m["bench_load"]["rows"]}
-    mbdp = load["decpomdp plan paper-grid"]["seconds_alone"]
     bound = load["decpomdp bound paper-grid"]["seconds_alone"]
     backups = f"{grid['pomdp_detail']['work'] / 1e6:.2f} million point backups"
     bracket = f"[{grid['pomdp_lower']:.3f}, {grid['pomdp_upper']:.3f}]"
@@ -50,7 +49,6 @@ def _quotes() -> list[tuple[str, str]]:
     return [
         (results, f"here {grid['diagnostics']['reference_seconds']:.0f} s for the grid, "
                   f"{tiger['diagnostics']['reference_seconds']:.0f} s for Dec-Tiger"),
-        (results, f"paper-grid: {grid['planner']:.2f} in {mbdp:.1f} s"),
         (results, f"paper-grid h = 50: {bracket} (converged to 1%, {backups}) in {bound:.0f} s"),
         ("docs/getting-started.md", f"about {wall:.0f} s measured with a cold cache, of which "
                                     f"learning took {grid['diagnostics']['learn_seconds']:.0f} s"),
