@@ -62,6 +62,9 @@ MARKERS = ("<!-- peer-bench:start -->", "<!-- peer-bench:end -->")
 PEER_SCRIPTS = {"dectiger": "sdec_tiger", "Mars": "sdec_mars", "boxPushingUAI07": "sdec_box"}
 DEFAULT_CASES = ("dectiger:6", "dectiger:7", "dectiger:8", "dectiger:9", "dectiger:10",
                  "Mars:4", "Mars:5", "boxPushingUAI07:3", "boxPushingUAI07:4")
+#: The record's problems in their order (a --merge run keeps the cases it does not rerun).
+CASE_ORDER = {name: i for i, name in enumerate(dict.fromkeys(c.split(":")[0]
+                                                             for c in DEFAULT_CASES))}
 #: ``default``: ``decpomdp plan`` with no method (FB-HSVI, its defaults); ``fbhsvi``: the
 #: same planner at the recursion depth that was the best known before the default chose it.
 SOLVERS = ("peer", "default", "exact", "fbhsvi")
@@ -252,8 +255,11 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         "cases": [],
     }
     earlier: dict[tuple[str, int], dict[str, Any]] = {}
+    untouched: list[dict[str, Any]] = []  # --merge: the record's cases this run leaves alone
     if args.merge:
         old = json.loads(args.out.read_text())
+        untouched = [case for case in old["cases"]
+                     if (case["problem"], case["horizon"]) not in set(args.cases)]
         for case in old["cases"]:
             for entry in case["solves"].values():  # records from before entries named them
                 entry.setdefault("ours_commit", old["ours"]["commit"])
@@ -292,8 +298,18 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         case["model_check"] = model_check(case["solves"])
         case["bounds_check"] = bounds_check(case["solves"])
         record["cases"].append(case)
-        atomic_write_text(args.out, json.dumps(record, indent=1) + "\n")  # after every case
+        atomic_write_text(args.out, json.dumps(_with(record, untouched), indent=1) + "\n")
+    record = _with(record, untouched)
+    atomic_write_text(args.out, json.dumps(record, indent=1) + "\n")
     return record
+
+
+def _with(record: dict[str, Any], untouched: list[dict[str, Any]]) -> dict[str, Any]:
+    """``record`` with the earlier record's ``untouched`` cases, all in (problem, horizon)
+    order: a ``--merge`` run over some cases keeps the others as they were."""
+    cases = sorted(record["cases"] + untouched,
+                   key=lambda c: (CASE_ORDER.get(c["problem"], len(CASE_ORDER)), c["horizon"]))
+    return {**record, "cases": cases}
 
 
 LABELS = {"peer": "RS-MAA* (peer)", "default": "default (fbhsvi, no flags)",

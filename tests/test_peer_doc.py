@@ -139,3 +139,19 @@ def test_the_committed_checks_are_those_of_its_solves(script):
         assert case["model_check"] == script.model_check(case["solves"])
         assert case["bounds_check"] == script.bounds_check(case["solves"])
         assert case["model_check"] is None or case["model_check"]["agree"]
+
+
+def test_a_merge_over_some_cases_keeps_the_others_in_order(script):
+    """--merge with --cases: the cases rerun replace theirs, the others stay as they were,
+    all in the record's order."""
+    def case(problem, horizon, tag):
+        return {"problem": problem, "horizon": horizon, "tag": tag}
+
+    rerun = {"cases": [case("Mars", 5, "new"), case("dectiger", 6, "new")], "x": 1}
+    untouched = [case("boxPushingUAI07", 4, "old"), case("dectiger", 8, "old"),
+                 case("Mars", 4, "old")]
+    merged = script._with(rerun, untouched)
+    assert [(c["problem"], c["horizon"], c["tag"]) for c in merged["cases"]] == [
+        ("dectiger", 6, "new"), ("dectiger", 8, "old"), ("Mars", 4, "old"),
+        ("Mars", 5, "new"), ("boxPushingUAI07", 4, "old")]
+    assert merged["x"] == 1 and rerun["cases"][0]["tag"] == "new"
