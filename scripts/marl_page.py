@@ -47,7 +47,7 @@ THROUGHPUT = ROOT / "docs" / "data" / "marl.json"
 SUITES = ROOT / "src" / "decpomdp" / "suite"
 CRITERION = "paper"
 #: The page's generated parts, in page order.
-PARTS = ("provenance", "table", "cost")
+PARTS = ("provenance", "table", "reading", "cost")
 #: The bars of the figure, in order: the MARL rows then the two references.
 SERIES = ("ippo", "mappo", "qmix", "paper", "best decentralized")
 
@@ -194,6 +194,41 @@ def render_table(records: dict, suite: dict) -> str:
     return "\n".join(lines)
 
 
+def render_reading(records: dict, suite: dict) -> str:
+    """Per problem: the best MARL row against the paper's learner and the best decentralized
+    value found (normalised), and the rows whose seeds all scored the same."""
+    refs = references(suite)
+    lines = []
+    for problem, rows in marl_rows(records).items():
+        ok = [r for r in rows if r["status"] == "ok" and r.get("value") is not None]
+        ref = refs.get(problem)
+        if not ok or ref is None:
+            continue
+        best = max(ok, key=lambda r: r["value"])
+        score = _score(ref, best["value"])
+        text = (f"- **`{problem}`**: the best MARL row is {best['method']} "
+                f"({fmt(best['value'])}, normalised {fmt_score(score)})")
+        paper = ref["paper"]
+        if paper is not None:
+            side = "above" if best["value"] > paper["value"] else "below"
+            text += (f", {side} the paper's learner ({fmt_score(_score(ref, paper['value']))})")
+        top = ref["best"]
+        if top is not None:
+            side = "above" if best["value"] > top["value"] else "below"
+            gap = _score(ref, top["value"]) - score
+            text += (f", {side} the best decentralized value found ({top['method']}, "
+                     f"{fmt(top['value'])}, {fmt_score(_score(ref, top['value']))}: "
+                     f"{fmt(abs(top['value'] - best['value']))} or {abs(gap):.2f} normalised "
+                     "apart)")
+        same = [r["method"] for r in ok if len(set(r.get("per_seed") or [])) == 1
+                and len(r.get("per_seed") or []) > 1]
+        if same:
+            text += (f"; every seed of {', '.join(same)} scored the same "
+                     f"({', '.join(fmt(r['value']) for r in ok if r['method'] in same)})")
+        lines.append(text + ".")
+    return "\n".join(lines)
+
+
 def _runs(records_path: Path) -> list[dict]:
     path = runs_path(records_path)
     return json.loads(path.read_text())["runs"] if path.exists() else []
@@ -205,7 +240,7 @@ def render_provenance(records: dict, records_path: Path) -> str:
     ok = [r for r in marl if r["status"] == "ok"]
     frames = sorted({int(r["options"].get("frames", 0)) for r in marl})
     seeds = sorted({int(r["options"].get("seeds", 0)) for r in marl})
-    trials = sorted({int(r["trials"]) for r in marl if r.get("trials")})
+    trials = sorted({int(r.get("n") or r["trials"]) for r in ok if r.get("trials")})
     problems = list(marl_rows(records))
     methods = list(dict.fromkeys(r["method"] for r in marl))
     checks = records.get("checks", [])
@@ -289,7 +324,8 @@ def render(records_path: Path | None = None, suite_path: Path = SUITE) -> dict[s
     records = json.loads(records_path.read_text())
     suite = json.loads(suite_path.read_text())
     return {"provenance": render_provenance(records, records_path),
-            "table": render_table(records, suite), "cost": render_cost()}
+            "table": render_table(records, suite),
+            "reading": render_reading(records, suite), "cost": render_cost()}
 
 
 def scores(records: dict, suite: dict) -> dict[str, dict[str, float | None]]:

@@ -177,7 +177,23 @@ def test_the_full_records_train_each_row_a_million_frames_on_three_seeds(script)
             assert r["status"] == "ok" and r["algorithm"] == method, (problem, method)
             assert r["seeds"] == 3 and len(r["per_seed"]) == 3
             assert len(r["frames_trained"]) == 3 and min(r["frames_trained"]) >= 10**6
-            assert r["n"] == r["trials"] and r["ci95"][0] <= r["value"] <= r["ci95"][1]
+            assert r["n"] == 3 * r["test_runs_per_policy"] >= r["trials"]  # 667 each: 2,001
+            assert r["ci95"][0] <= r["value"] <= r["ci95"][1]
             assert r["library"]["name"] == "BenchMARL" and r["marl_settings"]
     runs = json.loads(script.runs_path(script.FULL).read_text())["runs"]
     assert runs and all("+dirty" not in run["provenance"]["commit"] for run in runs)
+
+
+def test_the_reading_compares_the_best_row_with_the_references(script, tmp_path):
+    records, suite = _synthetic(tmp_path)
+    text = script.render(records, suite)["reading"]
+    assert text == ("- **`toy`**: the best MARL row is ippo (4.000, normalised 0.40), below the "
+                    "paper's learner (0.50), below the best decentralized value found (mbdp-k5, "
+                    "8.000, 0.80: 4.000 or 0.40 normalised apart).")
+    data = json.loads(records.read_text())
+    data["records"][0]["per_seed"] = [4.0, 4.0, 4.0]
+    data["records"][0]["value"] = 9.0
+    records.write_text(json.dumps(data))
+    text = script.render(records, suite)["reading"]
+    assert "ippo (9.000, normalised 0.90), above the paper's learner (0.50), above" in text
+    assert text.endswith("; every seed of ippo scored the same (9.000).")
