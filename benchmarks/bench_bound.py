@@ -26,14 +26,12 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import shlex  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
 import decpomdp  # noqa: E402
-from decpomdp._atomic import atomic_write_text  # noqa: E402
-from decpomdp._provenance import provenance  # noqa: E402
+from decpomdp._provenance import MeasuredRun  # noqa: E402
 from decpomdp.planning import solve_mmdp_finite  # noqa: E402
 from decpomdp.planning.relaxations.pomdp import pomdp_bound  # noqa: E402
 
@@ -61,8 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     command = shlex.join([".venv/bin/python", "benchmarks/bench_bound.py",
                           *(sys.argv[1:] if argv is None else argv)])
-    prov = provenance(command)  # the checkout as the run starts
-    began, load_before = time.perf_counter(), os.getloadavg()
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
     # warm the compiled sawtooth kernel so that its first compile is not timed
     pomdp_bound(decpomdp.load("dectiger"), 2, discount=1.0, gap=0.0)
     print(f"load average before: {_load()}")
@@ -97,19 +94,14 @@ def main(argv: list[str] | None = None) -> int:
                      "mmdp": float(mmdp)})
     print(f"load average after: {_load()}")
     if args.json:
-        record = {
+        record = measured.record(**{
             "what": "the centralized POMDP bound per problem: bracket, gap, time, points "
                     "(benchmarks/bench_bound.py)",
-            "command": command,
-            "provenance": prov,
             "options": {"gap": args.gap, "work_limit": args.work_limit,
                         "time_limit": args.time_limit, "seed": args.seed},
-            "load_average_before": [round(x, 2) for x in load_before],
-            "load_average_after": [round(x, 2) for x in os.getloadavg()],
-            "seconds": round(time.perf_counter() - began, 1),
             "rows": rows,
-        }
-        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
+        })
+        measured.write(args.json, record)
         print(f"wrote {args.json}")
     return 0
 

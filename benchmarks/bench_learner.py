@@ -43,8 +43,7 @@ import numpy as np
 from numba import njit
 
 import decpomdp
-from decpomdp._atomic import atomic_write_text
-from decpomdp._provenance import provenance
+from decpomdp._provenance import MeasuredRun
 from decpomdp.learning import LearnerConfig, learn
 from decpomdp.learning import reference as R
 from decpomdp.learning.arrays import prepare
@@ -244,8 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     command = shlex.join([".venv/bin/python", "benchmarks/bench_learner.py",
                           *(sys.argv[1:] if argv is None else argv)])
-    prov = provenance(command)  # the checkout as the run starts
-    began, load_before = time.perf_counter(), os.getloadavg()
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
     model = decpomdp.load(args.problem, discount=0.95)
     n = model.n_agents
 
@@ -276,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     compile_cpu = cold_compile(args.problem) if args.cold_compile else None
 
     print(f"learner benchmark: {args.problem}, {cores} cores, numba threads {threads}, "
-          f"load average {load_before[0]:.1f} -> {os.getloadavg()[0]:.1f}, "
+          f"load average {measured.load_before[0]:.1f} -> {os.getloadavg()[0]:.1f}, "
           f"Numba warm-up {warmup:.1f} s\n")
     print(f"| engine | trials x steps | wall s (median of {args.repeats}) | agent-steps/s "
           "| CPU ns per agent-step |")
@@ -307,17 +305,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"target: {target:.1f} s for this size -> {verdict}")
 
     if args.json:
-        record = {
+        record = measured.record(**{
             "what": "the learner's speed on paper-grid, compiled against reference, and the "
                     "arithmetic floor of an agent-step (benchmarks/bench_learner.py)",
-            "command": command,
-            "provenance": prov,
             "cpu": cpu_detail(),
             "problem": args.problem, "agents": n, "cores": cores, "threads": threads,
             "repeats": args.repeats,
-            "load_average_before": [round(x, 2) for x in load_before],
-            "load_average_after": [round(x, 2) for x in os.getloadavg()],
-            "seconds": round(time.perf_counter() - began, 1),
             "warmup_seconds": round(warmup, 2),
             "rows": [
                 {"engine": "compiled", "threads": threads, "trials": args.trials,
@@ -341,8 +334,8 @@ def main(argv: list[str] | None = None) -> int:
             "target": {"seconds": target, "agent_steps_per_s": args.trials * args.steps * n
                        / target},
             "cold_compile_cpu_seconds": compile_cpu,
-        }
-        atomic_write_text(args.json, json.dumps(_rounded(record), indent=1) + "\n")
+        })
+        measured.write(args.json, _rounded(record))
         print(f"wrote {args.json}")
     return 0
 

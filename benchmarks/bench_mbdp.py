@@ -29,14 +29,12 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import shlex  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
 import decpomdp  # noqa: E402
-from decpomdp._atomic import atomic_write_text  # noqa: E402
-from decpomdp._provenance import provenance  # noqa: E402
+from decpomdp._provenance import MeasuredRun  # noqa: E402
 from decpomdp.evaluation import evaluate  # noqa: E402
 from decpomdp.planning.mbdp.planner import mbdp  # noqa: E402
 from decpomdp.statistics import Summary  # noqa: E402
@@ -71,8 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--plain sets --passes and --improve-rounds")
     command = shlex.join([".venv/bin/python", "benchmarks/bench_mbdp.py",
                           *(sys.argv[1:] if argv is None else argv)])
-    prov = provenance(command)  # the checkout as the run starts
-    began, load_before = time.perf_counter(), os.getloadavg()
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
     kwargs = dict(PLAIN) if args.plain else {}
     if args.passes is not None:
         kwargs["passes"] = args.passes
@@ -134,18 +131,13 @@ def main(argv: list[str] | None = None) -> int:
                     print(row, flush=True)
 
     if args.json:
-        record = {
+        record = measured.record(**{
             "what": "MBDP's exact value and wall time per case (benchmarks/bench_mbdp.py)",
-            "command": command,
-            "provenance": prov,
             "options": {"seed": args.seed, "time_limit": args.time_limit,
                         "work_limit": args.work_limit, "plain": args.plain, **kwargs},
-            "load_average_before": [round(x, 2) for x in load_before],
-            "load_average_after": [round(x, 2) for x in os.getloadavg()],
-            "seconds": round(time.perf_counter() - began, 1),
             "rows": rows,
-        }
-        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
+        })
+        measured.write(args.json, record)
         print(f"wrote {args.json}")
     return 0
 

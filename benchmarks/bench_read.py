@@ -15,7 +15,6 @@ renders docs/results.md's row from it).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shlex
 import statistics
@@ -24,8 +23,7 @@ import time
 import warnings
 from pathlib import Path
 
-from decpomdp._atomic import atomic_write_text
-from decpomdp._provenance import provenance
+from decpomdp._provenance import MeasuredRun
 from decpomdp.io import ParseWarning, read_model
 from decpomdp.problems import SYNTAX_ONLY, _bundled
 
@@ -63,8 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     command = shlex.join([".venv/bin/python", "benchmarks/bench_read.py",
                           *(sys.argv[1:] if argv is None else argv)])
-    prov = provenance(command)  # the checkout as the run starts
-    began, load_before = time.perf_counter(), os.getloadavg()
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
     files = _bundled()
     names = args.names or sorted(files)
     heads = ("file MB", "states", "joint a", "wall s", "cpu s")
@@ -82,18 +79,13 @@ def main(argv: list[str] | None = None) -> int:
                      "validated": name not in SYNTAX_ONLY, "wall_s": round(wall, 4),
                      "cpu_s": round(cpu, 4)})
     if args.json:
-        record = {
+        record = measured.record(**{
             "what": "the read time of every bundled model file, median of --repeat reads "
                     "(benchmarks/bench_read.py)",
-            "command": command,
-            "provenance": prov,
             "repeat": args.repeat,
-            "load_average_before": [round(x, 2) for x in load_before],
-            "load_average_after": [round(x, 2) for x in os.getloadavg()],
-            "seconds": round(time.perf_counter() - began, 1),
             "rows": rows,
-        }
-        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
+        })
+        measured.write(args.json, record)
         print(f"wrote {args.json}")
     return 0
 

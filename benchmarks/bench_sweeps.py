@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import os
 import shlex
 import statistics
@@ -39,8 +38,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from decpomdp._atomic import atomic_write_text
-from decpomdp._provenance import provenance
+from decpomdp._provenance import MeasuredRun
 from decpomdp.engine import make_backend
 from decpomdp.sweeps import cells_of, parse_sweep, run_sweep
 
@@ -141,8 +139,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     command = shlex.join(["python", "benchmarks/bench_sweeps.py",
                           *(sys.argv[1:] if argv is None else argv)])
-    prov = provenance(command)  # the checkout as the run starts
-    began, load_before = time.perf_counter(), os.getloadavg()
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
 
     cpus = os.cpu_count() or 1
     configs = [("local", 1, None)]
@@ -159,7 +156,7 @@ def main(argv: list[str] | None = None) -> None:
     n_cells = len(cells_of(sweep(args.cells, args.trials, args.steps, args.seed)))
     print(f"sweep: {n_cells} cells x {args.trials} trials x {args.steps} steps "
           f"(paper-grid, dectiger), {cpus} CPUs, {args.repeats} rounds, load average "
-          f"{load_before[0]:.2f}")
+          f"{measured.load_before[0]:.2f}")
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for round_ in range(args.repeats):
@@ -177,27 +174,22 @@ def main(argv: list[str] | None = None) -> None:
     same = all(r["table"] == runs[0]["table"] for r in runs)
     print(f"\nidentical summary tables on every backend and worker count: {same}")
     if args.json:
-        record = {
+        record = measured.record(**{
             "what": "cells per second of a sweep, local and Ray, 1 and 2 workers "
                     "(benchmarks/bench_sweeps.py)",
-            "command": command,
-            "provenance": prov,
             "sweep": {"problems": ["paper-grid", "dectiger"], "discount": 0.95,
                       "cells": n_cells, "trials": args.trials, "steps": args.steps,
                       "test_steps": 50, "seed": args.seed},
             "repeats": args.repeats,
             "cpus": cpus,
-            "load_average_before": [round(x, 2) for x in load_before],
-            "load_average_after": [round(x, 2) for x in os.getloadavg()],
-            "seconds": round(time.perf_counter() - began, 1),
             "identical_tables": same,
             "rows": [{k: (round(v, 4) if isinstance(v, float) else
                           [round(x, 4) for x in v] if isinstance(v, list) else v)
                       for k, v in r.items()} for r in rows],
             "runs": [{k: round(v, 4) if isinstance(v, float) else v
                       for k, v in r.items() if k != "table"} for r in runs],
-        }
-        atomic_write_text(args.json, json.dumps(record, indent=1) + "\n")
+        })
+        measured.write(args.json, record)
         print(f"wrote {args.json}")
     if not same:
         raise SystemExit(1)

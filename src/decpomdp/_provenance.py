@@ -19,7 +19,7 @@ from typing import Any
 
 from decpomdp._version import __version__
 
-__all__ = ["provenance", "machine", "git_commit", "dependency_versions"]
+__all__ = ["provenance", "machine", "git_commit", "dependency_versions", "MeasuredRun"]
 
 #: The dependencies whose versions can change a number (arrays, compiled kernels, RNG).
 DEPENDENCIES = ("numpy", "numba", "llvmlite", "scipy", "tqdm", "matplotlib")
@@ -111,3 +111,35 @@ def provenance(command: str | None = None) -> dict[str, Any]:
         "machine": machine(),
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
     }
+
+
+class MeasuredRun:
+    """A benchmark run's record, begun as the run starts: the command, its provenance then
+    (the checkout that ran, not one made while it ran), and at :meth:`record` the run's
+    seconds and the load average before and after it (the machines are shared: a timing
+    without its load cannot be read)."""
+
+    def __init__(self, command: str) -> None:
+        import time
+
+        self.command = command
+        self.provenance = provenance(command)
+        self.load_before = os.getloadavg()
+        self._began = time.perf_counter()
+
+    def record(self, **fields: Any) -> dict[str, Any]:
+        """``fields`` between the command and provenance and the run's seconds and load."""
+        import time
+
+        return {"command": self.command, "provenance": self.provenance, **fields,
+                "load_average_before": [round(x, 2) for x in self.load_before],
+                "load_average_after": [round(x, 2) for x in os.getloadavg()],
+                "seconds": round(time.perf_counter() - self._began, 1)}
+
+    def write(self, path: str | os.PathLike, record: dict[str, Any]) -> None:
+        """``record`` as indented JSON at ``path``, atomically."""
+        import json
+
+        from decpomdp._atomic import atomic_write_text
+
+        atomic_write_text(path, json.dumps(record, indent=1, ensure_ascii=False) + "\n")
