@@ -329,12 +329,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.scores and args.sweep:
         parser.error("--scores and --sweep are separate runs")
-    from decpomdp._provenance import provenance
+    from decpomdp._provenance import MeasuredRun
 
     command = command_line(argv)
-    prov = provenance(command)  # the code as the run starts
-    load = os.getloadavg()
-    start = time.perf_counter()
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
     if args.scores:
         args.agents = args.agents or [2, 4, 8, 16]
         mode, record = "scores", scores(args)
@@ -346,16 +344,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         args.agents = args.agents or [2, 4, 8, 16, 32]
         mode, record = "speed", speed(args)
-    seconds = time.perf_counter() - start
     if args.json:
-        from decpomdp._atomic import atomic_write_text
-
-        out = {"mode": mode, "command": command, "provenance": prov,
-               "seconds": round(seconds, 1),
-               "load_average_before": [round(x, 2) for x in load],
-               "load_average_after": [round(x, 2) for x in os.getloadavg()],
-               "cores": os.cpu_count(), **record}
-        atomic_write_text(args.json, json.dumps(out, indent=1, ensure_ascii=False) + "\n")
+        measured.write(args.json, measured.record(mode=mode, cores=os.cpu_count(), **record))
         print(f"\nrecord: {args.json}", file=sys.stderr)
     return 0
 
