@@ -374,7 +374,7 @@ def write_figure(records_path: Path, path: Path = FIGURE, suite_path: Path = SUI
     ax.set_ylim(min([-0.1] + values) - 0.05, max([1.0] + values) + 0.35)
     frames = sorted({int(r["options"].get("frames", 0))
                      for rows in marl_rows(records).values() for r in rows})
-    ax.set_title(f"{records['suite']} ({' or '.join(_int(f) for f in frames)} frames per seed): "
+    ax.set_title(f"{records['suite']} ({' or '.join(_int(f) for f in frames)} frames per seed)\n"
                  "0 = uniform random, 1 = centralized bound's upper end", fontsize=9)
     ax.legend(fontsize=7, ncol=len(SERIES), loc="upper center")
     fig.tight_layout()
