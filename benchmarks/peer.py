@@ -258,8 +258,9 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
     untouched: list[dict[str, Any]] = []  # --merge: the record's cases this run leaves alone
     if args.merge:
         old = json.loads(args.out.read_text())
+        rerun_cases = set(args.cases)
         untouched = [case for case in old["cases"]
-                     if (case["problem"], case["horizon"]) not in set(args.cases)]
+                     if (case["problem"], case["horizon"]) not in rerun_cases]
         for case in old["cases"]:
             for entry in case["solves"].values():  # records from before entries named them
                 entry.setdefault("ours_commit", old["ours"]["commit"])

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import json
 import os
 import platform
 import subprocess
 import sys
+import time
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
@@ -120,8 +122,6 @@ class MeasuredRun:
     without its load cannot be read)."""
 
     def __init__(self, command: str) -> None:
-        import time
-
         self.command = command
         self.provenance = provenance(command)
         self.load_before = os.getloadavg()
@@ -129,8 +129,6 @@ class MeasuredRun:
 
     def record(self, **fields: Any) -> dict[str, Any]:
         """``fields`` between the command and provenance and the run's seconds and load."""
-        import time
-
         return {"command": self.command, "provenance": self.provenance, **fields,
                 "load_average_before": [round(x, 2) for x in self.load_before],
                 "load_average_after": [round(x, 2) for x in os.getloadavg()],
@@ -138,8 +136,6 @@ class MeasuredRun:
 
     def write(self, path: str | os.PathLike, record: dict[str, Any]) -> None:
         """``record`` as indented JSON at ``path``, atomically."""
-        import json
-
         from decpomdp._atomic import atomic_write_text
 
         atomic_write_text(path, json.dumps(record, indent=1, ensure_ascii=False) + "\n")
