@@ -4,7 +4,6 @@ the pages say about them holds in the records."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shlex
 import statistics
@@ -15,16 +14,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _module(path: Path):
-    spec = importlib.util.spec_from_file_location(path.stem, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
-def pages():
-    return _module(ROOT / "scripts" / "bench_pages.py")
+def pages(load_script):
+    return load_script("scripts/bench_pages.py")
 
 
 @pytest.fixture(scope="module")
@@ -143,12 +135,12 @@ def test_the_floor_is_its_own_arithmetic(pages, learner):
                if r["engine"] == "compiled")
 
 
-def test_the_operation_count_is_the_models():
+def test_the_operation_count_is_the_models(load_script):
     """The record's count is bench_learner's operation_count of paper-grid at the measured
     support, and the support is the reference trial's (deterministic)."""
     import decpomdp
 
-    bench = _module(ROOT / "benchmarks" / "bench_learner.py")
+    bench = load_script("benchmarks/bench_learner.py")
     record = json.loads((ROOT / "docs" / "data" / "bench" / "learner.json").read_text())
     model = decpomdp.load("paper-grid", discount=0.95)
     support = bench.support_size(model)
@@ -238,10 +230,10 @@ def test_the_monte_carlo_record_is_the_pages_example(pages):
     assert abs(mc["mean"] - r["value"]) <= mc["stderr"]
 
 
-def test_the_paper_mbdp_claims_hold(pages):
+def test_the_paper_mbdp_claims_hold(pages, load_script):
     record = pages.load("mbdp_plain")
     assert record["options"]["plain"] and record["options"]["work_limit"] is None
-    bench = _module(ROOT / "benchmarks" / "bench_mbdp.py")
+    bench = load_script("benchmarks/bench_mbdp.py")
     assert {k: record["options"][k] for k in bench.PLAIN} == bench.PLAIN
     # the page's definition of plain MBDP is bench_mbdp.py --plain's
     page = " ".join(pages_text("mbdp.md").split())
