@@ -291,31 +291,53 @@ def render_provenance(records: dict, records_path: Path) -> str:
 
 def render_cost(spec_path: Path = SUITES / "marl.toml",
                 throughput_path: Path = THROUGHPUT) -> str:
-    """The full suite's command and its cost, from its file and the measured throughput."""
-    spec = tomllib.loads(spec_path.read_text())
-    methods = {n: m for n, m in spec["methods"].items() if m.get("kind") == "marl"}
-    frames = sorted({int(m.get("frames", 1_000_000)) for m in methods.values()})
-    seeds = sorted({int(m.get("seeds", 3)) for m in methods.values()})
-    cells = len(spec["problems"]) * len(methods)
+    """The full suite's command and its cost, from its file (each problem's budget, its
+    skips) and the measured throughput."""
+    from decpomdp.suite.spec import load_suite
+
+    spec = load_suite(spec_path)
+    methods = [m for m in spec.methods if m.kind == "marl"]
+    budgets: dict[tuple[int, int], list[str]] = {}   # (frames, seeds) -> the problems
+    cells = skipped = 0
+    seed_frames = 0
+    for problem in spec.problems:
+        for method in methods:
+            if method.name in problem.skip:
+                skipped += 1
+                continue
+            options = problem.options_of(method)
+            frames, seeds = int(options.get("frames", 1_000_000)), int(options.get("seeds", 3))
+            budgets.setdefault((frames, seeds), [])
+            if problem.name not in budgets[(frames, seeds)]:
+                budgets[(frames, seeds)].append(problem.name)
+            cells += 1
+            seed_frames += frames * seeds
     rows = json.loads(throughput_path.read_text())["throughput"]["rows"]
-    hours = statistics.fmean(r["suite_cell_hours"] for r in rows)
+    seconds_per_frame = statistics.fmean(1.0 / r["frames_per_second"] for r in rows)
     measured = sorted({r["problem"] for r in rows})
     fps = sorted(r["frames_per_second"] for r in rows)
+    hours = seed_frames * seconds_per_frame / 3600
+    parts = []
+    for (frames, seeds), problems in sorted(budgets.items(), reverse=True):
+        where = (", ".join(problems) if len(problems) <= 3
+                 else f"the other {len(problems)} problems")
+        parts.append(f"{seeds} seeds × {_int(frames)} frames on {where}")
     return "\n".join([
         "```bash",
         "make setup-marl",
-        ".venv-marl/bin/decpomdp benchmark --marl --workers 1 --out results/benchmark/marl",
+        ".venv-marl/bin/decpomdp benchmark --marl --workers 2 --out results/benchmark/marl",
         "```",
         "",
-        f"`{_rel(spec_path)}` has {len(spec['problems'])} problems × {len(methods)} MARL "
-        f"methods = {cells} MARL cells, each {' or '.join(map(str, seeds))} seeds × "
-        f"{' or '.join(_int(f) for f in frames)} frames. Training ran at {_int(fps[0])} to "
+        f"`{_rel(spec_path)}` has {len(spec.problems)} problems × {len(methods)} MARL "
+        f"methods: {cells} MARL cells to train"
+        + (f" ({skipped} skipped by the file, with their reasons)" if skipped else "")
+        + f", {'; '.join(parts)}. Training ran at {_int(fps[0])} to "
         f"{_int(fps[-1])} environment steps per second on one core on "
         f"{' and '.join(measured)} (`{_rel(throughput_path)}`, "
-        "[the guide's table](guide/marl.md#why-benchmarl-and-what-it-costs)), "
-        f"{hours:.2f} core-hours per cell on average: about {cells * hours:.0f} core-hours "
-        "for the MARL cells, if the other problems train as fast (a cell the adapter "
-        "refuses before training costs nothing; the bound and MMDP cells come on top)."])
+        "[the guide's table](guide/marl.md#why-benchmarl-and-what-it-costs)): about "
+        f"{hours:.1f} core-hours of training for the MARL cells, if the other problems train "
+        "as fast (a cell the adapter refuses before training costs nothing; the test runs, "
+        "the bound and MMDP cells come on top)."])
 
 
 def render(records_path: Path | None = None, suite_path: Path = SUITE) -> dict[str, str]:

@@ -197,3 +197,37 @@ def test_the_reading_compares_the_best_row_with_the_references(script, tmp_path)
     text = script.render(records, suite)["reading"]
     assert "ippo (9.000, normalised 0.90), above the paper's learner (0.50), above" in text
     assert text.endswith("; every seed of ippo scored the same (9.000).")
+
+
+def test_the_cost_counts_each_problems_budget_and_skips(script, tmp_path):
+    """The cost paragraph reads each problem's frames (a row's option, updated by the
+    problem's options) and leaves out the cells the file skips: 2 problems x 2 rows, one
+    cell skipped, 10^6 x 3 + 10^3 x 3 + 10^3 x 2 seed-frames at 1,000 frames a second."""
+    suite = tmp_path / "toy.toml"
+    suite.write_text("""
+[suite]
+name = "toy"
+[criteria.paper]
+horizon = 50
+discount = 0.95
+[methods.ippo]
+kind = "marl"
+frames = 1000
+seeds = 3
+[methods.qmix]
+kind = "marl"
+frames = 1000
+seeds = 2
+[problems.dectiger]
+options = { ippo = { frames = 1000000 } }
+[problems.recycling]
+skip = { ippo = "not this one" }
+""")
+    throughput = tmp_path / "marl.json"
+    throughput.write_text(json.dumps({"throughput": {"rows": [
+        {"problem": "dectiger", "frames_per_second": 1000}]}}))
+    text = " ".join(script.render_cost(suite, throughput).split())
+    assert ("has 2 problems × 2 MARL methods: 3 MARL cells to train (1 skipped by the file, "
+            "with their reasons), 3 seeds × 1,000,000 frames on dectiger; 2 seeds × 1,000 "
+            "frames on dectiger, recycling. ") in text
+    assert f"about {(3e6 + 2e3 + 2e3) / 1000 / 3600:.1f} core-hours of training" in text
