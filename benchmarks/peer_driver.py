@@ -2,7 +2,7 @@
 
 Usage (under the peer's own Python; this file imports nothing of decpomdp)::
 
-    python benchmarks/peer_driver.py RSSDA_CHECKOUT SCRIPT HORIZON
+    python benchmarks/peer_driver.py RSSDA_CHECKOUT SCRIPT HORIZON [MAXIT [Q_DEPTH [ALPHA]]]
 
 ``SCRIPT`` is ``sdec_tiger``, ``sdec_mars`` or ``sdec_box``. The driver does what
 ``python RSSDA_CHECKOUT/benchmarks/SCRIPT.py HORIZON`` does with the script's
@@ -16,6 +16,13 @@ files are read, never written. Everything the script prints is printed; then one
 line, ``PEER_RESULT {"value": ...}``, gives the value the script returned in full
 precision (the script itself prints 4-5 decimals), or ``"MO"`` where the peer's own
 memory limit stopped it.
+
+``MAXIT``, ``Q_DEPTH`` and ``ALPHA`` (optional, the script's own further arguments, in its
+order) change the settings that its command line changes: the pops a recursive
+sub-search may make (default 200), the first depth at which the heuristics constrained by
+the policy below a history are kept (default 3: a larger value turns them off on shorter
+horizons) and the early stop of a sub-search (default 0.2). ``benchmarks/peer.py`` passes
+none of them: the peer at its defaults.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ SCRIPTS = {
 
 def main(argv: list[str]) -> int:
     checkout, script, horizon = Path(argv[0]), argv[1], int(argv[2])
+    settings = argv[3:6]  # MAXIT, Q_DEPTH, ALPHA: the script's further arguments
     config_class, entry = SCRIPTS[script]
     path = checkout / "benchmarks" / f"{script}.py"
     spec = importlib.util.spec_from_file_location(script, path)
@@ -42,7 +50,8 @@ def main(argv: list[str]) -> int:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     module.TRIGGER_MODE = "decentralized_RSMAA"  # the one constant changed
-    sys.argv = [str(path), str(horizon)]  # the script's own command line: SCRIPT.py HORIZON
+    # the script's own command line: SCRIPT.py HORIZON [MAXIT [Q_DEPTH [ALPHA]]]
+    sys.argv = [str(path), str(horizon), *settings]
     config = getattr(module, config_class)()
     print("Running in DECENTRALIZED mode (RS-MAA* via decPOMDP.py)")  # as the script's main
     value = getattr(module, entry)(config)
