@@ -49,6 +49,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from decpomdp import _blocks
 from decpomdp._atomic import atomic_write_text
 from decpomdp.problems.optima import known_optimum
 
@@ -56,7 +57,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DRIVER = ROOT / "benchmarks" / "peer_driver.py"
 RECORD = ROOT / "docs" / "data" / "peer" / "records.json"
 PAGE = ROOT / "docs" / "peer.md"
-MARKERS = ("<!-- peer-bench:start -->", "<!-- peer-bench:end -->")
+MARKERS = _blocks.markers("peer-bench")
 
 #: Our problem names and the peer's script for each (its own copy of the model).
 PEER_SCRIPTS = {"dectiger": "sdec_tiger", "Mars": "sdec_mars", "boxPushingUAI07": "sdec_box"}
@@ -378,16 +379,13 @@ def render(record: dict[str, Any]) -> str:
 
 def quoted(text: str) -> str:
     """The table of a page: what lies between its marker comments, on lines of its own."""
-    start, end = MARKERS
-    return text.split(start + "\n", 1)[1].split("\n" + end, 1)[0]
+    return _blocks.block(text, "peer-bench", where="the peer page")
 
 
 def write_page(page: Path, table: str) -> None:
     """Put ``table`` between the page's marker comments (each on a line of its own)."""
-    start, end = MARKERS
-    head, rest = page.read_text().split(start, 1)
-    tail = rest.split(end, 1)[1]
-    atomic_write_text(page, f"{head}{start}\n{table}\n{end}{tail}")
+    atomic_write_text(page, _blocks.replace_block(page.read_text(), "peer-bench", table,
+                                                  where=str(page)))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,6 +33,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+from decpomdp import _blocks
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data" / "bench"
 SWEEPS, LEARNER, MBDP, RESULTS = (ROOT / "docs" / name for name in (
@@ -456,13 +458,8 @@ def row(name: str) -> str:
     return ROW[name]()
 
 
-def markers(name: str) -> tuple[str, str]:
-    return f"<!-- {name}:start -->", f"<!-- {name}:end -->"
-
-
 def quoted(page: str, name: str) -> str:
-    start, end = markers(name)
-    return page.split(start, 1)[1].split(end, 1)[0].strip("\n")
+    return _blocks.block(page, name)
 
 
 def quoted_row(page: str, name: str) -> str:
@@ -485,12 +482,12 @@ def main(argv: list[str] | None = None) -> int:
     for path in dict.fromkeys(BLOCKS.values()):
         page = path.read_text()
         for name in (n for n, p in BLOCKS.items() if p == path):
-            start, end = markers(name)
-            if start not in page or end not in page:
-                print(f"{path.relative_to(ROOT)} has no {start} ... {end}", file=sys.stderr)
+            try:
+                page = _blocks.replace_block(page, name, render(name),
+                                             where=str(path.relative_to(ROOT)))
+            except ValueError as error:
+                print(error, file=sys.stderr)
                 return 1
-            before, rest = page.split(start, 1)
-            page = before + start + "\n" + render(name) + "\n" + end + rest.split(end, 1)[1]
         if path == RESULTS:
             for name in ROW:
                 old = quoted_row(page, name)

@@ -24,9 +24,10 @@ import re
 import sys
 from pathlib import Path
 
+from decpomdp import _blocks
+
 #: The lines between which README.md holds the generated table.
-START = "<!-- cli-table:start -->"
-END = "<!-- cli-table:end -->"
+START, END = _blocks.markers("cli-table")
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 #: The SPEC page whose sections the "SPEC n" citations of the help texts link to.
@@ -150,20 +151,12 @@ def cli_table(parser: argparse.ArgumentParser | None = None) -> str:
 
 def replace_table(text: str, table: str) -> str:
     """``text`` with the part between :data:`START` and :data:`END` replaced by ``table``."""
-    head, start, rest = text.partition(START)
-    body, end, tail = rest.partition(END)
-    if not start or not end:
-        raise ValueError(f"README.md has no {START} ... {END} markers")
-    return f"{head}{START}\n{table}{END}{tail}"
+    return _blocks.replace_block(text, "cli-table", table, where="README.md")
 
 
 def readme_table(text: str) -> str:
     """The table between the markers of ``text`` (what :func:`cli_table` must equal)."""
-    _, start, rest = text.partition(START)
-    body, end, _ = rest.partition(END)
-    if not start or not end:
-        raise ValueError(f"README.md has no {START} ... {END} markers")
-    return body.lstrip("\n")
+    return _blocks.block(text, "cli-table", where="README.md") + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

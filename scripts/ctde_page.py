@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from decpomdp import _blocks
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "ctde.md"
 DATA = ROOT / "docs" / "data" / "ctde"
@@ -33,10 +35,6 @@ WITHIN = 0.05
 
 def _count(n: int) -> str:
     return f"{n} problem" + ("" if n == 1 else "s")
-
-
-def markers(study: str) -> tuple[str, str]:
-    return f"<!-- ctde-{study}:start -->", f"<!-- ctde-{study}:end -->"
 
 
 def paper_rows() -> dict[str, float]:
@@ -154,8 +152,7 @@ def render_bench() -> str:
 
 
 def quoted(page: str, study: str) -> str:
-    start, end = markers(study)
-    return page.split(start, 1)[1].split(end, 1)[0].strip("\n")
+    return _blocks.block(page, f"ctde-{study}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -170,12 +167,11 @@ def main(argv: list[str] | None = None) -> int:
         if not args.write:
             print(table, end="\n\n")
             continue
-        start, end = markers(study)
-        if start not in page:
-            print(f"docs/ctde.md has no {start} marker", file=sys.stderr)
+        try:
+            page = _blocks.replace_block(page, f"ctde-{study}", table, where="docs/ctde.md")
+        except ValueError as error:
+            print(error, file=sys.stderr)
             return 1
-        before, rest = page.split(start, 1)
-        page = before + start + "\n" + table + "\n" + end + rest.split(end, 1)[1]
     if args.write:
         PAGE.write_text(page)
     return 0

@@ -15,6 +15,8 @@ import json
 import sys
 from pathlib import Path
 
+from decpomdp import _blocks
+
 ROOT = Path(__file__).resolve().parents[1]
 RECORDS = ROOT / "docs" / "data" / "suite" / "records.json"
 
@@ -93,25 +95,20 @@ def render(name: str, records: list[dict]) -> str:
     return TABLES[name][1](records)
 
 
-def _split(text: str, name: str) -> tuple[str, str, str]:
-    """``text`` as (up to and with the start marker's line, the block, from the end marker)."""
-    start, end = f"<!-- {name}:start -->\n", f"<!-- {name}:end -->"
-    if text.count(start) != 1 or text.count(end) != 1 or text.index(start) > text.index(end):
-        raise SystemExit(f"no single <!-- {name}:start --> ... {end} block")
-    head, rest = text.split(start, 1)
-    block, tail = rest.split(end, 1)
-    return head + start, block.removesuffix("\n"), end + tail
-
-
 def quoted(text: str, name: str) -> str:
     """The part of a page between ``name``'s markers."""
-    return _split(text, name)[1]
+    try:
+        return _blocks.block(text, name)
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
 
 
 def written(text: str, name: str, table: str) -> str:
     """``text`` with ``name``'s block replaced by ``table``."""
-    head, _, tail = _split(text, name)
-    return head + table + "\n" + tail
+    try:
+        return _blocks.replace_block(text, name, table)
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,6 +25,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+from decpomdp import _blocks
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "locality.md"
 RESULTS = ROOT / "docs" / "results.md"
@@ -47,10 +49,6 @@ def load(name: str) -> dict:
 
 def records() -> dict[str, dict]:
     return {name: load(name) for name in RECORDS}
-
-
-def markers(block: str) -> tuple[str, str]:
-    return f"<!-- locality-{block}:start -->", f"<!-- locality-{block}:end -->"
 
 
 # --- the records, as the page reads them ---
@@ -381,8 +379,7 @@ SENTENCE = re.compile(r"The factored learner's cost per agent-step .*?"
 
 
 def quoted(page: str, block: str) -> str:
-    start, end = markers(block)
-    return page.split(start, 1)[1].split(end, 1)[0].strip("\n")
+    return _blocks.block(page, f"locality-{block}")
 
 
 def write_results(text: str) -> str:
@@ -406,14 +403,14 @@ def main(argv: list[str] | None = None) -> int:
     for block in BLOCKS:
         text = render(block, recs)
         if not args.write:
-            print(f"{markers(block)[0]}\n{text}\n", end="\n")
+            print(f"{_blocks.markers(f'locality-{block}')[0]}\n{text}\n", end="\n")
             continue
-        start, end = markers(block)
-        if start not in page:
-            print(f"docs/locality.md has no {start} marker", file=sys.stderr)
+        try:
+            page = _blocks.replace_block(page, f"locality-{block}", text, blank=True,
+                                         where="docs/locality.md")
+        except ValueError as error:
+            print(error, file=sys.stderr)
             return 1
-        before, rest = page.split(start, 1)
-        page = before + start + "\n\n" + text + "\n\n" + end + rest.split(end, 1)[1]
     if not args.write:
         print(results_row(recs["speed"]), results_sentence(recs["speed"]), sep="\n\n")
         return 0

@@ -28,6 +28,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+from decpomdp import _blocks
 from decpomdp.suite.report import (
     best_decentralized,
     decentralized_rows,
@@ -50,10 +51,6 @@ CRITERION = "paper"
 PARTS = ("provenance", "table", "reading", "cost")
 #: The bars of the figure, in order: the MARL rows then the two references.
 SERIES = ("ippo", "mappo", "qmix", "paper", "best decentralized")
-
-
-def markers(part: str) -> tuple[str, str]:
-    return f"<!-- marl-{part}:start -->", f"<!-- marl-{part}:end -->"
 
 
 def default_records() -> Path:
@@ -407,8 +404,7 @@ def write_figure(records_path: Path, path: Path = FIGURE, suite_path: Path = SUI
 
 
 def quoted(page: str, part: str) -> str:
-    start, end = markers(part)
-    return page.split(start, 1)[1].split(end, 1)[0].strip("\n")
+    return _blocks.block(page, f"marl-{part}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -430,12 +426,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     page = PAGE.read_text()
     for part in PARTS:
-        start, end = markers(part)
-        if start not in page or end not in page:
-            print(f"docs/marl.md has no {start} ... {end} markers", file=sys.stderr)
+        try:
+            page = _blocks.replace_block(page, f"marl-{part}", parts[part],
+                                         where="docs/marl.md")
+        except ValueError as error:
+            print(error, file=sys.stderr)
             return 1
-        before, rest = page.split(start, 1)
-        page = before + start + "\n" + parts[part] + "\n" + end + rest.split(end, 1)[1]
     PAGE.write_text(page)
     print(f"wrote {_rel(PAGE)}")
     return 0

@@ -20,9 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from decpomdp import _blocks
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "problems.md"
-START, END = "<!-- problems-table:start -->", "<!-- problems-table:end -->"
+NAME = "problems-table"
+START, END = _blocks.markers(NAME)
 HEADER = ("| Problem | Agents | States | Actions per agent | Observations per agent "
           "| Discount | Literature criterion | Known optima (horizons) | Source | Content hash |\n"
           "|---|---:|---:|---|---|---|---|---|---|---|")
@@ -145,9 +148,10 @@ def render(table: list[dict] | None = None) -> str:
 
 def quoted(text: str) -> str:
     """The table between the page's markers."""
-    if START not in text or END not in text:
-        raise SystemExit(f"{PAGE}: no {START} ... {END} block")
-    return text.split(START + "\n", 1)[1].split("\n" + END, 1)[0]
+    try:
+        return _blocks.block(text, NAME, where=str(PAGE))
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -160,9 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         print(table)
         return 0
     text = PAGE.read_text(encoding="utf-8")
-    quoted(text)
-    head, rest = text.split(START, 1)
-    PAGE.write_text(f"{head}{START}\n{table}\n{END}{rest.split(END, 1)[1]}", encoding="utf-8")
+    quoted(text)  # the page has the block
+    PAGE.write_text(_blocks.replace_block(text, NAME, table), encoding="utf-8")
     print(f"wrote {PAGE.relative_to(ROOT)}")
     return 0
 

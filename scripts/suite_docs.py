@@ -16,14 +16,16 @@ import json
 import sys
 from pathlib import Path
 
+from decpomdp import _blocks
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "docs" / "data" / "suite"
 PAGE = ROOT / "docs" / "benchmarks.md"
 FIGURE = ROOT / "docs" / "figures" / "benchmarks.png"
 README = ROOT / "README.md"
 RESULTS = ROOT / "docs" / "results.md"
-START, END = "<!-- suite-summary:start -->", "<!-- suite-summary:end -->"
-HEADLINE_START, HEADLINE_END = "<!-- suite-headline:start -->", "<!-- suite-headline:end -->"
+START, END = _blocks.markers("suite-summary")
+HEADLINE_START, HEADLINE_END = _blocks.markers("suite-headline")
 INTRO = (
     "Every bundled problem against every method, at the paper's criterion and the "
     "literature's: the tables below are generated from `docs/data/suite/records.json` "
@@ -124,20 +126,23 @@ def results_block(data: dict) -> str:
             "[the suite's page](benchmarks.md).\n" + HEADLINE_END)
 
 
-def _replaced(path: Path, start: str, end: str, block: str) -> str:
-    text = path.read_text(encoding="utf-8")
-    if start not in text or end not in text:
-        raise SystemExit(f"{path}: no {start} ... {end} block")
-    head, rest = text.split(start, 1)
-    return head + block + rest.split(end, 1)[1]
+def _replaced(path: Path, name: str, block: str) -> str:
+    """``path``'s text with ``name``'s block replaced by ``block`` (its markers included)."""
+    start, end = _blocks.markers(name)
+    try:
+        return _blocks.replace_block(path.read_text(encoding="utf-8"), name,
+                                     block.removeprefix(start).removesuffix(end),
+                                     where=str(path))
+    except ValueError as error:
+        raise SystemExit(str(error)) from None
 
 
 def readme_text(data: dict) -> str:
-    return _replaced(README, START, END, readme_block(data))
+    return _replaced(README, "suite-summary", readme_block(data))
 
 
 def results_text(data: dict) -> str:
-    return _replaced(RESULTS, HEADLINE_START, HEADLINE_END, results_block(data))
+    return _replaced(RESULTS, "suite-headline", results_block(data))
 
 
 def main(argv: list[str] | None = None) -> int:
