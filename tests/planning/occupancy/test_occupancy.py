@@ -138,6 +138,19 @@ def test_the_default_runs_the_auto_recursion_and_proves_dectiger_7(tiger):
     assert result.optimal and result.value == pytest.approx(9.993568, abs=1e-6)
 
 
+def test_the_default_planner_proves_firefighting_h4_at_the_published_optimum():
+    """``plan(model, H)`` with no method and no options (the default planner, FB-HSVI, and
+    its defaults) proves fireFighting_2_3_3's published h4 optimum (MADP's -6.578834): a
+    case of the field's list besides Dec-Tiger, Mars and BoxPushing."""
+    from decpomdp.problems.optima import known_optimum
+
+    published = known_optimum("fireFighting_2_3_3", 1.0, 4)
+    assert published is not None and "madp" in published.source
+    result = plan(decpomdp.load("fireFighting_2_3_3"), 4, discount=1.0)
+    assert result.method == "fbhsvi" and result.optimal and result.budget is None
+    assert result.value == pytest.approx(published.value, rel=1e-9)
+
+
 @pytest.mark.parametrize("problem,horizon,recursion",
                          [("dectiger", 5, 4), ("dectiger", 6, 5), ("recycling", 5, 4),
                           ("broadcastChannel", 5, 4), ("GridSmall", 4, 3)])
