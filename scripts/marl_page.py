@@ -30,6 +30,7 @@ from pathlib import Path
 
 from decpomdp import _blocks
 from decpomdp.suite.report import (
+    LEARNER_METHODS,
     best_decentralized,
     decentralized_rows,
     fmt,
@@ -76,7 +77,9 @@ def _int(n: int) -> str:
 def references(suite: dict) -> dict[str, dict]:
     """Per problem at the paper's criterion, from the default suite's records: its rows (for
     the normalisation), ``horizon``, ``discount``, the ``paper`` row, the best decentralized
-    row and the bound's upper end (``None`` where missing)."""
+    row, the best of the library's own decentralized learners (the suite's learner rows but
+    the untrained ``init``, without ``tuned``, whose beliefs read the reward) and the bound's
+    upper end (``None`` where missing)."""
     out: dict[str, dict] = {}
     for (problem, criterion), rows in group_rows(suite["records"]).items():
         if criterion != CRITERION:
@@ -85,10 +88,14 @@ def references(suite: dict) -> dict[str, dict]:
                   and r["status"] == "ok" and r.get("upper") is not None]
         paper = rows.get("paper")
         first = next(iter(rows.values()))
+        learners = [r for m, r in decentralized_rows(rows).items()
+                    if m in LEARNER_METHODS and m != "init" and r["status"] == "ok"
+                    and r.get("value") is not None]
         out[problem] = {
             "rows": rows, "horizon": first["horizon"], "discount": first["discount"],
             "paper": paper if paper is not None and paper["status"] == "ok" else None,
             "best": best_decentralized(decentralized_rows(rows), suite.get("checks")),
+            "learner": max(learners, key=lambda r: r["value"]) if learners else None,
             "upper": min(bounds) if bounds else None}
     return out
 
@@ -193,7 +200,8 @@ def render_table(records: dict, suite: dict) -> str:
 
 def render_reading(records: dict, suite: dict) -> str:
     """Per problem: the best MARL row against the paper's learner and the best decentralized
-    value found (normalised), and the rows whose seeds all scored the same."""
+    value found (normalised), the best of the library's own learners, and the rows whose
+    seeds all scored the same."""
     refs = references(suite)
     lines = []
     for problem, rows in marl_rows(records).items():
@@ -217,6 +225,12 @@ def render_reading(records: dict, suite: dict) -> str:
                      f"{fmt(top['value'])}, {fmt_score(_score(ref, top['value']))}: "
                      f"{fmt(abs(top['value'] - best['value']))} or {abs(gap):.2f} normalised "
                      "apart)")
+        own = ref.get("learner")
+        if own is not None:
+            side = "below" if best["value"] > own["value"] else "above"
+            text += (f"; the best of the library's own learners is {own['method']} "
+                     f"({fmt(own['value'])}, {fmt_score(_score(ref, own['value']))}), "
+                     f"{side} it")
         same = [r["method"] for r in ok if len(set(r.get("per_seed") or [])) == 1
                 and len(r.get("per_seed") or []) > 1]
         if same:

@@ -189,13 +189,15 @@ def test_the_reading_compares_the_best_row_with_the_references(script, tmp_path)
     text = script.render(records, suite)["reading"]
     assert text == ("- **`toy`**: the best MARL row is ippo (4.000, normalised 0.40), below the "
                     "paper's learner (0.50), below the best decentralized value found (mbdp-k5, "
-                    "8.000, 0.80: 4.000 or 0.40 normalised apart).")
+                    "8.000, 0.80: 4.000 or 0.40 normalised apart); the best of the library's "
+                    "own learners is paper (5.000, 0.50), above it.")
     data = json.loads(records.read_text())
     data["records"][0]["per_seed"] = [4.0, 4.0, 4.0]
     data["records"][0]["value"] = 9.0
     records.write_text(json.dumps(data))
     text = script.render(records, suite)["reading"]
     assert "ippo (9.000, normalised 0.90), above the paper's learner (0.50), above" in text
+    assert "the best of the library's own learners is paper (5.000, 0.50), below it;" in text
     assert text.endswith("; every seed of ippo scored the same (9.000).")
 
 
