@@ -72,9 +72,10 @@ def _softmax_row(theta, i, k, m, A, p):
 
 @njit(inline="always")
 def _act(theta, i, e, base, U, s, mem, new, acts, p, strides, n_actions, n_obs, obs_table,
-         tokens, memories, T_index, T_value, T_count, O, reward):
-    """One step of trial ``i``: each agent's action from its window (``acts``, ``p`` its
-    policy rows), the outcome, the next windows (``new``); returns ``(a, y, r)``
+         transitions, T_index, T_value, T_count, O, reward):
+    """One step of trial ``i``: each agent's action from its memory (``acts``, ``p`` its
+    policy rows), the outcome, the next memories (``new``, from the memory table
+    ``transitions``); returns ``(a, y, r)``
     (twin of :func:`decpomdp.learning.ctde.reference._act`)."""
     n = n_actions.shape[0]
     a = 0
@@ -85,15 +86,14 @@ def _act(theta, i, e, base, U, s, mem, new, acts, p, strides, n_actions, n_obs, 
     y, z, r = _step(T_index, T_value, T_count, O, reward, s, a, U[i, e, base + n],
                     U[i, e, base + n + 1])
     for k in range(n):
-        token = 1 + acts[k] * n_obs[k] + obs_table[z, k]
-        new[k] = (mem[k] * tokens[k] + token) % memories[k]
+        new[k] = transitions[k, mem[k], acts[k] * n_obs[k] + obs_table[z, k]]
     return a, y, r
 
 
 @njit(nogil=True, cache=True)
 def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T_index, T_value, T_count,
                    O, reward, b0,
-                   n_actions, n_obs, strides, obs_table, tokens, memories, gamma, alpha,
+                   n_actions, n_obs, strides, obs_table, transitions, gamma, alpha,
                    beta, scale):
     n = n_actions.shape[0]
     A_max = theta.shape[3]
@@ -111,7 +111,7 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T_index, T_valu
             total = 0.0
             for t in range(steps):
                 a, y, r = _act(theta, i, e, 1 + t * (n + 2), U, s, mem, new, acts, p, strides,
-                               n_actions, n_obs, obs_table, tokens, memories, T_index, T_value,
+                               n_actions, n_obs, obs_table, transitions, T_index, T_value,
                                T_count, O, reward)
                 total += r
                 value = v0[i, s]
@@ -147,7 +147,7 @@ def learn_episodes(lo, hi, U, lengths, theta, w, v0, v, returns, T_index, T_valu
 @njit(nogil=True, cache=True)
 def learn_episodes_cf(lo, hi, U, lengths, theta, q0, q, returns, T_index, T_value, T_count,
                       O, reward, b0,
-                      n_actions, n_obs, strides, obs_table, tokens, memories, act_table,
+                      n_actions, n_obs, strides, obs_table, transitions, act_table,
                       gamma, alpha, beta, scale, entropy):
     n = n_actions.shape[0]
     A_max = theta.shape[3]
@@ -168,7 +168,7 @@ def learn_episodes_cf(lo, hi, U, lengths, theta, q0, q, returns, T_index, T_valu
             total = 0.0
             for t in range(steps):
                 a, y, r = _act(theta, i, e, 1 + t * (n + 2), U, s, mem, new, acts, p, strides,
-                               n_actions, n_obs, obs_table, tokens, memories, T_index, T_value,
+                               n_actions, n_obs, obs_table, transitions, T_index, T_value,
                                T_count, O, reward)
                 total += r
                 for k in range(n):

@@ -11,7 +11,7 @@ from decpomdp.learning.ctde.config import MAX_CRITIC_ENTRIES, CtdeConfig
 from decpomdp.models.joint import component_table, n_joint
 from decpomdp.simulate import realized_reward_table
 
-__all__ = ["CtdeArrays", "prepare_ctde", "window_of"]
+__all__ = ["CtdeArrays", "prepare_ctde", "window_of", "window_transitions"]
 
 
 def support_of(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -41,6 +41,22 @@ def window_of(n_states: int, tokens: int, window: int, per: int = 1) -> int:
     return k
 
 
+def window_transitions(tokens: np.ndarray, memories: np.ndarray, n_actions: np.ndarray,
+                       n_observations: np.ndarray) -> np.ndarray:
+    """The windows as a memory table: ``next[k, m, a |Z_k| + z] = (m B_k + 1 + a |Z_k| + z)
+    mod M_k`` (``M_k = B_k^{K_k}``: the last ``K_k`` tokens, the newest least significant),
+    ``(n, max M_k, max |A_k| |Z_k|)`` int64, 0 where an agent has fewer memories or pairs."""
+    n = len(tokens)
+    M, L = int(memories.max()), int((n_actions * n_observations).max())
+    table = np.zeros((n, M, L), dtype=np.int64)
+    for k in range(n):
+        pairs = int(n_actions[k] * n_observations[k])
+        m = np.arange(int(memories[k]))[:, None]
+        table[k, : int(memories[k]), :pairs] = (m * int(tokens[k]) + 1 + np.arange(pairs)) % int(
+            memories[k])
+    return table
+
+
 @dataclass(frozen=True)
 class CtdeArrays:
     """The flat model's arrays and each agent's memory layout.
@@ -54,6 +70,9 @@ class CtdeArrays:
     tokens : ``(n,)`` ``B_k = |A_k| |Z_k| + 1``.
     windows : ``(n,)`` ``K_k``, the window after the cap.
     memories : ``(n,)`` ``M_k = B_k^{K_k}``.
+    transitions : ``(n, M, L)`` int64: agent ``k``'s memory after acting ``a`` and observing
+        ``z`` in memory ``m`` is ``transitions[k, m, a |Z_k| + z]`` (memory 0 at ``b0``);
+        for windows, :func:`window_transitions`.
     act_table : ``(A, n)`` each agent's component of a joint action.
     T_support : the kernels' sparse ``T``, :func:`support_of`.
     gamma, alpha, beta : scalars; episode : steps per learning episode.
@@ -75,6 +94,7 @@ class CtdeArrays:
     windows: np.ndarray
     memories: np.ndarray
     act_table: np.ndarray
+    transitions: np.ndarray
     gamma: float
     alpha: float
     beta: float
@@ -125,6 +145,7 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
     counterfactual = config.critic == "counterfactual"
     windows = np.array([window_of(S, int(b), config.window, int(a) if counterfactual else 1)
                         for b, a in zip(tokens, n_actions)], dtype=np.int64)
+    memories = np.array([int(b) ** int(k) for b, k in zip(tokens, windows)], dtype=np.int64)
     reward = np.ascontiguousarray(realized_reward_table(flat), dtype=np.float64)
     spread = float(reward.max() - reward.min())
     scale = spread if config.reward_scale == "range" and spread > 0 else 1.0
@@ -149,9 +170,10 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
                                        dtype=np.int64),
         tokens=tokens,
         windows=windows,
-        memories=np.array([int(b) ** int(k) for b, k in zip(tokens, windows)], dtype=np.int64),
+        memories=memories,
         act_table=np.ascontiguousarray(component_table(tuple(int(a) for a in n_actions)),
                                        dtype=np.int64),
+        transitions=window_transitions(tokens, memories, n_actions, n_obs),
         gamma=gamma,
         alpha=float(config.alpha),
         beta=float(config.beta),

@@ -155,7 +155,7 @@ def _learn_chunk(arr: CtdeArrays, gens: list, steps: int, engine: str, bar) -> t
     else:
         critic = (np.zeros((K, n, M, A)), np.zeros((K, S)), np.zeros((K, n, S, M)))
     model = (*arr.T_support, arr.O, arr.reward, arr.b0, arr.n_actions, arr.n_observations,
-             arr.strides, arr.obs_table, arr.tokens, arr.memories)
+             arr.strides, arr.obs_table, arr.transitions)
     Eb = int(max(1, min(E, _BLOCK_DRAWS // max(1, K * L))))
     for e0 in range(0, E, Eb):
         e1 = min(E, e0 + Eb)

@@ -44,9 +44,9 @@ def policy_row(theta_row: np.ndarray) -> np.ndarray:
 
 
 def next_memory(arr: CtdeArrays, k: int, m: int, a: int, z: int) -> int:
-    """``m' = (m · B_k + 1 + a |Z_k| + z) mod B_k^{K_k}``."""
-    token = 1 + a * int(arr.n_observations[k]) + z
-    return (m * int(arr.tokens[k]) + token) % int(arr.memories[k])
+    """``m' = next_k[m, a |Z_k| + z]`` (``arr.transitions``; for a window,
+    ``(m · B_k + 1 + a |Z_k| + z) mod B_k^{K_k}``)."""
+    return int(arr.transitions[k, m, a * int(arr.n_observations[k]) + z])
 
 
 def _act(arr: CtdeArrays, trial: Trial, s: int, mem: list[int], row: np.ndarray):
