@@ -9,7 +9,7 @@ import decpomdp
 from decpomdp.budget import BudgetExceeded
 from decpomdp.errors import ConfigError
 from decpomdp.evaluation import evaluate
-from decpomdp.learning.ctde import CtdeConfig, WindowPolicy, learn_ctde
+from decpomdp.learning.ctde import CtdeConfig, MemoryPolicy, learn_ctde
 from decpomdp.learning.ctde import reference as ref
 from decpomdp.learning.ctde.arrays import prepare_ctde, window_of
 from decpomdp.learning.engines import trial_streams
@@ -48,7 +48,7 @@ def test_trials_independent_of_batch(tiger):
 
 
 def test_score_is_evaluate_of_the_policy(tiger):
-    """A trial's test score is evaluate() of its WindowPolicy on its testing stream."""
+    """A trial's test score is evaluate() of its MemoryPolicy on its testing stream."""
     result = learn_ctde(tiger, CtdeConfig(window=2, discount=0.95), steps=500, trials=3,
                         seed=4)
     for i in range(3):
@@ -145,7 +145,7 @@ def test_no_policies_kept(tiger):
     assert result.theta is None
     with pytest.raises(ConfigError, match="kept no policies"):
         result.policy(0)
-    assert isinstance(learn_ctde(tiger, CtdeConfig(), steps=10).policy(0), WindowPolicy)
+    assert isinstance(learn_ctde(tiger, CtdeConfig(), steps=10).policy(0), MemoryPolicy)
 
 
 def test_cli_learns_what_learn_ctde_learns(capsys):

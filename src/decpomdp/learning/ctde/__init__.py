@@ -24,6 +24,6 @@ result and the policy).
 """
 
 from decpomdp.learning.ctde.config import CtdeConfig
-from decpomdp.learning.ctde.learner import CtdeResult, WindowPolicy, learn_ctde
+from decpomdp.learning.ctde.learner import CtdeResult, MemoryPolicy, learn_ctde
 
-__all__ = ["CtdeConfig", "learn_ctde", "CtdeResult", "WindowPolicy"]
+__all__ = ["CtdeConfig", "learn_ctde", "CtdeResult", "MemoryPolicy"]

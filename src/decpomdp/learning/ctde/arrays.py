@@ -68,8 +68,8 @@ class CtdeArrays:
     strides : ``(n,)`` joint action ``= Σ_k a_k strides[k]``.
     obs_table : ``(Z, n)`` each agent's component of a joint observation.
     tokens : ``(n,)`` ``B_k = |A_k| |Z_k| + 1``.
-    windows : ``(n,)`` ``K_k``, the window after the cap.
-    memories : ``(n,)`` ``M_k = B_k^{K_k}``.
+    windows : ``(n,)`` ``K_k``, the window after the cap (0 with the belief memory).
+    memories : ``(n,)`` ``M_k = B_k^{K_k}`` (the belief memory: its nodes).
     transitions : ``(n, M, L)`` int64: agent ``k``'s memory after acting ``a`` and observing
         ``z`` in memory ``m`` is ``transitions[k, m, a |Z_k| + z]`` (memory 0 at ``b0``);
         for windows, :func:`window_transitions`.
@@ -143,9 +143,18 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
         raise ConfigError(f"discount must be in (0, 1], got {gamma!r} (the model's)")
     tokens = n_actions * n_obs + 1
     counterfactual = config.critic == "counterfactual"
-    windows = np.array([window_of(S, int(b), config.window, int(a) if counterfactual else 1)
-                        for b, a in zip(tokens, n_actions)], dtype=np.int64)
-    memories = np.array([int(b) ** int(k) for b, k in zip(tokens, windows)], dtype=np.int64)
+    if config.memory == "belief":
+        from decpomdp.learning.ctde.memory import belief_transitions
+
+        per = int(n_actions.max()) if counterfactual else 1
+        nodes = max(1, min(config.nodes, MAX_CRITIC_ENTRIES // (S * per)))
+        transitions, memories, _ = belief_transitions(flat, nodes, config.belief_partner)
+        windows = np.zeros(n, dtype=np.int64)
+    else:
+        windows = np.array([window_of(S, int(b), config.window, int(a) if counterfactual else 1)
+                            for b, a in zip(tokens, n_actions)], dtype=np.int64)
+        memories = np.array([int(b) ** int(k) for b, k in zip(tokens, windows)], dtype=np.int64)
+        transitions = window_transitions(tokens, memories, n_actions, n_obs)
     reward = np.ascontiguousarray(realized_reward_table(flat), dtype=np.float64)
     spread = float(reward.max() - reward.min())
     scale = spread if config.reward_scale == "range" and spread > 0 else 1.0
@@ -173,7 +182,7 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
         memories=memories,
         act_table=np.ascontiguousarray(component_table(tuple(int(a) for a in n_actions)),
                                        dtype=np.int64),
-        transitions=window_transitions(tokens, memories, n_actions, n_obs),
+        transitions=transitions,
         gamma=gamma,
         alpha=float(config.alpha),
         beta=float(config.beta),

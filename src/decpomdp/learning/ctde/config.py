@@ -29,6 +29,16 @@ class CtdeConfig:
 
     window: int = field(default=2, metadata={"doc": "K: own (action, observation) pairs "
                                              "each agent remembers (capped per agent)"})
+    memory: Literal["window", "belief"] = field(
+        default="window", metadata={"doc": "window: the last K own (action, observation) pairs; "
+                                    "belief: the agent's own belief, discretised to at most "
+                                    "--nodes nodes (docs/ctde.md, Memory)"})
+    nodes: int = field(default=16, metadata={"doc": "memory=belief: the most nodes per agent "
+                                            "(capped like the window)"})
+    belief_partner: Literal["mirror", "uniform"] = field(
+        default="mirror", metadata={"doc": "memory=belief: the other agents' actions the own "
+                                    "filter assumes (mirror: the agent's own action index; "
+                                    "uniform)"})
     alpha: float = field(default=1.0, metadata={"doc": "actor step (theta[m] += alpha times "
                                                  "the advantage, or w[m])"})
     beta: float = field(default=0.03, metadata={"doc": "critic step size beta"})
@@ -54,7 +64,7 @@ class CtdeConfig:
         default=None, metadata={"doc": "discount gamma in (0, 1] (default: the model's)"})
 
     def __post_init__(self) -> None:
-        for name in ("window", "episode"):
+        for name in ("window", "episode", "nodes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
@@ -65,6 +75,8 @@ class CtdeConfig:
                 raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
         for name, allowed in (("critic", ("state", "counterfactual")),
                               ("critic_init", ("zero", "mmdp")),
+                              ("memory", ("window", "belief")),
+                              ("belief_partner", ("mirror", "uniform")),
                               ("reward_scale", ("none", "range"))):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {', '.join(allowed)}, "

@@ -1,11 +1,11 @@
-"""The ``ctde`` learner's driver: :func:`learn_ctde`, :class:`CtdeResult`, :class:`WindowPolicy`.
+"""The ``ctde`` learner's driver: :func:`learn_ctde`, :class:`CtdeResult`, :class:`MemoryPolicy`.
 
 Randomness (as every learner's, docs/learner.md): trial ``i`` of ``seed`` has
 ``SeedSequence(seed, spawn_key=(i,))``; child 0 is its learning stream, child 1 its
 testing stream. The learning stream gives each episode ``1 + H (n + 2)`` uniforms, episode
 after episode (the last, shorter episode of a budget that ``H`` does not divide still
 takes a full row); the test run is :func:`decpomdp.simulate.run_episodes` of the trial's
-:class:`WindowPolicy` on the testing stream (:func:`~decpomdp.simulate.run_episode` on
+:class:`MemoryPolicy` on the testing stream (:func:`~decpomdp.simulate.run_episode` on
 the draws :func:`~decpomdp.simulate.run_episodes` takes), so :func:`decpomdp.evaluation.evaluate` of
 that policy with the same Generator gives the same score.
 
@@ -33,14 +33,15 @@ from decpomdp.learning.engines import check_arguments, trial_streams
 from decpomdp.simulate import run_episode, sample_index, test_draws
 from decpomdp.statistics import Summary
 
-__all__ = ["learn_ctde", "CtdeResult", "WindowPolicy"]
+__all__ = ["learn_ctde", "CtdeResult", "MemoryPolicy"]
 
 #: Uniforms per block of episodes (all trials of a chunk together), about 16 MB.
 _BLOCK_DRAWS = 2**21
 
 
-class WindowPolicy:
-    """A trial's frozen policies: agent ``k`` acts from ``softmax θ_k[m_k]`` of its own window.
+class MemoryPolicy:
+    """A trial's frozen policies: agent ``k`` acts from ``softmax θ_k[m_k]`` of its own memory
+    (a window or a belief node, updated by the memory table ``arr.transitions``).
 
     Implements :class:`decpomdp.policy.Policy`; ``theta`` is ``(n, M, A)`` (padded), ``arr``
     the learner's arrays (memory layout, action counts).
@@ -59,7 +60,7 @@ class WindowPolicy:
         self._mem = [0] * self.n_agents
 
     def probabilities(self, k: int) -> np.ndarray:
-        """``π_k(· | m_k)`` at agent ``k``'s current window."""
+        """``π_k(· | m_k)`` at agent ``k``'s current memory."""
         return reference.policy_row(self._theta[k, self._mem[k], : self._arr.n_actions[k]])
 
     def act(self, u: np.ndarray) -> np.ndarray:
@@ -116,13 +117,13 @@ class CtdeResult:
         """Mean, standard error and 95% CI of the per-trial scores."""
         return Summary.of(self.scores)
 
-    def policy(self, trial: int = 0) -> WindowPolicy:
+    def policy(self, trial: int = 0) -> MemoryPolicy:
         """Trial ``trial``'s frozen policies (index into this result's trials)."""
         if self.theta is None or self.arrays is None:
             raise ConfigError("this result kept no policies (they did not fit keep_limit)")
         if not 0 <= trial < self.trials:
             raise ConfigError(f"trial must be in [0, {self.trials}), got {trial!r}")
-        return WindowPolicy(self.arrays, self.theta[trial])
+        return MemoryPolicy(self.arrays, self.theta[trial])
 
 
 def _learn_chunk(arr: CtdeArrays, gens: list, steps: int, engine: str, bar) -> tuple:
@@ -235,7 +236,7 @@ def learn_ctde(model, config: CtdeConfig | None = None, *, steps: int = 10_000,
         for i in range(lo, hi):
             u = tests[i].random((1, test_draws(test_steps, n)))[0]  # run_episodes' layout
             scores[i] = run_episode(arr.T, arr.O, arr.reward, arr.b0, arr.n_actions,
-                                    arr.n_observations, WindowPolicy(arr, theta[i - lo]), u,
+                                    arr.n_observations, MemoryPolicy(arr, theta[i - lo]), u,
                                     arr.gamma)
         test_seconds += time.perf_counter() - start
         if keep:
