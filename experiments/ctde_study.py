@@ -1,7 +1,8 @@
 """The ``ctde`` learner's pre-registered study (docs/ctde.md): the pick, then the headline.
 
 The candidates, seeds, rule and hypotheses are docs/ctde.md's pre-registration; this
-script only runs them. Two registrations, ``first`` and ``second``; stages (each
+script only runs them. Three registrations, ``first``, ``second`` and ``third`` (the
+belief memory); stages (each
 resumable: a finished cell file is kept)::
 
     python experiments/ctde_study.py pick     --study first --out results/ctde
@@ -50,7 +51,8 @@ HEADLINE_SEED, HEADLINE_TRIALS = 0, 2000
 TIE = 0.001
 #: Per registration: learning steps per trial, the pick's seed and trials.
 STUDIES = {"first": {"steps": 10_000, "pick_seed": 9400, "pick_trials": 200},
-           "second": {"steps": 100_000, "pick_seed": 9401, "pick_trials": 100}}
+           "second": {"steps": 100_000, "pick_seed": 9401, "pick_trials": 100},
+           "third": {"steps": 100_000, "pick_seed": 9402, "pick_trials": 100}}
 
 
 EXPLORE_SEED = 777
@@ -109,6 +111,14 @@ def candidates(study: str) -> list[tuple[str, CtdeConfig, tuple]]:
         return [(f"K{k}-a{a}-b{b}", CtdeConfig(window=k, alpha=a, beta=b, discount=DISCOUNT),
                  (k, a, b))
                 for k, a, b in itertools.product((1, 2, 3), (0.05, 0.2), (0.05, 0.2))]
+    if study == "third":
+        return [(f"N{n}-{partner}-b{b}",
+                 CtdeConfig(memory="belief", nodes=n, belief_partner=partner, alpha=1.0, beta=b,
+                            discount=DISCOUNT, critic="counterfactual", reward_scale="range",
+                            critic_init="zero"),
+                 (n, partner != "mirror", b))
+                for n, partner, b in itertools.product((7, 15, 31), ("mirror", "uniform"),
+                                                       (0.03, 0.1))]
     return [(f"K{k}-b{b}-{init}",
              CtdeConfig(window=k, alpha=1.0, beta=b, discount=DISCOUNT, critic="counterfactual",
                         reward_scale="range", critic_init=init),
