@@ -4,9 +4,9 @@
     .venv/bin/python scripts/ctde_page.py --write    # rewrite them between the page's markers
 
 For each registration with a record in ``docs/data/ctde/`` (``first.json``, ``second.json``,
-written by ``experiments/ctde_study.py report``): the pick's candidates by mean normalised
-score, and the headline configuration at seed 0 per problem beside uniform random, the
-paper's learner, the best decentralized value the suite found (its method) and the
+``third.json``, written by ``experiments/ctde_study.py report``): the pick's candidates by
+mean normalised score, and the headline configuration at seed 0 per problem beside uniform
+random, the paper's learner, the best decentralized value the suite found (its method) and the
 bound's upper end, all from the suite's records at the paper's criterion; and the
 hypotheses as the data judge them. tests/test_ctde_page.py checks the page against
 :func:`render`.
@@ -30,6 +30,10 @@ DATA = ROOT / "docs" / "data" / "ctde"
 RECORDS = ROOT / "docs" / "data" / "suite" / "records.json"
 #: Dec-Tiger's margin-3 counting controllers (SPEC 7) and the grid's threshold policy.
 TARGETS = {"dectiger": 10.874, "paper-grid": 28.0}
+#: The registration whose headline H6 compares each one's with.
+EARLIER = {"second": "first", "third": "second"}
+#: The registrations, in the page's order.
+STUDIES = ("first", "second", "third")
 WITHIN = 0.05
 
 
@@ -80,8 +84,9 @@ def judge(report: dict, earlier: dict | None = None) -> dict[str, object]:
 
 def render(study: str) -> str:
     report = json.loads((DATA / f"{study}.json").read_text())
-    earlier = (json.loads((DATA / "first.json").read_text())
-               if study == "second" and (DATA / "first.json").exists() else None)
+    before = EARLIER.get(study)
+    earlier = (json.loads((DATA / f"{before}.json").read_text())
+               if before is not None and (DATA / f"{before}.json").exists() else None)
     refs, paper = report["references"], paper_rows()
     by: dict[str, list[float]] = {}
     for c in report["pick"]:
@@ -127,8 +132,15 @@ def render(study: str) -> str:
         lines.append(f"- H5 {'holds' if one < more else 'fails'}: on Dec-Tiger's pick rows the "
                      f"best `K = 1` candidate scores {one:.3f}, the best `K ≥ 2` one {more:.3f}.")
     if "H6" in verdict:
-        lines.append(f"- H6 {yes('H6')}: above the first registration's headline on "
+        lines.append(f"- H6 {yes('H6')}: above the {before} registration's headline on "
                      f"{len(verdict['above_earlier'])} of {len(report['headline'])} problems.")
+    if study == "third":
+        rows = [c for c in report["pick"] if c["problem"] == "dectiger"]
+        mirror = max(c["mean"] for c in rows if c["config"]["belief_partner"] == "mirror")
+        uniform = max(c["mean"] for c in rows if c["config"]["belief_partner"] == "uniform")
+        lines.append(f"- H7 {'holds' if mirror > uniform else 'fails'}: on Dec-Tiger's pick rows "
+                     f"the best `mirror` candidate scores {mirror:.3f}, the best `uniform` one "
+                     f"{uniform:.3f}.")
     learn = lambda cells: sum(c["seconds"] for c in cells) / 60  # noqa: E731
     lines.append(f"\nThe cells' learning took {learn(report['pick']):.0f} minutes (pick) and "
                  f"{learn(report['headline']):.0f} minutes (seed 0): the wall time of learning "
@@ -160,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", action="store_true", help="rewrite docs/ctde.md's tables")
     args = p.parse_args(argv)
     page = PAGE.read_text()
-    for study in ("first", "second", "bench"):
+    for study in (*STUDIES, "bench"):
         if not (DATA / f"{study}.json").exists():
             continue
         table = render_bench() if study == "bench" else render(study)

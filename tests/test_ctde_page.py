@@ -16,7 +16,7 @@ def script(load_script):
 
 
 def _studies(script):
-    return [s for s in ("first", "second") if (script.DATA / f"{s}.json").exists()]
+    return [s for s in script.STUDIES if (script.DATA / f"{s}.json").exists()]
 
 
 def test_the_tables_are_the_rendering_of_the_records(script):
@@ -48,7 +48,8 @@ def test_the_first_registrations_prose_matches_its_data(script):
 def test_the_records_are_the_registered_runs(script):
     """Seeds, trials and budgets as the registrations fix them; every candidate on every
     problem in the pick, the picked one at seed 0 on every problem."""
-    registered = {"first": (9400, 200, 10_000), "second": (9401, 100, 100_000)}
+    registered = {"first": (9400, 200, 10_000), "second": (9401, 100, 100_000),
+                  "third": (9402, 100, 100_000)}
     for study in _studies(script):
         report = json.loads((script.DATA / f"{study}.json").read_text())
         seed, trials, steps = registered[study]
