@@ -31,36 +31,14 @@ def _range(pair) -> str:
     return "-".join(str(x) for x in pair)
 
 
-# --- the joint learner (docs/learner.md): the Zen 1 machine's profile, the sweep, the grid run ---
+# --- the joint learner (docs/learner.md): the sweep, the grid run ---
 # (this machine's speed, floor and compile time are docs/data/bench/learner.json's,
 # rendered by scripts/bench_pages.py and checked by tests/test_bench_pages.py)
 
 def _learner() -> list[tuple[str, str]]:
     d = NUMBERS[LEARNER]
-    perf = d["perf_profile_zen1"]["perf_percent"]
-    rp = d["row_pass_zen1"]["row_pass_cycles"]
-    rows = d["row_pass_zen1"]["support_rows"]
-    comp = d["compile_zen1"]
-    fm, rev = d["fastmath"], d["tried_and_reverted"]
     sweep = d["step_size_sweep"]
     return [
-        (LEARNER, f"perf attributed about {perf['row pass']}% of an agent-step to the row "
-                  f"pass, {perf['w update']}% to the `w` update and {perf['exp']}% to `exp`"),
-        (LEARNER, f"so its {rows} × 8 pairs needed at least {rp['store_bound']:,} cycles, and "
-                  f"perf put it at about {rp['perf']:,}"),
-        (LEARNER, f"arithmetic bound ({rp['arithmetic_bound']} cycles), about "
-                  f"{rp['saving_percent']}% of an agent-step there"),
-        (LEARNER, f"about {fm['faster_percent']}% faster (400 × 10,000, two pairs alternated: "
-                  f"{fm['fastmath_seconds'][0]} and {fm['fastmath_seconds'][1]} s against "
-                  f"{fm['default_seconds'][0]} and {fm['default_seconds'][1]} s)"),
-        (LEARNER, f"within the noise, {rev['two_rows_per_loop_percent']}%"),
-        (LEARNER, f"{rev['sum_while_writing_slower_percent']}% slower"),
-        (LEARNER, f"On the Zen 1 machine the two took about {comp['learn_trials']} s and "
-                  f"{_range(comp['evaluate_runs'])} s, against "
-                  f"{comp['with_prange']['learn_trials']} s and "
-                  f"{comp['with_prange']['evaluate_runs']} s when the kernels were"),
-        (LEARNER, f"put {comp['inlining_percent']}% of what remains in Numba's inlining"),
-        (LEARNER, f"LLVM (about {comp['llvm_seconds']} s)"),
         (LEARNER, sweep["output"]),
         (LEARNER, f"{sweep['seconds']} s, 2 cores"),
         (LEARNER, "chosen (now the `LearnerConfig` defaults): " +
