@@ -198,6 +198,14 @@ def render_table(records: dict, suite: dict) -> str:
     return "\n".join(lines)
 
 
+def _side(value: float, other: float) -> str:
+    """Where ``value`` stands against ``other``: ``"above"``, ``"below"`` or ``"level with"``
+    (equal to ``1e-9`` relative: the same policy's value, as when both never act)."""
+    if abs(value - other) <= 1e-9 * (1.0 + abs(other)):
+        return "level with"
+    return "above" if value > other else "below"
+
+
 def render_reading(records: dict, suite: dict) -> str:
     """Per problem: the best MARL row against the paper's learner and the best decentralized
     value found (normalised), the best of the library's own learners, and the rows whose
@@ -215,11 +223,11 @@ def render_reading(records: dict, suite: dict) -> str:
                 f"({fmt(best['value'])}, normalised {fmt_score(score)})")
         paper = ref["paper"]
         if paper is not None:
-            side = "above" if best["value"] > paper["value"] else "below"
+            side = _side(best["value"], paper["value"])
             text += (f", {side} the paper's learner ({fmt_score(_score(ref, paper['value']))})")
         top = ref["best"]
         if top is not None:
-            side = "above" if best["value"] > top["value"] else "below"
+            side = _side(best["value"], top["value"])
             gap = _score(ref, top["value"]) - score
             text += (f", {side} the best decentralized value found ({top['method']}, "
                      f"{fmt(top['value'])}, {fmt_score(_score(ref, top['value']))}: "
@@ -227,7 +235,7 @@ def render_reading(records: dict, suite: dict) -> str:
                      "apart)")
         own = ref.get("learner")
         if own is not None:
-            side = "below" if best["value"] > own["value"] else "above"
+            side = _side(own["value"], best["value"])
             text += (f"; the best of the library's own learners is {own['method']} "
                      f"({fmt(own['value'])}, {fmt_score(_score(ref, own['value']))}), "
                      f"{side} it")

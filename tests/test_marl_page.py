@@ -233,3 +233,8 @@ skip = { ippo = "not this one" }
             "with their reasons), 3 seeds × 1,000,000 frames on dectiger; 2 seeds × 1,000 "
             "frames on dectiger, recycling. ") in text
     assert f"about {(3e6 + 2e3 + 2e3) / 1000 / 3600:.1f} core-hours of training" in text
+
+
+def test_equal_values_read_as_level(script):
+    assert script._side(-18.4611, -18.4611) == "level with"
+    assert script._side(1.0, 0.5) == "above" and script._side(0.5, 1.0) == "below"
