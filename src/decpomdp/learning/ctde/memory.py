@@ -56,12 +56,15 @@ def _partner_rows(flat, k: int, partner: str) -> list[tuple[np.ndarray, float]]:
     return out
 
 
-def _successor(flat, b: np.ndarray, rows: np.ndarray, weight: float, seen: np.ndarray,
-               z_k: int) -> np.ndarray:
-    """``Σ_{a in rows} w (b T[a]) ⊙ seen[a, z_k]``: the unnormalised filtered belief."""
-    out = np.zeros(flat.n_states)
+def _successors(flat, b: np.ndarray, rows: np.ndarray, weight: float,
+                seen: np.ndarray) -> np.ndarray:
+    """``[z_k] -> Σ_{a in rows} w (b T[a]) ⊙ seen[a, z_k]``, ``(Z_k, S)``: the unnormalised
+    filtered beliefs after each own observation (``b T[a]`` formed once per joint action)."""
+    out = np.zeros((seen.shape[1], flat.n_states))
     for a in rows:
-        out += weight * (b @ flat.T[a]) * seen[a, z_k]
+        moved = b @ flat.T[a]
+        for z_k in range(seen.shape[1]):
+            out[z_k] += weight * moved * seen[a, z_k]
     return out
 
 
@@ -91,8 +94,9 @@ def belief_transitions(flat, nodes: int, partner: str = "mirror"
         while queue:
             m = queue.popleft()
             for a in range(A_k):
+                after = _successors(flat, found[m], *partners[a], seen)
                 for z in range(Z_k):
-                    nxt = _successor(flat, found[m], *partners[a], seen, z)
+                    nxt = after[z]
                     mass = nxt.sum()
                     if mass <= 0.0:
                         edges[(m, a * Z_k + z)] = None  # unreachable: stay
