@@ -153,3 +153,30 @@ def test_the_learning_curves_the_page_quotes(script):
     assert (f"Dec-Tiger's was still rising at the end of its budget ({tiger[-2]:.1f}, then "
             f"{tiger[-1]:.1f} over the last two tenths)") in page
     assert f"the grid's was not ({grid[-3]:.1f}, {grid[-2]:.1f}, {grid[-1]:.1f}" in page
+
+
+def test_the_third_registrations_prose_matches_its_data(script):
+    path = script.DATA / "third.json"
+    if not path.exists():
+        pytest.skip("the third registration has no record yet")
+    report = json.loads(path.read_text())
+    second = json.loads((script.DATA / "second.json").read_text())
+    verdict = script.judge(report, second)
+    head = {c["problem"]: c["mean"] for c in report["headline"]}
+    old = {c["problem"]: c["mean"] for c in second["headline"]}
+    page = " ".join(script.PAGE.read_text().split())
+    assert report["chosen"] == "N31-mirror-b0.03" and "won the pick (31, with the mirror" in page
+    assert (f"Dec-Tiger's headline is {head['dectiger']:.3f}, above the second registration's "
+            f"{old['dectiger']:.3f}") in page and head["dectiger"] < script.TARGETS["dectiger"]
+    assert (f"paper-grid {head['paper-grid']:.3f} against the windows' "
+            f"{old['paper-grid']:.3f} (H2), robot-grid {head['robot-grid']:.3f} against "
+            f"{old['robot-grid']:.3f}") in page
+    assert old["paper-grid"] > head["paper-grid"] and old["robot-grid"] > head["robot-grid"]
+    assert len(verdict["above_earlier"]) == 7 and "on 7 of the 17 problems (H6)" in page
+    assert len(verdict["within"]) == 5 and "found on 5 (H3)" in page
+    assert verdict["H4"] and old["twoCorridors_2"] < report["references"]["twoCorridors_2"][
+        "random"]
+    rows = [c for c in report["pick"] if c["problem"] == "dectiger"]
+    best = {p: max(c["mean"] for c in rows if c["config"]["belief_partner"] == p)
+            for p in ("mirror", "uniform")}
+    assert best["uniform"] > best["mirror"]
