@@ -60,6 +60,12 @@ def _study():
 _norm = _study().normalised
 
 
+def best_tiger_pick(report: dict, keep) -> float:
+    """The best mean of Dec-Tiger's pick rows whose config ``keep`` accepts (H5, H7)."""
+    return max(c["mean"] for c in report["pick"]
+               if c["problem"] == "dectiger" and keep(c["config"]))
+
+
 def judge(report: dict, earlier: dict | None = None) -> dict[str, object]:
     """The hypotheses on the seed-0 rows: H1, H2 (targets), H3 (within 5% normalised of the
     best decentralized found on at least 10 problems), H4 (never below uniform random), H6
@@ -126,18 +132,16 @@ def render(study: str) -> str:
     better = sorted(p for p, v in head.items() if v > paper[p])
     lines.append(f"- Above the paper's learner on {_count(len(better))}: {', '.join(better)}.")
     if study == "first":
-        rows = [c for c in report["pick"] if c["problem"] == "dectiger"]
-        one = max(c["mean"] for c in rows if c["config"]["window"] == 1)
-        more = max(c["mean"] for c in rows if c["config"]["window"] >= 2)
+        one = best_tiger_pick(report, lambda c: c["window"] == 1)
+        more = best_tiger_pick(report, lambda c: c["window"] >= 2)
         lines.append(f"- H5 {'holds' if one < more else 'fails'}: on Dec-Tiger's pick rows the "
                      f"best `K = 1` candidate scores {one:.3f}, the best `K ≥ 2` one {more:.3f}.")
     if "H6" in verdict:
         lines.append(f"- H6 {yes('H6')}: above the {before} registration's headline on "
                      f"{len(verdict['above_earlier'])} of {len(report['headline'])} problems.")
     if study == "third":
-        rows = [c for c in report["pick"] if c["problem"] == "dectiger"]
-        mirror = max(c["mean"] for c in rows if c["config"]["belief_partner"] == "mirror")
-        uniform = max(c["mean"] for c in rows if c["config"]["belief_partner"] == "uniform")
+        mirror = best_tiger_pick(report, lambda c: c["belief_partner"] == "mirror")
+        uniform = best_tiger_pick(report, lambda c: c["belief_partner"] == "uniform")
         lines.append(f"- H7 {'holds' if mirror > uniform else 'fails'}: on Dec-Tiger's pick rows "
                      f"the best `mirror` candidate scores {mirror:.3f}, the best `uniform` one "
                      f"{uniform:.3f}.")

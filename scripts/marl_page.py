@@ -25,7 +25,6 @@ import argparse
 import json
 import statistics
 import sys
-import tomllib
 from pathlib import Path
 
 from decpomdp import _blocks
@@ -281,7 +280,9 @@ def render_provenance(records: dict, records_path: Path) -> str:
             "policy, not how well IPPO, MAPPO or QMIX do on the problem. The full suite "
             "(below) has not been run yet.")
     if records["suite"] == "marl":
-        planned = list(tomllib.loads((SUITES / "marl.toml").read_text())["problems"])
+        from decpomdp.suite.spec import load_suite
+
+        planned = [p.name for p in load_suite(SUITES / "marl.toml").problems]
         missing = [name for name in planned if name not in problems]
         if missing:
             lines.append(
@@ -326,9 +327,9 @@ def render_cost(spec_path: Path = SUITES / "marl.toml",
                 continue
             options = problem.options_of(method)
             frames, seeds = int(options.get("frames", 1_000_000)), int(options.get("seeds", 3))
-            budgets.setdefault((frames, seeds), [])
-            if problem.name not in budgets[(frames, seeds)]:
-                budgets[(frames, seeds)].append(problem.name)
+            where = budgets.setdefault((frames, seeds), [])
+            if problem.name not in where:
+                where.append(problem.name)
             cells += 1
             seed_frames += frames * seeds
     rows = json.loads(throughput_path.read_text())["throughput"]["rows"]

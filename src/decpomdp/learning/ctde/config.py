@@ -8,13 +8,15 @@ from typing import Any, Literal
 
 from decpomdp.errors import ConfigError
 
-__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES", "DEFAULT_STEPS"]
+__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES", "DEFAULT_STEPS", "PARTNERS"]
 
 #: The cap on ``|S| · B_k^K`` that limits each agent's window (docs/ctde.md, "Memory").
 MAX_CRITIC_ENTRIES = 2**22
 #: Learning steps per trial of the CLI and of a suite row that name none: the second
 #: registration's budget (docs/ctde.md), that of the ``tuned`` and ``robust`` presets.
 DEFAULT_STEPS = 100_000
+#: The models of the other agents' actions the belief memory's own filter may assume.
+PARTNERS = ("mirror", "uniform")
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,7 @@ class CtdeConfig:
         for name, allowed in (("critic", ("state", "counterfactual")),
                               ("critic_init", ("zero", "mmdp")),
                               ("memory", ("window", "belief")),
-                              ("belief_partner", ("mirror", "uniform")),
+                              ("belief_partner", PARTNERS),
                               ("reward_scale", ("none", "range"))):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {', '.join(allowed)}, "

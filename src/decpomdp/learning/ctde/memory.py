@@ -29,12 +29,11 @@ from collections import deque
 import numpy as np
 
 from decpomdp.errors import ConfigError
+from decpomdp.learning.ctde.config import PARTNERS
 from decpomdp.models.joint import component_table
 
 __all__ = ["belief_transitions", "PARTNERS"]
 
-#: The models of the other agents' actions the own filter may assume.
-PARTNERS = ("mirror", "uniform")
 #: Beliefs this close (L1) are one node.
 _SAME = 1e-9
 
@@ -89,27 +88,25 @@ def belief_transitions(flat, nodes: int, partner: str = "mirror"
         seen = np.stack([flat.O[:, :, obs[:, k] == z].sum(axis=2) for z in range(Z_k)], axis=1)
         partners = _partner_rows(flat, k, partner)
         found = [np.asarray(flat.b0, dtype=np.float64)]
-        edges: dict[tuple[int, int], np.ndarray] = {}
+        edges: list[tuple[int, int, np.ndarray]] = []  # (memory, a|Z_k| + z, next belief)
         queue = deque([0])
         while queue:
             m = queue.popleft()
             for a in range(A_k):
                 after = _successors(flat, found[m], *partners[a], seen)
                 for z in range(Z_k):
-                    nxt = after[z]
-                    mass = nxt.sum()
+                    mass = after[z].sum()
                     if mass <= 0.0:
-                        edges[(m, a * Z_k + z)] = None  # unreachable: stay
-                        continue
-                    edges[(m, a * Z_k + z)] = nxt / mass
-                    b = edges[(m, a * Z_k + z)]
+                        continue  # unreachable: the memory stays (the table's default below)
+                    b = after[z] / mass
+                    edges.append((m, a * Z_k + z, b))
                     if len(found) < nodes and min(np.abs(f - b).sum() for f in found) > _SAME:
                         found.append(b)
                         queue.append(len(found) - 1)
-        table = np.zeros((len(found), A_k * Z_k), dtype=np.int64)
         stack = np.array(found)
-        for (m, pair), b in edges.items():
-            table[m, pair] = m if b is None else int(np.argmin(np.abs(stack - b).sum(axis=1)))
+        table = np.repeat(np.arange(len(found), dtype=np.int64)[:, None], A_k * Z_k, axis=1)
+        for m, pair, b in edges:
+            table[m, pair] = int(np.argmin(np.abs(stack - b).sum(axis=1)))
         tables.append(table)
         beliefs.append(stack)
     memories = np.array([t.shape[0] for t in tables], dtype=np.int64)
