@@ -180,3 +180,17 @@ def test_the_third_registrations_prose_matches_its_data(script):
     best = {p: max(c["mean"] for c in rows if c["config"]["belief_partner"] == p)
             for p in ("mirror", "uniform")}
     assert best["uniform"] > best["mirror"]
+
+
+def test_the_third_registrations_candidates_are_the_studys(script):
+    """docs/ctde.md's table of the third registration's candidates is
+    experiments/ctde_study.py's list (12 configurations)."""
+    configs = [cfg for _, cfg, _ in script._study().candidates("third")]
+    nodes = sorted({c.nodes for c in configs})
+    partners = list(dict.fromkeys(c.belief_partner for c in configs))
+    betas = sorted({c.beta for c in configs})
+    assert len(configs) == len(nodes) * len(partners) * len(betas) == 12
+    row = (f"| {', '.join(map(str, nodes))} | {', '.join(partners)} | "
+           f"{', '.join(map(str, betas))} |")
+    assert row in script.PAGE.read_text()
+    assert {c.memory for c in configs} == {"belief"}

@@ -238,3 +238,18 @@ skip = { ippo = "not this one" }
 def test_equal_values_read_as_level(script):
     assert script._side(-18.4611, -18.4611) == "level with"
     assert script._side(1.0, 0.5) == "above" and script._side(0.5, 1.0) == "below"
+
+
+def test_the_guide_states_the_suites_budgets(script):
+    """docs/guide/marl.md's sentence on the full suite's budgets is the suite file's."""
+    from decpomdp.suite.spec import load_suite
+
+    spec = load_suite(script.SUITES / "marl.toml")
+    methods = [m for m in spec.methods if m.kind == "marl"]
+    frames = {p.name: {int(p.options_of(m)["frames"]) for m in methods} for p in spec.problems}
+    assert frames.pop("dectiger") == frames.pop("paper-grid") == {10**6}
+    assert set().union(*frames.values()) == {10**5}
+    guide = " ".join((script.ROOT / "docs" / "guide" / "marl.md").read_text().split())
+    assert ("a MARL suite cell of the paper's two problems (3 seeds of 10^6 steps) takes"
+            in guide and "the suite's other problems train 10^5 steps per seed" in guide)
+    assert {int(m.options["seeds"]) for m in methods} == {3}

@@ -12,6 +12,8 @@ from decpomdp.learning.ctde import CtdeConfig, learn_ctde
 from decpomdp.learning.ctde.arrays import prepare_ctde
 from decpomdp.learning.ctde.memory import belief_transitions
 
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[3]
+
 LISTEN, OPEN_LEFT, OPEN_RIGHT = 0, 1, 2
 HEAR_LEFT, HEAR_RIGHT = 0, 1
 
@@ -107,6 +109,10 @@ def test_the_memory_expresses_the_margin_3_counting_rule_exactly(tiger):
     direct = _value_of_rule(tiger, range(-3, 4), lambda k, d: rule(d), counter, 0, 50, 0.95)
     assert via_table == pytest.approx(direct, abs=1e-9)
     assert direct == pytest.approx(10.8739, abs=1e-4)
+    page = " ".join((ROOT / "docs" / "ctde.md").read_text().split())
+    assert f"is worth {direct:.4f} at the paper's criterion through this memory" in page
+    assert "7 nodes are exactly the counts -3 to 3" in page and len(beliefs[0]) == 7
+    assert f"(`--nodes`, default {CtdeConfig().nodes};" in page
 
 
 @pytest.mark.parametrize("critic", ["state", "counterfactual"])
@@ -130,3 +136,69 @@ def test_engines_agree_with_the_belief_memory(problem, partner, critic, request)
 def test_belief_options_are_checked(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         CtdeConfig(**kwargs)
+
+
+def _plain_transitions(flat, nodes, partner):
+    """An independent plain version of :func:`belief_transitions`: each filtered belief
+    summed term by term over joint actions, states and joint observations."""
+    from itertools import product
+
+    n = flat.n_agents
+    acts = list(product(*(range(int(a)) for a in flat.n_actions)))
+    obs = list(product(*(range(int(z)) for z in flat.n_observations)))
+    out = []
+    for k in range(n):
+        A_k, Z_k = int(flat.n_actions[k]), int(flat.n_observations[k])
+
+        def filtered(b, a_k, z_k, k=k):
+            if partner == "mirror":
+                joint = [j for j, a in enumerate(acts) if a[k] == a_k and all(
+                    a[i] == a_k % int(flat.n_actions[i]) for i in range(n) if i != k)]
+            else:
+                joint = [j for j, a in enumerate(acts) if a[k] == a_k]
+            new = np.zeros(flat.n_states)
+            for j in joint:
+                seen = sum(flat.O[j][:, z] for z, zz in enumerate(obs) if zz[k] == z_k)
+                new += (b @ flat.T[j]) * seen / len(joint)
+            return new
+
+        found, frontier, edges = [flat.b0.astype(float)], [0], []
+        while frontier:
+            m = frontier.pop(0)
+            for a_k in range(A_k):
+                for z_k in range(Z_k):
+                    new = filtered(found[m], a_k, z_k)
+                    if new.sum() <= 0:
+                        continue
+                    b = new / new.sum()
+                    edges.append((m, a_k * Z_k + z_k, b))
+                    if len(found) < nodes and min(np.abs(f - b).sum() for f in found) > 1e-9:
+                        found.append(b)
+                        frontier.append(len(found) - 1)
+        table = np.array([[m] * (A_k * Z_k) for m in range(len(found))])
+        after = {}
+        for m, pair, b in edges:
+            table[m, pair] = int(np.argmin([np.abs(f - b).sum() for f in found]))
+            after[(m, pair)] = b
+        out.append((table, np.array(found), after))
+    return out
+
+
+@pytest.mark.parametrize("problem", ["dectiger", "paper-grid", "recycling", "Mars"])
+@pytest.mark.parametrize("partner", ["mirror", "uniform"])
+def test_the_memory_equals_a_plain_filter(problem, partner):
+    """The memory's tables and node beliefs against the plain version above (the claim of
+    docs/ctde.md's third results: the same numbers on four problems, both partner models).
+    Where a next belief lies as near two nodes (a tie the rounding of either summation
+    breaks), both choices are nearest to 1e-12."""
+    flat = decpomdp.load(problem).flatten()
+    table, memories, beliefs = belief_transitions(flat, 9, partner)
+    for k, (want, nodes, after) in enumerate(_plain_transitions(flat, 9, partner)):
+        assert memories[k] == len(nodes)
+        np.testing.assert_allclose(beliefs[k], nodes, rtol=0, atol=1e-12)
+        got = table[k, : len(nodes), : want.shape[1]]
+        for m, pair in zip(*np.nonzero(got != want)):
+            b = after[(m, pair)]
+            assert np.abs(nodes[got[m, pair]] - b).sum() == pytest.approx(
+                np.abs(nodes[want[m, pair]] - b).sum(), abs=1e-12)
+        assert (got != want).sum() <= 1
