@@ -317,7 +317,8 @@ def render_cost(spec_path: Path = SUITES / "marl.toml",
 
     spec = load_suite(spec_path)
     methods = [m for m in spec.methods if m.kind == "marl"]
-    budgets: dict[tuple[int, int], list[str]] = {}   # (frames, seeds) -> the problems
+    # (frames, seeds) -> the problems, each with the methods trained there at that budget
+    budgets: dict[tuple[int, int], dict[str, list[str]]] = {}
     cells = skipped = 0
     seed_frames = 0
     for problem in spec.problems:
@@ -327,9 +328,8 @@ def render_cost(spec_path: Path = SUITES / "marl.toml",
                 continue
             options = problem.options_of(method)
             frames, seeds = int(options.get("frames", 1_000_000)), int(options.get("seeds", 3))
-            where = budgets.setdefault((frames, seeds), [])
-            if problem.name not in where:
-                where.append(problem.name)
+            budgets.setdefault((frames, seeds), {}).setdefault(problem.name, []).append(
+                method.name)
             cells += 1
             seed_frames += frames * seeds
     rows = json.loads(throughput_path.read_text())["throughput"]["rows"]
@@ -338,9 +338,15 @@ def render_cost(spec_path: Path = SUITES / "marl.toml",
     fps = sorted(r["frames_per_second"] for r in rows)
     hours = seed_frames * seconds_per_frame / 3600
     parts = []
+    every = [m.name for m in methods]
     for (frames, seeds), problems in sorted(budgets.items(), reverse=True):
-        where = (", ".join(problems) if len(problems) <= 3
-                 else f"the other {len(problems)} problems")
+        named = [name if trained == every else f"{name} ({', '.join(trained)})"
+                 for name, trained in problems.items()]
+        where = (", ".join(named) if len(named) <= 5
+                 else f"the other {len(named)} problems"
+                 + ("" if all(t == every for t in problems.values()) else
+                    " (" + "; ".join(f"{n}: {', '.join(t)}" for n, t in problems.items()
+                                     if t != every) + ")"))
         parts.append(f"{seeds} seeds × {_int(frames)} frames on {where}")
     return "\n".join([
         "```bash",

@@ -230,8 +230,8 @@ skip = { ippo = "not this one" }
         {"problem": "dectiger", "frames_per_second": 1000}]}}))
     text = " ".join(script.render_cost(suite, throughput).split())
     assert ("has 2 problems × 2 MARL methods: 3 MARL cells to train (1 skipped by the file, "
-            "with their reasons), 3 seeds × 1,000,000 frames on dectiger; 2 seeds × 1,000 "
-            "frames on dectiger, recycling. ") in text
+            "with their reasons), 3 seeds × 1,000,000 frames on dectiger (ippo); 2 seeds × "
+            "1,000 frames on dectiger (qmix), recycling (qmix). ") in text
     assert f"about {(3e6 + 2e3 + 2e3) / 1000 / 3600:.1f} core-hours of training" in text
 
 
@@ -248,8 +248,15 @@ def test_the_guide_states_the_suites_budgets(script):
     methods = [m for m in spec.methods if m.kind == "marl"]
     frames = {p.name: {int(p.options_of(m)["frames"]) for m in methods} for p in spec.problems}
     assert frames.pop("dectiger") == frames.pop("paper-grid") == {10**6}
-    assert set().union(*frames.values()) == {10**5}
+    qmix = {p.name: int(p.options_of(m)["frames"]) for p in spec.problems for m in methods
+            if m.name == "qmix" and p.name in frames}
+    longer = sorted(name for name, f in qmix.items() if f == 10**6)
+    others = {name: {int(p.options_of(m)["frames"]) for m in methods if m.name != "qmix"}
+              for p in spec.problems for name in [p.name] if name in frames}
+    assert set().union(*others.values()) == {10**5}
+    assert {f for name, f in qmix.items() if name not in longer} == {10**5}
     guide = " ".join((script.ROOT / "docs" / "guide" / "marl.md").read_text().split())
     assert ("a MARL suite cell of the paper's two problems (3 seeds of 10^6 steps) takes"
-            in guide and "the suite's other problems train 10^5 steps per seed" in guide)
+            in guide and "the suite's other problems train 10^5 steps per seed, except "
+            f"QMIX on {', '.join(longer[:-1])} and {longer[-1]}, 10^6" in guide)
     assert {int(m.options["seeds"]) for m in methods} == {3}
