@@ -134,6 +134,7 @@ nav:
               - decpomdp.learning.ctde.config: api/decpomdp.learning.ctde.config.md
               - decpomdp.learning.ctde.learner: api/decpomdp.learning.ctde.learner.md
               - decpomdp.learning.ctde.memory: api/decpomdp.learning.ctde.memory.md
+              - decpomdp.learning.ctde.planner_init: api/decpomdp.learning.ctde.planner_init.md
               - decpomdp.learning.ctde.reference: api/decpomdp.learning.ctde.reference.md
           - decpomdp.learning.engines: api/decpomdp.learning.engines.md
           - decpomdp.learning.factored:

@@ -133,7 +133,10 @@ def run_ctde(args: argparse.Namespace, model) -> int:
     print(f"{model.name}: {args.trials} trial(s) × {args.steps} steps, ctde learner, "
           f"{args.engine} engine, {result.seconds:.2f} s ({rate or 0:,.0f} agent-steps/s)\n"
           f"  test score ({args.test_steps} steps, gamma {result.discount:g}): {mean:.3f}{err}\n"
-          + (f"  belief memory: {result.memories.tolist()} nodes" if config.memory == "belief"
+          + (f"  {config.planner_init} memory: {result.memories.tolist()} nodes (the actors "
+             "started on the planner's actions)" if config.planner_init != "off"
+             else f"  belief memory: {result.memories.tolist()} nodes"
+             if config.memory == "belief"
              else f"  windows {result.windows.tolist()} ({result.memories.tolist()} memories)"))
     return 0
 

@@ -68,8 +68,9 @@ class CtdeArrays:
     strides : ``(n,)`` joint action ``= Σ_k a_k strides[k]``.
     obs_table : ``(Z, n)`` each agent's component of a joint observation.
     tokens : ``(n,)`` ``B_k = |A_k| |Z_k| + 1``.
-    windows : ``(n,)`` ``K_k``, the window after the cap (0 with the belief memory).
-    memories : ``(n,)`` ``M_k = B_k^{K_k}`` (the belief memory: its nodes).
+    windows : ``(n,)`` ``K_k``, the window after the cap (0 with the belief memory or a
+        planner's).
+    memories : ``(n,)`` ``M_k = B_k^{K_k}`` (the belief memory or a planner's: its nodes).
     transitions : ``(n, M, L)`` int64: agent ``k``'s memory after acting ``a`` and observing
         ``z`` in memory ``m`` is ``transitions[k, m, a |Z_k| + z]`` (memory 0 at ``b0``);
         for windows, :func:`window_transitions`.
@@ -80,6 +81,8 @@ class CtdeArrays:
     counterfactual : the critic is ``Q(s, m, a)`` (``config.critic``).
     q0_start : ``(S, A_joint)`` the counterfactual critic's start ``q0`` (``Q* / scale`` with
         ``critic_init="mmdp"``), or None (zeros).
+    theta_start : ``(n, M, A)`` the actors' start (``init``: the planner's actions,
+        :mod:`~decpomdp.learning.ctde.planner_init`), or None (zeros).
     """
 
     T: np.ndarray
@@ -104,6 +107,7 @@ class CtdeArrays:
     q0_start: np.ndarray | None = None
     entropy: float = 0.0
     T_support: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    theta_start: np.ndarray | None = None
 
     @property
     def n_agents(self) -> int:
@@ -143,7 +147,19 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
         raise ConfigError(f"discount must be in (0, 1], got {gamma!r} (the model's)")
     tokens = n_actions * n_obs + 1
     counterfactual = config.critic == "counterfactual"
-    if config.memory == "belief":
+    theta_start = None
+    if config.planner_init != "off":
+        from decpomdp.learning.ctde.planner_init import planner_memory
+
+        transitions, memories, theta_start = planner_memory(flat, config, gamma)
+        windows = np.zeros(n, dtype=np.int64)
+        per = int(n_actions.max()) if counterfactual else 1
+        if S * int(memories.max()) * per > MAX_CRITIC_ENTRIES:
+            raise ConfigError(f"planner_init={config.planner_init!r}: the planner's "
+                              f"{memories.tolist()} nodes times {S} states"
+                              f"{' times the actions' if per > 1 else ''} are over the "
+                              f"critic's cap {MAX_CRITIC_ENTRIES:,} (lower planner_size)")
+    elif config.memory == "belief":
         from decpomdp.learning.ctde.memory import belief_transitions
 
         per = int(n_actions.max()) if counterfactual else 1
@@ -192,4 +208,5 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
         q0_start=q0_start,
         entropy=float(config.entropy),
         T_support=support_of(np.asarray(flat.T, dtype=np.float64)),
+        theta_start=theta_start,
     )

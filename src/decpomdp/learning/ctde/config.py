@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 from decpomdp.errors import ConfigError
 
-__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES", "DEFAULT_STEPS", "PARTNERS"]
+__all__ = ["CtdeConfig", "MAX_CRITIC_ENTRIES", "DEFAULT_STEPS", "PARTNERS", "PLANNER_INITS"]
 
 #: The cap on ``|S| · B_k^K`` that limits each agent's window (docs/ctde.md, "Memory").
 MAX_CRITIC_ENTRIES = 2**22
@@ -17,6 +17,9 @@ MAX_CRITIC_ENTRIES = 2**22
 DEFAULT_STEPS = 100_000
 #: The models of the other agents' actions the belief memory's own filter may assume.
 PARTNERS = ("mirror", "uniform")
+#: Where the actors and their memory start: uniform actors on the chosen memory, or a
+#: planner's policy (docs/ctde.md, "Starting from a planner").
+PLANNER_INITS = ("off", "mbdp", "controllers")
 
 
 @dataclass(frozen=True)
@@ -64,13 +67,22 @@ class CtdeConfig:
                                   "range (max - min), or as they are"})
     discount: float | None = field(
         default=None, metadata={"doc": "discount gamma in (0, 1] (default: the model's)"})
+    planner_init: Literal["off", "mbdp", "controllers"] = field(
+        default="off", metadata={"doc": "off: uniform actors on --memory; mbdp, controllers: "
+                                 "each agent's memory is that planner's nodes (MBDP at the "
+                                 "episode's horizon, or deterministic controllers) and its "
+                                 "actor starts on the planner's actions (docs/ctde.md)"})
+    planner_size: int = field(default=5, metadata={"doc": "planner_init: MBDP's max_trees or "
+                                                   "the controllers' n_nodes"})
+    planner_margin: float = field(default=5.0, metadata={"doc": "planner_init: theta's start "
+                                                         "on the planner's action (0 elsewhere)"})
 
     def __post_init__(self) -> None:
-        for name in ("window", "episode", "nodes"):
+        for name in ("window", "episode", "nodes", "planner_size"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
-        for name in ("alpha", "beta", "entropy"):
+        for name in ("alpha", "beta", "entropy", "planner_margin"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                     math.isfinite(value) and value >= 0):
@@ -78,7 +90,7 @@ class CtdeConfig:
         for name, allowed in (("critic", ("state", "counterfactual")),
                               ("critic_init", ("zero", "mmdp")),
                               ("memory", ("window", "belief")),
-                              ("belief_partner", PARTNERS),
+                              ("belief_partner", PARTNERS), ("planner_init", PLANNER_INITS),
                               ("reward_scale", ("none", "range"))):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"{name} must be one of {', '.join(allowed)}, "
@@ -86,6 +98,9 @@ class CtdeConfig:
         if self.critic_init == "mmdp" and self.critic != "counterfactual":
             raise ConfigError("critic_init='mmdp' needs critic='counterfactual' (its q0 is the "
                               "MMDP's Q*[s, a])")
+        if self.planner_init != "off" and self.memory != "window":
+            raise ConfigError(f"planner_init={self.planner_init!r} makes the planner's nodes the "
+                              f"memory: memory={self.memory!r} cannot be used with it")
         if self.entropy and self.critic != "counterfactual":
             raise ConfigError("entropy needs critic='counterfactual'")
         g = self.discount

@@ -148,6 +148,8 @@ def _learn_chunk(arr: CtdeArrays, gens: list, steps: int, engine: str, bar) -> t
     from decpomdp._kernels.threads import run_chunks
 
     theta = np.zeros((K, n, M, A))
+    if arr.theta_start is not None:
+        theta[:] = arr.theta_start
     if arr.counterfactual:
         q0 = np.zeros((K, S, len(arr.act_table)))
         if arr.q0_start is not None:

@@ -28,13 +28,14 @@ class Trial:
 
 
 def new_trial(arr: CtdeArrays) -> Trial:
-    """``θ = 0`` (uniform policies), ``v = w = 0`` (``q0`` from ``arr.q0_start`` if given)."""
+    """``θ = 0`` (uniform policies; ``arr.theta_start`` if given), ``v = w = 0`` (``q0`` from
+    ``arr.q0_start`` if given)."""
     n, M, A, S = arr.n_agents, int(arr.memories.max()), int(arr.n_actions.max()), arr.n_states
+    theta = np.zeros((n, M, A)) if arr.theta_start is None else arr.theta_start.copy()
     if arr.counterfactual:
         q0 = np.zeros((S, len(arr.act_table))) if arr.q0_start is None else arr.q0_start.copy()
-        return Trial(theta=np.zeros((n, M, A)), w=None, v0=q0, v=np.zeros((n, S, M, A)))
-    return Trial(theta=np.zeros((n, M, A)), w=np.zeros((n, M, A)), v0=np.zeros(S),
-                 v=np.zeros((n, S, M)))
+        return Trial(theta=theta, w=None, v0=q0, v=np.zeros((n, S, M, A)))
+    return Trial(theta=theta, w=np.zeros((n, M, A)), v0=np.zeros(S), v=np.zeros((n, S, M)))
 
 
 def policy_row(theta_row: np.ndarray) -> np.ndarray:

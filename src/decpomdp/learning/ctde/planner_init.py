@@ -1,0 +1,109 @@
+"""The ctde learner's optional start from a planner's policy: ``CtdeConfig(planner_init=...)``.
+
+With ``planner_init="mbdp"`` or ``"controllers"`` each agent's memory is the planner's own
+nodes, and its actor starts on the planner's actions (docs/ctde.md, "Starting from a
+planner"):
+
+- ``mbdp``: MBDP (``max_trees = planner_size``, seed 0) at the learning episode's horizon and
+  the learner's discount; its policy graph's nodes, numbered stage by stage from the root
+  (memory 0), are the memories, and a node's successor on the agent's own observation is
+  its next memory (whatever the own action; a last-stage node keeps itself, as
+  :class:`~decpomdp.planning.policies.trees.PolicyGraph` does past its horizon);
+- ``controllers``: the controllers planner (``n_nodes = planner_size``, seed 0, two agents)
+  at the learner's discount, made deterministic: each node's likeliest next node on each
+  own observation, the likeliest start node renumbered 0, each node's likeliest action.
+
+``θ_k[m, a]`` starts at ``planner_margin`` on the planner's action at node ``m`` and 0
+elsewhere, so the untrained actor plays the planner's action with probability
+``e^κ / (e^κ + |A_k| - 1)``; learning then moves it like any other ``θ``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from decpomdp.errors import ConfigError
+
+__all__ = ["graph_memory", "controller_memory", "planner_memory"]
+
+
+def graph_memory(graph, n_actions: np.ndarray, n_observations: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A :class:`~decpomdp.planning.policies.trees.PolicyGraph` as the ctde memory table:
+    ``(transitions (n, M, L), memories (n,), actions (n, M))`` with node ``j`` of stage
+    ``t`` at memory ``offset_t + j`` (the root at 0), ``actions[k, m]`` its action (0 past an
+    agent's memories)."""
+    n = len(n_actions)
+    memories = np.array([sum(graph.n_nodes(k)) for k in range(n)], dtype=np.int64)
+    M, L = int(memories.max()), int((n_actions * n_observations).max())
+    transitions = np.zeros((n, M, L), dtype=np.int64)
+    actions = np.zeros((n, M), dtype=np.int64)
+    for k in range(n):
+        Z = int(n_observations[k])
+        sizes = graph.n_nodes(k)
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        for t, size in enumerate(sizes):
+            rows = offsets[t] + np.arange(size)
+            actions[k, rows] = graph.actions[k][t]
+            if t + 1 < graph.horizon:
+                nxt = offsets[t + 1] + np.asarray(graph.successors[k][t])  # (size, Z)
+            else:
+                nxt = np.repeat(rows[:, None], Z, axis=1)
+            # the same next memory after every own action: the graph reads observations only
+            transitions[k, rows, : int(n_actions[k]) * Z] = np.tile(nxt, int(n_actions[k]))
+    return transitions, memories, actions
+
+
+def controller_memory(psi, eta, iota, n_actions: np.ndarray, n_observations: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stochastic controllers (``psi`` ``(N, A)``, ``eta`` ``(N, Z, N)``, ``iota`` ``(N,)``
+    per agent) made deterministic as the ctde memory table (the likeliest start node is
+    memory 0; ties go to the lowest index): ``(transitions, memories, actions)``."""
+    n = len(n_actions)
+    memories = np.array([np.asarray(p).shape[0] for p in psi], dtype=np.int64)
+    M, L = int(memories.max()), int((n_actions * n_observations).max())
+    transitions = np.zeros((n, M, L), dtype=np.int64)
+    actions = np.zeros((n, M), dtype=np.int64)
+    for k in range(n):
+        N, Z = int(memories[k]), int(n_observations[k])
+        start = int(np.argmax(iota[k]))
+        order = [start] + [q for q in range(N) if q != start]  # memory -> controller node
+        place = np.empty(N, dtype=np.int64)
+        place[order] = np.arange(N)                          # controller node -> memory
+        nxt = place[np.argmax(np.asarray(eta[k]), axis=2)][order]   # (N, Z) in memories
+        actions[k, :N] = np.argmax(np.asarray(psi[k]), axis=1)[order]
+        transitions[k, :N, : int(n_actions[k]) * Z] = np.tile(nxt, int(n_actions[k]))
+    return transitions, memories, actions
+
+
+def planner_memory(flat, config, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``config.planner_init``'s planner on ``flat`` at discount ``gamma``: ``(transitions,
+    memories, theta_start (n, M, A))``."""
+    from decpomdp.planning import plan
+
+    n_actions = np.asarray(flat.n_actions, dtype=np.int64)
+    n_obs = np.asarray(flat.n_observations, dtype=np.int64)
+    if config.planner_init == "mbdp":
+        result = plan(flat, config.episode, "mbdp", discount=gamma, seed=0,
+                      max_trees=config.planner_size)
+        transitions, memories, actions = graph_memory(result.policy.to_policy_graph(),
+                                                      n_actions, n_obs)
+    elif config.planner_init == "controllers":
+        if flat.n_agents != 2:
+            raise ConfigError("planner_init='controllers': the controllers planner is for two "
+                              f"agents, {flat.name!r} has {flat.n_agents}")
+        if gamma >= 1.0:
+            raise ConfigError("planner_init='controllers': the controllers' infinite-horizon value "
+                              f"needs a discount below 1, got {gamma!r}")
+        result = plan(flat, config.episode, "controllers", discount=gamma, seed=0,
+                      n_nodes=config.planner_size)
+        policy = result.policy
+        transitions, memories, actions = controller_memory(policy.psi, policy.eta, policy.iota,
+                                                           n_actions, n_obs)
+    else:
+        raise ConfigError(f"no planner for planner_init={config.planner_init!r}")
+    theta = np.zeros((len(n_actions), int(memories.max()), int(n_actions.max())))
+    for k in range(len(n_actions)):
+        rows = np.arange(int(memories[k]))
+        theta[k, rows, actions[k, rows]] = config.planner_margin
+    return transitions, memories, theta
