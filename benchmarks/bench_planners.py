@@ -23,9 +23,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import resource  # noqa: E402
+import shlex  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
 import decpomdp  # noqa: E402
+from decpomdp._provenance import MeasuredRun  # noqa: E402
 from decpomdp.budget import parse_memory  # noqa: E402
 from decpomdp.planning import gmaa_ice, solve_mmdp_finite  # noqa: E402
 from decpomdp.planning.controllers.planner import controllers  # noqa: E402
@@ -66,9 +69,10 @@ HEADER = (f"{'problem':<26} {'H':>3}  {'value':>12}  {'bound':>13}  {'opt':>5}  
 
 
 def exact_row(name: str, horizon: int, discount: float | None, limit: float,
-              memory: int) -> tuple[str, bool]:
-    """One table row and whether the case was solved; the run happens in a child process
-    (killed only if it overran its time limit by 10% plus 30 s, which the budgets prevent)."""
+              memory: int) -> tuple[str, bool, dict]:
+    """One table row, whether the case was solved and the row as data (the record's); the
+    run happens in a child process (killed only if it overran its time limit by 10% plus
+    30 s, which the budgets prevent)."""
     queue: mp.Queue = mp.Queue()
     proc = mp.Process(target=_exact, args=(name, horizon, discount, limit, memory, queue))
     start = time.perf_counter()
@@ -87,16 +91,22 @@ def exact_row(name: str, horizon: int, discount: float | None, limit: float,
         proc.join()
     if out is None and not queue.empty():
         out = queue.get()
+    data: dict = {"problem": name, "horizon": horizon, "seconds": round(seconds, 2),
+                  "time_limit": limit}
     if out is None:
         return (f"{name:<26} {horizon:>3}  {'killed':>12}  {'':>13}  {'':>5}  {'':>6}  "
-                f"{seconds:8.2f}  {limit:6g}"), False
+                f"{seconds:8.2f}  {limit:6g}"), False, {**data, "status": "killed"}
     if out[0] == "error":
-        return f"{name:<26} {horizon:>3}  {out[1][:70]}", False
+        return (f"{name:<26} {horizon:>3}  {out[1][:70]}", False,
+                {**data, "status": "error", "error": out[1]})
     _, value, upper, optimal, budget, types, nodes, peak = out
+    data.update(status="ok", value=float(value), upper=float(upper), optimal=bool(optimal),
+                budget=budget, max_types=list(types), policy_nodes=list(nodes),
+                peak_mib=round(peak / 2**20, 1))
     bound = "" if optimal else f"<= {upper:.6g}"
     row = (f"{name:<26} {horizon:>3}  {value:12.6f}  {bound:>13}  {str(optimal):>5}  "
            f"{budget or '':>6}  {seconds:8.2f}  {limit:6g}  {peak / 2**20:8.0f}  {types} / {nodes}")
-    return row, bool(optimal)
+    return row, bool(optimal), data
 
 
 def main() -> None:
@@ -110,6 +120,9 @@ def main() -> None:
     parser.add_argument("--problems", nargs="+", default=None)
     parser.add_argument("--reach", action="store_true",
                         help="the reach table's cases (with --problems: only those problems)")
+    parser.add_argument("--json", default=None, metavar="PATH",
+                        help="with --reach: write the record (rows, command, provenance) here "
+                        "(docs/data/bench/planners_reach.json is that record)")
     parser.add_argument("--no-controllers", action="store_true")
     parser.add_argument("--controller-sizes", type=int, nargs="+", default=[2, 3, 4])
     parser.add_argument("--controller-restarts", type=int, default=9)
@@ -120,17 +133,30 @@ def main() -> None:
                         help="safety stop, seconds per size (a row it stops says 'time')")
     args = parser.parse_args()
     memory = parse_memory(args.memory_limit)
+    if args.json and not args.reach:
+        parser.error("--json writes the reach table's record: give --reach with it")
+    command = shlex.join([".venv/bin/python", "benchmarks/bench_planners.py", *sys.argv[1:]])
+    measured = MeasuredRun(command)  # the checkout, the clock and the load as it starts
     if args.reach:
         limit = 600.0 if args.time_limit is None else args.time_limit
         print(f"exact planner (GMAA*-ICE, default heuristic), reach cases, time limit {limit:g} s, "
               f"memory limit {args.memory_limit} per case; published: masplan.org")
         print(HEADER + "  published")
+        rows = []
         for name, horizon, published in REACH:
             if args.problems and name not in args.problems:
                 continue
-            row, _ = exact_row(name, horizon, args.discount, limit, memory)
+            row, _, data = exact_row(name, horizon, args.discount, limit, memory)
             print(row + ("  " + (str(published) if published is not None else "to confirm")),
                   flush=True)
+            rows.append({**data, "published": published})
+        if args.json:
+            measured.write(args.json, measured.record(
+                what="the exact planner (GMAA*-ICE, default heuristic) on the reach table's "
+                     "cases, each in a child process (benchmarks/bench_planners.py --reach)",
+                discount=1.0 if args.discount is None else args.discount,
+                memory_limit=args.memory_limit, rows=rows))
+            print(f"wrote {args.json}")
         return
     limit = 30.0 if args.time_limit is None else args.time_limit
     names = args.problems or [p for p in decpomdp.available() if p not in SKIP]
@@ -139,7 +165,7 @@ def main() -> None:
     print(HEADER)
     for name in names:
         for horizon in args.horizons:
-            row, solved = exact_row(name, horizon, args.discount, limit, memory)
+            row, solved, _ = exact_row(name, horizon, args.discount, limit, memory)
             print(row, flush=True)
             if not solved:
                 break  # longer horizons will not do better
