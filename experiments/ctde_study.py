@@ -13,7 +13,13 @@ resumable: a finished cell file is kept)::
         --write docs/data/ctde/exploration.json
 
 ``explore`` reruns the exploratory runs that the second registration discloses (seed 777,
-``dectiger`` and ``paper-grid`` only; :data:`EXPLORATION`).
+``dectiger`` and ``paper-grid`` only; :data:`EXPLORATION`). ``planner`` runs the learner
+started from MBDP (:data:`PLANNER_START`, not a registration: the option that docs/ctde.md's
+"Starting from a planner" describes) on every problem at the headline's seed, trials and
+budget, and writes its record::
+
+    python experiments/ctde_study.py planner --out results/ctde \
+        --write docs/data/ctde/planner.json
 
 A cell file ``OUT/<study>/<stage>/<problem>--<cell>.json`` holds every trial's test score,
 the summary, the normalised score and the seconds.
@@ -36,6 +42,7 @@ import numpy as np  # noqa: E402
 import decpomdp  # noqa: E402
 from decpomdp._atomic import atomic_write_text  # noqa: E402
 from decpomdp._provenance import provenance  # noqa: E402
+from decpomdp.errors import ConfigError  # noqa: E402
 from decpomdp.learning.ctde import CtdeConfig, learn_ctde  # noqa: E402
 from decpomdp.statistics import Summary  # noqa: E402
 from decpomdp.suite.report import (  # noqa: E402
@@ -54,6 +61,11 @@ STUDIES = {"first": {"steps": 10_000, "pick_seed": 9400, "pick_trials": 200},
            "second": {"steps": 100_000, "pick_seed": 9401, "pick_trials": 100},
            "third": {"steps": 100_000, "pick_seed": 9402, "pick_trials": 100}}
 
+
+#: The start from a planner that the ``planner`` stage runs: the second registration's
+#: defaults (``CtdeConfig()``) with MBDP's policy as the memory and the actors' start, at
+#: the third registration's budget per trial.
+PLANNER_START = {"config": {"planner_init": "mbdp", "planner_size": 5}, "steps": 100_000}
 
 EXPLORE_SEED = 777
 #: The exploratory runs before the second registration, as they were run: ``(group,
@@ -184,14 +196,67 @@ def pick(cells: list[dict], study: str) -> str:
     return min(tied, key=lambda name: order[name])
 
 
+def planner_cells(out: Path, problems: list[str], refs: dict) -> list[dict]:
+    """:data:`PLANNER_START` on each problem (resumable, one cell file each): the learner's
+    summary and, on the testing streams' seed, the untrained actors' (the planner's policy
+    at the start margin), or the refusal's reason."""
+    from decpomdp.evaluation import evaluate
+    from decpomdp.learning.ctde import MemoryPolicy
+    from decpomdp.learning.ctde.arrays import prepare_ctde
+
+    config = CtdeConfig(discount=DISCOUNT, **PLANNER_START["config"])
+    cells = []
+    for problem in problems:
+        path = out / f"{problem}.json"
+        if path.exists():
+            cells.append(json.loads(path.read_text()))
+            continue
+        model = decpomdp.load(problem)
+        try:
+            arr = prepare_ctde(model, config)
+        except ConfigError as error:
+            cell = {"problem": problem, "status": "refused", "reason": str(error)}
+        else:
+            start = Summary.of(evaluate(model, MemoryPolicy(arr, arr.theta_start),
+                                        test_steps=TEST_STEPS, episodes=HEADLINE_TRIALS,
+                                        seed=HEADLINE_SEED, discount=DISCOUNT).ravel())
+            cell = run_cell(out / "cells" / f"{problem}.json", problem, "mbdp-start", config,
+                            HEADLINE_SEED, HEADLINE_TRIALS, PLANNER_START["steps"],
+                            refs[problem])
+            cell = {**{k: v for k, v in cell.items() if k != "scores"}, "status": "ok",
+                    "start_mean": start.mean, "start_stderr": start.stderr,
+                    "start_normalised": normalised(start.mean, refs[problem])}
+        atomic_write_text(path, json.dumps(cell))
+        cells.append(cell)
+        print(f"{problem:28s} {cell.get('mean', cell.get('reason'))}", flush=True)
+    return cells
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("stage", choices=("pick", "headline", "report", "explore"))
-    p.add_argument("--study", choices=tuple(STUDIES), required=True)
+    p.add_argument("stage", choices=("pick", "headline", "report", "explore", "planner"))
+    p.add_argument("--study", choices=tuple(STUDIES), default=None,
+                   help="the registration (every stage but planner)")
     p.add_argument("--out", default="results/ctde")
     p.add_argument("--problems", default=None, help="comma-separated subset (default: all 17)")
     p.add_argument("--write", default=None, help="report: write the summary JSON here")
     args = p.parse_args(argv)
+    if args.stage == "planner":
+        refs = references()
+        problems = sorted(refs) if args.problems is None else args.problems.split(",")
+        cells = planner_cells(Path(args.out) / "planner", problems, refs)
+        command = "python experiments/ctde_study.py planner"
+        record = {"provenance": provenance(command), "command": command,
+                  "start": PLANNER_START, "seed": HEADLINE_SEED, "trials": HEADLINE_TRIALS,
+                  "references": refs, "cells": cells}
+        text = json.dumps(record, indent=1)
+        if args.write:
+            atomic_write_text(args.write, text + "\n")
+        else:
+            print(text)
+        return 0
+    if args.study is None:
+        p.error(f"{args.stage} needs --study")
     out = Path(args.out) / args.study
     study = STUDIES[args.study]
     steps = study["steps"]

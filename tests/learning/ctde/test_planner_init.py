@@ -112,6 +112,23 @@ def test_init_config_errors(kwargs, match):
         CtdeConfig(**kwargs)
 
 
-def test_controllers_need_a_discount_below_one(tiger):
-    with pytest.raises(ConfigError, match="discount below 1"):
+def test_the_planners_refusals_are_the_suites(tiger):
+    """A start the planner cannot make is refused with the planner's reason, before it runs:
+    the controllers at discount 1, MBDP where a backup has more than 20,000 choices."""
+    with pytest.raises(ConfigError, match=r"controllers.*gamma < 1"):
         prepare_ctde(tiger, CtdeConfig(planner_init="controllers", discount=1.0))
+    with pytest.raises(ConfigError, match=r"'Mars'.*390,625 combinations"):
+        prepare_ctde(decpomdp.load("Mars"), CtdeConfig(planner_init="mbdp", discount=0.95))
+
+
+def test_the_page_states_the_budget():
+    from pathlib import Path
+
+    from decpomdp.learning.ctde.planner_init import MBDP_MAX_COMBINATIONS, MBDP_WORK_LIMIT
+
+    page = " ".join((Path(__file__).resolve().parents[3] / "docs" / "ctde.md").read_text()
+                    .split())
+    assert MBDP_WORK_LIMIT == 5 * 10**6 and MBDP_MAX_COMBINATIONS == 20_000
+    assert ("at most 5 × 10^6 belief backups (the suite's MBDP budget; greedy completion past "
+            "it; refused, as in the suite, where a backup would choose among more than 20,000 "
+            "subtrees)") in page

@@ -4,11 +4,14 @@ With ``planner_init="mbdp"`` or ``"controllers"`` each agent's memory is the pla
 nodes, and its actor starts on the planner's actions (docs/ctde.md, "Starting from a
 planner"):
 
-- ``mbdp``: MBDP (``max_trees = planner_size``, seed 0) at the learning episode's horizon and
-  the learner's discount; its policy graph's nodes, numbered stage by stage from the root
-  (memory 0), are the memories, and a node's successor on the agent's own observation is
-  its next memory (whatever the own action; a last-stage node keeps itself, as
-  :class:`~decpomdp.planning.policies.trees.PolicyGraph` does past its horizon);
+- ``mbdp``: MBDP (``max_trees = planner_size``, seed 0, at most :data:`MBDP_WORK_LIMIT`
+  belief backups, the suite's budget; refused where a backup would choose among more than
+  :data:`MBDP_MAX_COMBINATIONS` subtrees, as the suite refuses it) at the learning
+  episode's horizon and the learner's discount. Its policy graph's nodes, numbered stage
+  by stage from the root (memory 0), are the memories; a node's successor on the agent's
+  own observation is its next memory, whatever the own action, and a last-stage node
+  keeps itself, as :class:`~decpomdp.planning.policies.trees.PolicyGraph` does past its
+  horizon;
 - ``controllers``: the controllers planner (``n_nodes = planner_size``, seed 0, two agents)
   at the learner's discount, made deterministic: each node's likeliest next node on each
   own observation, the likeliest start node renumbered 0, each node's likeliest action.
@@ -24,7 +27,14 @@ import numpy as np
 
 from decpomdp.errors import ConfigError
 
-__all__ = ["graph_memory", "controller_memory", "planner_memory"]
+__all__ = ["graph_memory", "controller_memory", "planner_memory", "MBDP_WORK_LIMIT",
+           "MBDP_MAX_COMBINATIONS"]
+
+#: MBDP's work budget for a start (belief backups; the suite's MBDP rows have the same):
+#: where it runs out, MBDP completes its policy greedily, as it does in the suite.
+MBDP_WORK_LIMIT = 5_000_000
+#: The largest ``K^|Z_k|`` subtree choices of one MBDP backup a start runs (the suite's cap).
+MBDP_MAX_COMBINATIONS = 20_000
 
 
 def graph_memory(graph, n_actions: np.ndarray, n_observations: np.ndarray
@@ -80,21 +90,22 @@ def planner_memory(flat, config, gamma: float) -> tuple[np.ndarray, np.ndarray, 
     """``config.planner_init``'s planner on ``flat`` at discount ``gamma``: ``(transitions,
     memories, theta_start (n, M, A))``."""
     from decpomdp.planning import plan
+    from decpomdp.planning.registry import get_planner
 
+    if config.planner_init in ("mbdp", "controllers"):
+        caps = ({"max_trees": config.planner_size, "max_combinations": MBDP_MAX_COMBINATIONS}
+                if config.planner_init == "mbdp" else {"n_nodes": config.planner_size})
+        reason = get_planner(config.planner_init).applicable(flat, (config.episode, gamma), caps)
+        if reason is not None:
+            raise ConfigError(f"planner_init={config.planner_init!r} on {flat.name!r}: {reason}")
     n_actions = np.asarray(flat.n_actions, dtype=np.int64)
     n_obs = np.asarray(flat.n_observations, dtype=np.int64)
     if config.planner_init == "mbdp":
         result = plan(flat, config.episode, "mbdp", discount=gamma, seed=0,
-                      max_trees=config.planner_size)
+                      max_trees=config.planner_size, work_limit=MBDP_WORK_LIMIT)
         transitions, memories, actions = graph_memory(result.policy.to_policy_graph(),
                                                       n_actions, n_obs)
     elif config.planner_init == "controllers":
-        if flat.n_agents != 2:
-            raise ConfigError("planner_init='controllers': the controllers planner is for two "
-                              f"agents, {flat.name!r} has {flat.n_agents}")
-        if gamma >= 1.0:
-            raise ConfigError("planner_init='controllers': the controllers' infinite-horizon value "
-                              f"needs a discount below 1, got {gamma!r}")
         result = plan(flat, config.episode, "controllers", discount=gamma, seed=0,
                       n_nodes=config.planner_size)
         policy = result.policy
