@@ -78,3 +78,42 @@ def test_the_quick_marl_suite_never_exceeds_the_bounds_and_resumes(tmp_path):
     assert len(bound_checks) == 12 and all(c["passed"] for c in bound_checks), bound_checks
     again = run_suite(spec, tmp_path / "marl-quick", workers=1)
     assert again.ran == 0
+
+
+# --- the replay buffer's memory (estimated before anything is allocated) ---
+
+@pytest.mark.parametrize("problem", ["dectiger", "fireFighting_2_3_3"])
+def test_the_frame_estimate_bounds_what_the_buffer_allocates(problem):
+    """frame_bytes is above what BenchMARL's storage allocates per frame, and not by more
+    than twice (so the cap it sets is not needlessly small)."""
+    from decpomdp.marl.env import features_of
+    from decpomdp.marl.experiment import frame_bytes
+
+    model = load(problem)
+    r = train(model, "qmix", frames=600, horizon=50, seed=0)
+    estimate = frame_bytes(model.flatten(), features_of(model.flatten(), 50))
+    assert r.buffer_bytes_per_frame is not None
+    assert r.buffer_bytes_per_frame <= estimate <= 2 * r.buffer_bytes_per_frame
+
+
+def test_the_buffer_keeps_what_the_memory_limit_holds():
+    """A run that would fill more than memory_limit keeps the latest whole episodes that fit
+    (its settings say how many); one whose first batch does not fit is refused before
+    training, with the sizes."""
+    from decpomdp.budget import BudgetExceeded
+    from decpomdp.marl.experiment import buffer_frames
+
+    assert buffer_frames(10**6, 1000, 10**8, 50, 6000, 10**6) == 100_000
+    assert buffer_frames(10**5, 1000, 10**9, 50, 6000, 10**6) == 10**6  # fits: unchanged
+    assert buffer_frames(10**6, 1000, 10**8 + 999, 50, 6000, 10**6) == 100_000  # episodes
+    with pytest.raises(BudgetExceeded, match="one collected batch of 6,000 frames"):
+        buffer_frames(10**6, 1000, 5 * 10**6, 50, 6000, 10**6)
+    from decpomdp.marl.env import features_of
+    from decpomdp.marl.experiment import frame_bytes
+
+    model = load("dectiger")
+    per = frame_bytes(model.flatten(), features_of(model.flatten(), 50))
+    r = train(model, "qmix", frames=12_000, horizon=50, seed=0, memory_limit=9_000 * per + 99)
+    assert r.settings["experiment"]["off_policy_memory_size"] == 9_000  # of 12,000 trained
+    with pytest.raises(BudgetExceeded, match="replay buffer"):
+        train(model, "qmix", frames=12_000, horizon=50, seed=0, memory_limit=5_000 * per)

@@ -68,7 +68,8 @@ def available() -> bool:
 
 def train(model: Any, algorithm: str = "mappo", *, frames: int, horizon: int = 50,
           discount: float | None = None, seed: int = 0, settings: dict | None = None,
-          greedy: bool = False, progress: bool = False, folder: Any = None):
+          greedy: bool = False, progress: bool = False, folder: Any = None,
+          memory_limit: int | str = "8G"):
     """Train BenchMARL's ``algorithm`` (``ippo``, ``mappo``, ``qmix``) on ``model``.
 
     ``model`` is a model or a name or path :func:`decpomdp.load` accepts; ``frames``
@@ -89,4 +90,4 @@ def train(model: Any, algorithm: str = "mappo", *, frames: int, horizon: int = 5
     gamma = float(model.discount if discount is None else discount)
     return train_marl(model, algorithm, frames=frames, horizon=horizon, discount=gamma,
                       seed=seed, settings=settings, greedy=greedy, progress=progress,
-                      folder=folder)
+                      folder=folder, memory_limit=memory_limit)

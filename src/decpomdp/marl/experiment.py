@@ -27,12 +27,14 @@ from typing import Any
 
 import torch
 
+from decpomdp.budget import BudgetExceeded, parse_memory
 from decpomdp.errors import ConfigError
 from decpomdp.marl.env import features_of
 from decpomdp.marl.policy import ACTIVATIONS, GruLayer, MarlPolicy
 from decpomdp.marl.task import DecPOMDPTask
 
-__all__ = ["train_marl", "MarlResult", "ALGORITHMS", "ADAPTER_SETTINGS", "library_versions"]
+__all__ = ["train_marl", "MarlResult", "ALGORITHMS", "ADAPTER_SETTINGS", "library_versions",
+           "frame_bytes", "buffer_frames"]
 
 #: The algorithms and their BenchMARL config classes (by name, imported on use).
 ALGORITHMS = {"ippo": "IppoConfig", "mappo": "MappoConfig", "qmix": "QmixConfig"}
@@ -53,6 +55,32 @@ _FIXED = {"sampling_device": "cpu", "train_device": "cpu", "buffer_device": "cpu
           "evaluation": False, "render": False, "loggers": [], "create_json": False,
           "checkpoint_interval": 0, "checkpoint_at_end": False, "share_policy_params": True,
           "collect_with_grad": False, "parallel_collection": False}
+
+
+def frame_bytes(flat, features) -> int:
+    """An upper estimate of the bytes one frame takes in BenchMARL's off-policy replay buffer
+    (QMIX's): float32 for the state (``|S| + 1``) and every agent's input, now and next, its
+    action values, chosen value, rewards; int64 for the actions and two indices; eight
+    flags; a quarter on top for what a later version may add (a test holds it between what
+    the storage allocates and twice that)."""
+    n, A = int(flat.n_agents), int(features.n_actions)
+    floats = 2 * (int(flat.n_states) + 1) + 2 * n * int(features.dim) + n * A + 4 * n + 1
+    return int(1.25 * (4 * floats + 8 * (n + 2) + 8))
+
+
+def buffer_frames(frames: int, per_frame: int, limit: int, horizon: int, batch: int,
+                  size: int) -> int:
+    """The replay buffer's capacity in frames: BenchMARL's ``size``, or what ``limit`` bytes
+    hold (whole episodes) when the run would fill more than that; BudgetExceeded when not
+    even one collected batch fits."""
+    fits = int(limit) // int(per_frame)
+    fits -= fits % horizon
+    if fits < batch:
+        raise BudgetExceeded("memory", f"one collected batch of {batch:,} frames needs "
+                             f"{batch * per_frame / 2**20:,.0f} MiB in the replay buffer "
+                             f"({per_frame:,} bytes a frame); memory_limit is "
+                             f"{limit / 2**20:,.0f} MiB")
+    return min(int(size), fits) if min(int(frames), int(size)) > fits else int(size)
 
 
 def library_versions() -> dict[str, str | None]:
@@ -83,6 +111,8 @@ class MarlResult:
     training_return : BenchMARL's mean undiscounted episode return of the last batch.
     actor : BenchMARL's trained policy module (torch), which ``policy`` reproduces; not
         part of any record.
+    buffer_bytes_per_frame : what an off-policy replay buffer's storage allocated per frame
+        (None on-policy).
     """
 
     policy: MarlPolicy
@@ -94,6 +124,7 @@ class MarlResult:
     library: dict[str, Any] = field(default_factory=dict)
     training_return: float | None = None
     actor: Any = field(default=None, repr=False)
+    buffer_bytes_per_frame: int | None = None
 
 
 def _jsonable(value: Any) -> Any:
@@ -144,7 +175,8 @@ def _configs(algorithm: str, settings: dict[str, dict[str, Any]] | None):
 def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 50,
                discount: float = 0.95, seed: int = 0,
                settings: dict[str, dict[str, Any]] | None = None, greedy: bool = False,
-               progress: bool = False, folder: str | Path | None = None) -> MarlResult:
+               progress: bool = False, folder: str | Path | None = None,
+               memory_limit: int | str = "8G") -> MarlResult:
     """Train ``algorithm`` on ``model`` for ``frames`` environment steps; return the policy.
 
     Parameters
@@ -164,6 +196,10 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
         QMIX's is always greedy.
     progress : BenchMARL's progress bar (mean training return per batch).
     folder : where BenchMARL writes its experiment folder (default: a temporary one).
+    memory_limit : the most an off-policy replay buffer may hold: where ``frames`` frames
+        would need more (:func:`frame_bytes` each, estimated before anything is allocated),
+        the buffer keeps the latest frames that fit (``off_policy_memory_size`` in the
+        record's settings says how many); BudgetExceeded if one collected batch does not.
     """
     from benchmarl.experiment import Experiment
     from benchmarl.models.gru import Gru
@@ -182,6 +218,11 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
     setattr(experiment, f"{prefix}_n_envs_per_worker", batch // horizon)
     if on_policy:
         experiment.on_policy_minibatch_size = min(experiment.on_policy_minibatch_size, batch)
+    else:
+        per_frame = frame_bytes(flat, features_of(flat, horizon))
+        experiment.off_policy_memory_size = buffer_frames(
+            int(frames), per_frame, parse_memory(memory_limit), horizon, batch,
+            experiment.off_policy_memory_size)
     task = DecPOMDPTask(flat, horizon)
     torch.set_num_threads(1)
     with contextlib.ExitStack() as stack:
@@ -198,6 +239,12 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
         policy = _extract(actor, features_of(flat, horizon),
                           "categorical" if on_policy else "greedy", greedy)
         frames_done = int(run.total_frames)
+        stored = None
+        if not on_policy:  # what the buffer's storage allocated per frame (tests: <= estimate)
+            storage = next(iter(run.replay_buffers.values())).storage
+            if len(storage):
+                data = storage._storage
+                stored = int(data.bytes() // max(1, data.batch_size.numel()))
         mean_return = float(run.mean_return)
     record = {"experiment": _jsonable(dataclasses.asdict(experiment)),
               "algorithm": _jsonable(dataclasses.asdict(algo)),
@@ -205,7 +252,7 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
     record["experiment"].pop("save_folder", None)
     return MarlResult(policy, algorithm, frames_done, int(seed), seconds, record,
                       {"name": "BenchMARL", "versions": library_versions()}, mean_return,
-                      run.policy)
+                      run.policy, stored)
 
 
 @contextlib.contextmanager

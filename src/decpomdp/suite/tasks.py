@@ -369,7 +369,9 @@ def _marl(task: SuiteTask) -> dict[str, Any]:
         result = train(model, task.options.get("algorithm", task.method), frames=frames,
                        horizon=task.horizon, discount=learn_discount(task.discount),
                        seed=int(train_seed.generate_state(1)[0]), settings=settings,
-                       greedy=bool(task.options.get("greedy", False)))
+                       greedy=bool(task.options.get("greedy", False)),
+                       # the replay buffer may take half of the cell's memory limit
+                       memory_limit=(task.memory_limit or 2**33) // 2)
         s = np.asarray(evaluate(model, result.policy, test_steps=task.horizon, episodes=runs,
                                 discount=task.discount, seed=resolve_rng(test_seed))).ravel()
         scores.append(s)
