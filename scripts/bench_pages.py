@@ -48,7 +48,8 @@ ROWS = {"bench-learner": "| `benchmarks/bench_learner.py` |",
         "bench-sweeps": "| `benchmarks/bench_sweeps.py` |",
         "bench-read": "| `benchmarks/bench_read.py` |",
         "bench-mbdp": "| `benchmarks/bench_mbdp.py` |",
-        "bench-bound": "| `benchmarks/bench_bound.py` |"}
+        "bench-bound": "| `benchmarks/bench_bound.py` |",
+        "bench-reproduce": "| `benchmarks/bench_reproduce.py` |"}
 #: bench_mbdp.py's records, by what they hold.
 MBDP_RECORDS = ("mbdp_targets", "mbdp_suite", "mbdp_monte_carlo", "mbdp_plain")
 
@@ -439,13 +440,27 @@ def row_bound() -> str:
             "`docs/bound.md`) |")
 
 
+def row_reproduce() -> str:
+    """What bench_reproduce.py measures, and the one committed run of ``decpomdp reproduce``
+    at its defaults: the run that wrote Table 1 (``docs/data/table1.provenance.json``)."""
+    d = load_data("table1.provenance.json")
+    day = datetime.date.fromisoformat(d["date"])
+    return (f"{ROWS['bench-reproduce']} the default `decpomdp reproduce`: first run, cold "
+            "Numba cache, warm; time per part | the committed run of Table 1 (`"
+            f"{d['command']}`, no cache): {d['wall_seconds']:.0f} s in all, commit "
+            f"`{d['commit']}`, {day.day} {day:%B} {day.year}, {d['machine']['cpu']}, "
+            f"{d['machine']['cores']} cores, beside another job "
+            "(`docs/data/table1.provenance.json`) |")
+
+
 RENDER = {"bench-sweeps": render_sweeps, "bench-learner": render_learner,
           "bench-floor": render_floor, "bench-compile": render_compile,
           "bench-learner-floor": render_learner_floor,
           "bench-mbdp-monte-carlo": render_mbdp_monte_carlo, "bench-mbdp-plain": render_mbdp_plain,
           "bench-mbdp-times": render_mbdp_times}
 ROW = {"bench-learner": row_learner, "bench-sweeps": row_sweeps, "bench-read": row_read,
-       "bench-mbdp": row_mbdp, "bench-bound": row_bound}
+       "bench-mbdp": row_mbdp, "bench-bound": row_bound,
+       "bench-reproduce": row_reproduce}
 
 
 def render(name: str) -> str:

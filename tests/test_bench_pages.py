@@ -40,7 +40,7 @@ def test_the_blocks_are_the_rendering_of_the_records(pages, name):
 
 
 @pytest.mark.parametrize("name", ["bench-learner", "bench-sweeps", "bench-read", "bench-mbdp",
-                                  "bench-bound"])
+                                  "bench-bound", "bench-reproduce"])
 def test_the_results_rows_are_the_rendering_of_the_records(pages, name):
     assert pages.quoted_row(pages.RESULTS.read_text(), name) == pages.row(name)
 

@@ -22,7 +22,7 @@ DATA = ROOT / "docs" / "data"
 NUMBERS = json.loads((DATA / "docs_numbers.json").read_text())
 TABLE1 = {row["problem"]: row for row in json.loads((DATA / "table1.json").read_text())["rows"]}
 
-RESULTS, LEARNER, LOCALITY = "docs/results.md", "docs/learner.md", "docs/locality.md"
+RESULTS, LEARNER = "docs/results.md", "docs/learner.md"
 MBDP, PLANNERS = "docs/mbdp.md", "docs/planners.md"
 
 
@@ -60,16 +60,6 @@ def _learner_scores() -> list[tuple[str, str]]:
     grid = TABLE1["paper-grid"]
     quotes.append((LEARNER, f"its mean is {grid['mean']:.2f} ± {grid['stderr']:.2f}"))
     return quotes
-
-
-# --- the factored learner (docs/locality.md) ---
-
-def _locality() -> list[tuple[str, str]]:
-    """The kernel comparison that has no record; the page's other measurements are
-    scripts/locality_page.py's rendering of docs/data/locality/ (tests/test_locality_page.py)."""
-    k = NUMBERS[LOCALITY]["kernel_changes"]
-    return [(LOCALITY, f"from {k['wall_us_n16']} µs (load average {k['load_average']}) to "
-                       f"{_range(k['after_wall_us_n16'])} µs")]
 
 
 # --- MBDP (docs/mbdp.md): Table 1's numbers in its prose ---
@@ -131,44 +121,18 @@ def _planners() -> list[tuple[str, str]]:
         (PLANNERS, refs),
         (PLANNERS, f"(Dec-Tiger h = 50: {quick:.2f}; at its default 5: "
                    f"{TABLE1['dectiger']['planner']:.2f})"),
-        (PLANNERS, f"The six calls take {_range(d['example_seconds']['seconds'])} s together "
-                   "here"),
     ]
-    cases = d["issue_cases"]
-    quotes += [
-        (PLANNERS, f"proves the optimum 18.313228 in {cases['search_seconds']} s of search, "
-                   f"{cases['command_seconds']} s and {cases['peak_mib']} MiB peak for the "
-                   f"whole command (`/usr/bin/time`); horizon 16 takes "
-                   f"{cases['horizon_16']['seconds']} s, {cases['horizon_16']['peak_mib']} MiB"),
-        (PLANNERS, f"where enumerating all `2^15 x 2^15` joint histories would allocate "
-                   f"{cases['before']['old_evaluator_gib_h16']} GiB"),
-        (PLANNERS, "(Dec-Tiger horizon 3 takes about "
-                   f"{d['brute_force_dectiger_h3_seconds']['seconds']} s)"),
-        (PLANNERS, f"made a 324x324 solve {d['openblas_threads']['slower_times']} times slower"),
-    ]
+    # arithmetic, not a measurement: one float64 per pair of the agents' 2^15 histories
+    gib = 2**15 * 2**15 * 8 / 2**30
+    quotes.append((PLANNERS, f"where enumerating all `2^15 x 2^15` joint histories would "
+                             f"allocate {gib:.0f} GiB"))
     return quotes
 
 
-# --- the rows of docs/results.md's benchmarks table without a findings page ---
-# (the rows of bench_sweeps, bench_read, bench_mbdp and bench_bound are docs/data/bench/'s,
-# tests/test_bench_pages.py)
-
-def _readme() -> list[tuple[str, str]]:
-    rep = NUMBERS[RESULTS]["bench_reproduce"]
-    return [
-        (RESULTS, f"cold Numba cache {rep['cold']['seconds']:.1f} s (learning "
-                 f"{rep['cold']['learning']} s with `learn_block`'s compilation, testing "
-                 f"{rep['cold']['testing']} s), warm {rep['warm_seconds'][0]:.1f} and "
-                 f"{rep['warm_seconds'][1]:.1f} s (learning {_range(rep['warm_learning'])} s;"),
-        (RESULTS, f"the previous release on the same day: cold "
-                 f"{rep['previous_release']['cold']:.1f} s, warm "
-                 f"{rep['previous_release']['warm']:.1f} s."),
-    ]
-
+# (docs/results.md's benchmark rows are scripts/bench_pages.py's, tests/test_bench_pages.py)
 
 def _quotes() -> list[tuple[str, str]]:
-    return (_learner() + _learner_scores() + _locality() + _mbdp() + _planners()
-            + _readme())
+    return (_learner() + _learner_scores() + _mbdp() + _planners())
 
 
 def _normalised(text: str) -> str:

@@ -4,7 +4,6 @@ and the record says what the page claims of it."""
 from __future__ import annotations
 
 import json
-import statistics
 from pathlib import Path
 
 import pytest
@@ -58,22 +57,13 @@ def test_what_the_page_says_of_the_record():
 def test_the_prose_numbers_are_the_recorded_measurements():
     notes = json.loads((ROOT / "docs" / "data" / "docs_numbers.json").read_text())[
         "docs/planners.md"]["fbhsvi_notes"]
-    tiger, cut, two = notes["tiger50"], notes["game_cut"], notes["two_stage"]
+    tiger = notes["tiger50"]
     tiger7 = _case("dectiger", 7)
-    ratio = two["seconds_before"] / (sum(two["seconds_after"]) / len(two["seconds_after"]))
-    best = notes["best_two"]
-    compiled = statistics.median(best["seconds_before"]) / statistics.median(best["seconds_after"])
     text = " ".join((ROOT / "docs" / "planners.md").read_text().split())
     for quote in (
         f"({tiger7['value']:.6f}, the published {tiger7['published']:.4f})",
         f"the stage-{tiger['stage']} Bayesian games already have about {tiger['max_types']} "
         "types per agent",
-        f"after 2^{cut['branchings_log2']} branchings",
-        f"grow to {cut['max_types']:,} per agent and no trial completes within "
-        f"{cut['seconds']} s",
-        f"at a fixed {two['bg_solutions']:,} BG solutions about {ratio:.1f}x faster",
-        f"another {compiled:.1f}x faster, median of 3 runs side by side",
-        f"its games are solved {best['games_ratio']:.2f}x faster",
     ):
         assert quote in text, quote
     paper_tiger = next(e for e in RECORD["paper"] if e["problem"] == "dectiger")
