@@ -232,6 +232,16 @@ def planner_cells(out: Path, problems: list[str], refs: dict) -> list[dict]:
     return cells
 
 
+def _emit(record: dict, write: str | None) -> int:
+    """``record`` as indented JSON: written atomically to ``write``, or printed."""
+    text = json.dumps(record, indent=1)
+    if write:
+        atomic_write_text(write, text + "\n")
+    else:
+        print(text)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("stage", choices=("pick", "headline", "report", "explore", "planner"))
@@ -249,12 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         record = {"provenance": provenance(command), "command": command,
                   "start": PLANNER_START, "seed": HEADLINE_SEED, "trials": HEADLINE_TRIALS,
                   "references": refs, "cells": cells}
-        text = json.dumps(record, indent=1)
-        if args.write:
-            atomic_write_text(args.write, text + "\n")
-        else:
-            print(text)
-        return 0
+        return _emit(record, args.write)
     if args.study is None:
         p.error(f"{args.stage} needs --study")
     out = Path(args.out) / args.study
@@ -265,12 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         record = {"provenance": provenance("python experiments/ctde_study.py explore --study "
                                            f"{args.study}"),
                   "seed": EXPLORE_SEED, "runs": explore()}
-        text = json.dumps(record, indent=1)
-        if args.write:
-            atomic_write_text(args.write, text + "\n")
-        else:
-            print(text)
-        return 0
+        return _emit(record, args.write)
     refs = references()
     problems = sorted(refs) if args.problems is None else args.problems.split(",")
     if args.stage == "pick":
@@ -304,12 +304,7 @@ def main(argv: list[str] | None = None) -> int:
               "headline_trials": HEADLINE_TRIALS, "chosen": chosen,
               "references": refs, "pick": [strip(c) for c in pick_cells],
               "headline": [strip(c) for c in head]}
-    text = json.dumps(report, indent=1)
-    if args.write:
-        atomic_write_text(args.write, text + "\n")
-    else:
-        print(text)
-    return 0
+    return _emit(report, args.write)
 
 
 if __name__ == "__main__":

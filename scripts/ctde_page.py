@@ -167,6 +167,67 @@ def render_bench() -> str:
     return "\n".join(lines)
 
 
+def render_planner() -> str:
+    """``experiments/ctde_study.py planner``'s record: the learner started from MBDP, beside
+    MBDP itself (the suite's ``mbdp-k5`` row) and the headline of the latest registration."""
+    data = json.loads((DATA / "planner.json").read_text())
+    prov, refs = data["provenance"], data["references"]
+    latest = json.loads((DATA / f"{STUDIES[-1]}.json").read_text())
+    head = {c["problem"]: c for c in latest["headline"]}
+    mbdp = _mbdp_k5()
+    start = data["start"]
+    lines = [f"`{data['command']}` (`CtdeConfig(discount=0.95, "
+             + ", ".join(f"{k}={v!r}" for k, v in start["config"].items())
+             + f")`, seed {data['seed']}, {data['trials']:,} trials of {start['steps']:,} "
+             f"learning steps, one 50-step test run each; commit `{prov['commit'][:7]}`, "
+             f"{prov['machine']['cpu']}, {prov['date']}). \"Start\": the untrained actors "
+             "(the planner's actions at the start margin) on the same test seed; MBDP: the "
+             "suite's `mbdp-k5` row, the policy the start is made from:", "",
+             "| Problem | From MBDP (± s.e.) | Normalised | Start | MBDP | "
+             f"{STUDIES[-1].capitalize()} registration's headline | Best decentralized found |",
+             "|---|---:|---:|---:|---:|---:|---|"]
+    ok = [c for c in data["cells"] if c["status"] == "ok"]
+    for c in sorted(data["cells"], key=lambda c: c["problem"]):
+        p, ref = c["problem"], refs[c["problem"]]
+        best = f"{ref['best']:.3f} ({ref['best_method']})"
+        if c["status"] != "ok":
+            lines.append(f"| `{p}` | refused: {c['reason'].split(': ', 1)[1]} | | | "
+                         f"{_fmt(mbdp.get(p))} | {head[p]['mean']:.3f} | {best} |")
+            continue
+        lines.append(f"| `{p}` | {c['mean']:.3f} ± {c['stderr']:.3f} | {c['normalised']:.3f} | "
+                     f"{c['start_mean']:.3f} | {_fmt(mbdp.get(p))} | {head[p]['mean']:.3f} | "
+                     f"{best} |")
+    within = [c["problem"] for c in ok
+              if _norm(refs[c["problem"]]["best"], refs[c["problem"]]) - c["normalised"] <= WITHIN]
+    below = [c["problem"] for c in ok if c["mean"] < refs[c["problem"]]["random"]]
+    above = [c["problem"] for c in ok if c["mean"] > head[c["problem"]]["mean"]]
+    tiger = next((c for c in ok if c["problem"] == "dectiger"), None)
+    grid = next((c for c in ok if c["problem"] == "paper-grid"), None)
+    lines += ["", f"Started from MBDP, the learner is within 5% (normalised) of the best "
+              f"decentralized value found on {len(within)} of the {len(ok)} problems it ran on"
+              + (f" ({', '.join(sorted(within))})" if within else "")
+              + f", above the {STUDIES[-1]} registration's headline on {len(above)} and below "
+              f"uniform random on {_count(len(below))}"
+              + (f" ({', '.join(sorted(below))})." if below else ".")
+              + (f" Dec-Tiger: {tiger['mean']:.3f} against the target {TARGETS['dectiger']}"
+                 if tiger else "")
+              + (f"; the grid: {grid['mean']:.3f} against {TARGETS['paper-grid']}." if grid
+                 else ".")
+              + " Not a registration: the option is off in every headline row."]
+    return "\n".join(lines)
+
+
+def _fmt(x: float | None) -> str:
+    return "—" if x is None else f"{x:.3f}"
+
+
+def _mbdp_k5() -> dict[str, float]:
+    """The suite's ``mbdp-k5`` value per problem at the paper's criterion."""
+    records = json.loads(RECORDS.read_text())["records"]
+    return {r["problem"]: r["value"] for r in records
+            if r["criterion"] == "paper" and r["method"] == "mbdp-k5" and r["status"] == "ok"}
+
+
 def quoted(page: str, study: str) -> str:
     return _blocks.block(page, f"ctde-{study}")
 
@@ -176,10 +237,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", action="store_true", help="rewrite docs/ctde.md's tables")
     args = p.parse_args(argv)
     page = PAGE.read_text()
-    for study in (*STUDIES, "bench"):
+    for study in (*STUDIES, "bench", "planner"):
         if not (DATA / f"{study}.json").exists():
             continue
-        table = render_bench() if study == "bench" else render(study)
+        table = (render_bench() if study == "bench" else render_planner()
+                 if study == "planner" else render(study))
         if not args.write:
             print(table, end="\n\n")
             continue

@@ -31,6 +31,26 @@ def test_the_tables_are_the_rendering_of_the_records(script):
     assert all(r["vs_paper"] == 1.0 for r in bench["rows"] if r["learner"] == "paper")
 
 
+def test_the_planner_start_is_its_record(script, load_script):
+    """docs/ctde.md's start from MBDP is the rendering of its record, and the record is the
+    study's ``planner`` stage: its configuration, every problem of the suite, the headline's
+    seed, trials and budget."""
+    study = load_script("experiments/ctde_study.py")
+    data = json.loads((script.DATA / "planner.json").read_text())
+    assert script.quoted(script.PAGE.read_text(), "planner") == script.render_planner()
+    assert data["start"] == study.PLANNER_START
+    assert sorted(c["problem"] for c in data["cells"]) == sorted(data["references"])
+    assert len(data["cells"]) == 17
+    assert len(data["provenance"]["commit"]) == 40, "run at a committed state"
+    for c in data["cells"]:
+        if c["status"] != "ok":
+            assert c["reason"].startswith("planner_init='mbdp' on ")
+            continue
+        assert (c["seed"], c["trials"], c["steps_per_trial"]) == (
+            study.HEADLINE_SEED, study.HEADLINE_TRIALS, study.PLANNER_START["steps"])
+        assert c["config"]["planner_init"] == "mbdp" and c["config"]["discount"] == 0.95
+
+
 def test_the_first_registrations_prose_matches_its_data(script):
     report = json.loads((script.DATA / "first.json").read_text())
     verdict = script.judge(report)
