@@ -15,6 +15,7 @@ hypotheses as the data judge them. tests/test_ctde_page.py checks the page again
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import json
 import sys
@@ -41,11 +42,16 @@ def _count(n: int) -> str:
     return f"{n} problem" + ("" if n == 1 else "s")
 
 
-def paper_rows() -> dict[str, float]:
-    """The paper's learner (the suite's ``paper`` row) per problem at the paper's criterion."""
+def suite_values(method: str) -> dict[str, float]:
+    """The suite's ``method`` row per problem at the paper's criterion (where it ran)."""
     data = json.loads(RECORDS.read_text())
     return {r["problem"]: r["value"] for r in data["records"]
-            if r["criterion"] == "paper" and r["method"] == "paper" and r["status"] == "ok"}
+            if r["criterion"] == "paper" and r["method"] == method and r["status"] == "ok"}
+
+
+def paper_rows() -> dict[str, float]:
+    """The paper's learner (the suite's ``paper`` row) per problem at the paper's criterion."""
+    return suite_values("paper")
 
 
 def _study():
@@ -174,7 +180,7 @@ def render_planner() -> str:
     prov, refs = data["provenance"], data["references"]
     latest = json.loads((DATA / f"{STUDIES[-1]}.json").read_text())
     head = {c["problem"]: c for c in latest["headline"]}
-    mbdp = _mbdp_k5()
+    mbdp = suite_values("mbdp-k5")
     start = data["start"]
     lines = [f"`{data['command']}` (`CtdeConfig(discount=0.95, "
              + ", ".join(f"{k}={v!r}" for k, v in start["config"].items())
@@ -221,13 +227,6 @@ def _fmt(x: float | None) -> str:
     return "—" if x is None else f"{x:.3f}"
 
 
-def _mbdp_k5() -> dict[str, float]:
-    """The suite's ``mbdp-k5`` value per problem at the paper's criterion."""
-    records = json.loads(RECORDS.read_text())["records"]
-    return {r["problem"]: r["value"] for r in records
-            if r["criterion"] == "paper" and r["method"] == "mbdp-k5" and r["status"] == "ok"}
-
-
 def quoted(page: str, study: str) -> str:
     return _blocks.block(page, f"ctde-{study}")
 
@@ -237,11 +236,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write", action="store_true", help="rewrite docs/ctde.md's tables")
     args = p.parse_args(argv)
     page = PAGE.read_text()
-    for study in (*STUDIES, "bench", "planner"):
+    renderers = {**{study: functools.partial(render, study) for study in STUDIES},
+                 "bench": render_bench, "planner": render_planner}
+    for study, render_block in renderers.items():
         if not (DATA / f"{study}.json").exists():
             continue
-        table = (render_bench() if study == "bench" else render_planner()
-                 if study == "planner" else render(study))
+        table = render_block()
         if not args.write:
             print(table, end="\n\n")
             continue

@@ -309,6 +309,17 @@ def render_provenance(records: dict, records_path: Path) -> str:
     return "\n".join(lines)
 
 
+def _where(problems: dict[str, list[str]], every: list[str]) -> str:
+    """The problems of one budget, each with the methods trained there at it where they are
+    not all of ``every``: named up to five, else counted with the partial ones listed."""
+    partial = {name: trained for name, trained in problems.items() if trained != every}
+    if len(problems) <= 5:
+        return ", ".join(name if name not in partial else f"{name} ({', '.join(partial[name])})"
+                         for name in problems)
+    listed = "; ".join(f"{name}: {', '.join(t)}" for name, t in partial.items())
+    return f"the other {len(problems)} problems" + (f" ({listed})" if partial else "")
+
+
 def render_cost(spec_path: Path = SUITES / "marl.toml",
                 throughput_path: Path = THROUGHPUT) -> str:
     """The full suite's command and its cost, from its file (each problem's budget, its
@@ -340,14 +351,7 @@ def render_cost(spec_path: Path = SUITES / "marl.toml",
     parts = []
     every = [m.name for m in methods]
     for (frames, seeds), problems in sorted(budgets.items(), reverse=True):
-        named = [name if trained == every else f"{name} ({', '.join(trained)})"
-                 for name, trained in problems.items()]
-        where = (", ".join(named) if len(named) <= 5
-                 else f"the other {len(named)} problems"
-                 + ("" if all(t == every for t in problems.values()) else
-                    " (" + "; ".join(f"{n}: {', '.join(t)}" for n, t in problems.items()
-                                     if t != every) + ")"))
-        parts.append(f"{seeds} seeds × {_int(frames)} frames on {where}")
+        parts.append(f"{seeds} seeds × {_int(frames)} frames on {_where(problems, every)}")
     return "\n".join([
         "```bash",
         "make setup-marl",

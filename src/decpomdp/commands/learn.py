@@ -133,12 +133,19 @@ def run_ctde(args: argparse.Namespace, model) -> int:
     print(f"{model.name}: {args.trials} trial(s) × {args.steps} steps, ctde learner, "
           f"{args.engine} engine, {result.seconds:.2f} s ({rate or 0:,.0f} agent-steps/s)\n"
           f"  test score ({args.test_steps} steps, gamma {result.discount:g}): {mean:.3f}{err}\n"
-          + (f"  {config.planner_init} memory: {result.memories.tolist()} nodes (the actors "
-             "started on the planner's actions)" if config.planner_init != "off"
-             else f"  belief memory: {result.memories.tolist()} nodes"
-             if config.memory == "belief"
-             else f"  windows {result.windows.tolist()} ({result.memories.tolist()} memories)"))
+          f"  {_memory_line(config, result)}")
     return 0
+
+
+def _memory_line(config: CtdeConfig, result) -> str:
+    """What each agent's memory was: a planner's nodes, belief nodes or windows."""
+    nodes = result.memories.tolist()
+    if config.planner_init != "off":
+        return f"{config.planner_init} memory: {nodes} nodes (the actors started on the " \
+               "planner's actions)"
+    if config.memory == "belief":
+        return f"belief memory: {nodes} nodes"
+    return f"windows {result.windows.tolist()} ({nodes} memories)"
 
 
 def report(args: argparse.Namespace, model, config, result, returns: np.ndarray,

@@ -80,7 +80,7 @@ def buffer_frames(frames: int, per_frame: int, limit: int, horizon: int, batch: 
                              f"{batch * per_frame / 2**20:,.0f} MiB in the replay buffer "
                              f"({per_frame:,} bytes a frame); memory_limit is "
                              f"{limit / 2**20:,.0f} MiB")
-    return min(int(size), fits) if min(int(frames), int(size)) > fits else int(size)
+    return fits if min(int(frames), int(size)) > fits else int(size)
 
 
 def library_versions() -> dict[str, str | None]:
@@ -208,6 +208,7 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
     if isinstance(frames, bool) or int(frames) != frames or frames < 1:
         raise ConfigError(f"frames must be a positive integer, got {frames!r}")
     experiment, algo, gru = _configs(algorithm, settings)
+    features = features_of(flat, horizon)
     experiment.max_n_frames = int(frames)
     experiment.gamma = float(discount)
     on_policy = algo.on_policy()
@@ -219,7 +220,7 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
     if on_policy:
         experiment.on_policy_minibatch_size = min(experiment.on_policy_minibatch_size, batch)
     else:
-        per_frame = frame_bytes(flat, features_of(flat, horizon))
+        per_frame = frame_bytes(flat, features)
         experiment.off_policy_memory_size = buffer_frames(
             int(frames), per_frame, parse_memory(memory_limit), horizon, batch,
             experiment.off_policy_memory_size)
@@ -236,8 +237,7 @@ def train_marl(model, algorithm: str = "mappo", *, frames: int, horizon: int = 5
         run.run()
         seconds = time.perf_counter() - start
         actor = next(m for m in run.policy.modules() if isinstance(m, Gru))
-        policy = _extract(actor, features_of(flat, horizon),
-                          "categorical" if on_policy else "greedy", greedy)
+        policy = _extract(actor, features, "categorical" if on_policy else "greedy", greedy)
         frames_done = int(run.total_frames)
         stored = None
         if not on_policy:  # what the buffer's storage allocated per frame (tests: <= estimate)

@@ -147,13 +147,13 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
         raise ConfigError(f"discount must be in (0, 1], got {gamma!r} (the model's)")
     tokens = n_actions * n_obs + 1
     counterfactual = config.critic == "counterfactual"
+    per = int(n_actions.max()) if counterfactual else 1  # critic entries per (state, memory)
     theta_start = None
     if config.planner_init != "off":
         from decpomdp.learning.ctde.planner_init import planner_memory
 
         transitions, memories, theta_start = planner_memory(flat, config, gamma)
         windows = np.zeros(n, dtype=np.int64)
-        per = int(n_actions.max()) if counterfactual else 1
         if S * int(memories.max()) * per > MAX_CRITIC_ENTRIES:
             raise ConfigError(f"planner_init={config.planner_init!r}: the planner's "
                               f"{memories.tolist()} nodes times {S} states"
@@ -162,7 +162,6 @@ def prepare_ctde(model, config: CtdeConfig) -> CtdeArrays:
     elif config.memory == "belief":
         from decpomdp.learning.ctde.memory import belief_transitions
 
-        per = int(n_actions.max()) if counterfactual else 1
         nodes = max(1, min(config.nodes, MAX_CRITIC_ENTRIES // (S * per)))
         transitions, memories, _ = belief_transitions(flat, nodes, config.belief_partner)
         windows = np.zeros(n, dtype=np.int64)

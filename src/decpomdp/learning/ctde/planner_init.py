@@ -88,31 +88,27 @@ def controller_memory(psi, eta, iota, n_actions: np.ndarray, n_observations: np.
 
 def planner_memory(flat, config, gamma: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``config.planner_init``'s planner on ``flat`` at discount ``gamma``: ``(transitions,
-    memories, theta_start (n, M, A))``."""
+    memories, theta_start (n, M, A))``; refused with the planner's reason before it runs."""
     from decpomdp.planning import plan
     from decpomdp.planning.registry import get_planner
 
-    if config.planner_init in ("mbdp", "controllers"):
-        caps = ({"max_trees": config.planner_size, "max_combinations": MBDP_MAX_COMBINATIONS}
-                if config.planner_init == "mbdp" else {"n_nodes": config.planner_size})
-        reason = get_planner(config.planner_init).applicable(flat, (config.episode, gamma), caps)
-        if reason is not None:
-            raise ConfigError(f"planner_init={config.planner_init!r} on {flat.name!r}: {reason}")
+    name = config.planner_init
+    if name == "mbdp":
+        options = {"max_trees": config.planner_size, "work_limit": MBDP_WORK_LIMIT}
+        caps = {"max_trees": config.planner_size, "max_combinations": MBDP_MAX_COMBINATIONS}
+    else:  # "controllers" (CtdeConfig admits no other)
+        options = caps = {"n_nodes": config.planner_size}
+    reason = get_planner(name).applicable(flat, (config.episode, gamma), caps)
+    if reason is not None:
+        raise ConfigError(f"planner_init={name!r} on {flat.name!r}: {reason}")
     n_actions = np.asarray(flat.n_actions, dtype=np.int64)
     n_obs = np.asarray(flat.n_observations, dtype=np.int64)
-    if config.planner_init == "mbdp":
-        result = plan(flat, config.episode, "mbdp", discount=gamma, seed=0,
-                      max_trees=config.planner_size, work_limit=MBDP_WORK_LIMIT)
-        transitions, memories, actions = graph_memory(result.policy.to_policy_graph(),
-                                                      n_actions, n_obs)
-    elif config.planner_init == "controllers":
-        result = plan(flat, config.episode, "controllers", discount=gamma, seed=0,
-                      n_nodes=config.planner_size)
-        policy = result.policy
+    policy = plan(flat, config.episode, name, discount=gamma, seed=0, **options).policy
+    if name == "mbdp":
+        transitions, memories, actions = graph_memory(policy.to_policy_graph(), n_actions, n_obs)
+    else:
         transitions, memories, actions = controller_memory(policy.psi, policy.eta, policy.iota,
                                                            n_actions, n_obs)
-    else:
-        raise ConfigError(f"no planner for planner_init={config.planner_init!r}")
     theta = np.zeros((len(n_actions), int(memories.max()), int(n_actions.max())))
     for k in range(len(n_actions)):
         rows = np.arange(int(memories[k]))
