@@ -117,3 +117,27 @@ def test_the_buffer_keeps_what_the_memory_limit_holds():
     assert r.settings["experiment"]["off_policy_memory_size"] == 9_000  # of 12,000 trained
     with pytest.raises(BudgetExceeded, match="replay buffer"):
         train(model, "qmix", frames=12_000, horizon=50, seed=0, memory_limit=5_000 * per)
+
+
+def test_the_guide_states_the_buffer_as_the_code_does():
+    """docs/guide/marl.md's buffer row and sentence: BenchMARL's default size, the storage
+    of 10^6 frames on fireFighting_2_4_3 (frame_bytes without its quarter of margin) and
+    train's default memory_limit are the code's."""
+    import inspect
+    from pathlib import Path
+
+    from benchmarl.experiment import ExperimentConfig
+
+    from decpomdp.marl.env import features_of
+    from decpomdp.marl.experiment import frame_bytes
+
+    guide = " ".join((Path(__file__).resolve().parents[2] / "docs" / "guide" / "marl.md")
+                     .read_text().split())
+    assert ExperimentConfig.get_from_yaml().off_policy_memory_size == 10**6
+    assert "| `off_policy_memory_size` | 10^6 |" in guide
+    flat = load("fireFighting_2_4_3").flatten()
+    gb = frame_bytes(flat, features_of(flat, 50)) / 1.25 * 10**6 / 1e9
+    assert f"on fireFighting_2_4_3's {flat.n_states:,} states 10^6 frames take about {gb:.0f} GB" \
+        in guide
+    default = inspect.signature(train).parameters["memory_limit"].default
+    assert f'`train(..., memory_limit="{default}")`' in guide

@@ -129,6 +129,9 @@ def test_the_page_states_the_budget():
     page = " ".join((Path(__file__).resolve().parents[3] / "docs" / "ctde.md").read_text()
                     .split())
     assert MBDP_WORK_LIMIT == 5 * 10**6 and MBDP_MAX_COMBINATIONS == 20_000
+    defaults = CtdeConfig()
+    assert f"(`--planner-size`, default {defaults.planner_size})" in page
+    assert f"(`--planner-margin`, default {defaults.planner_margin:g})" in page
     assert ("at most 5 × 10^6 belief backups (the suite's MBDP budget; greedy completion past "
             "it; refused, as in the suite, where a backup would choose among more than 20,000 "
             "subtrees)") in page
